@@ -8,4 +8,5 @@
 //! - [`bspline`]: knot vectors, basis functions, [`bspline::BSplineVolume`] and fitting (LSPIA).
 //! - [`tbss`]: the solid: Jacobian, orientation and folds, volume, built-in solids.
 pub mod bspline;
+pub mod io;
 pub mod tbss;

@@ -1,1 +1,8 @@
-fn main() {}
+//! The `porospline` command line: argument parsing and reporting only; the work is in the library.
+
+mod cli;
+
+fn main() {
+    let code = cli::run();
+    std::process::exit(code);
+}
