@@ -8,5 +8,9 @@
 //! - [`bspline`]: knot vectors, basis functions, [`bspline::BSplineVolume`] and fitting (LSPIA).
 //! - [`tbss`]: the solid: Jacobian, orientation and folds, volume, built-in solids.
 pub mod bspline;
+pub mod expr;
+pub mod extract;
 pub mod io;
+pub mod mesh;
 pub mod tbss;
+pub mod tpms;

@@ -1,0 +1,266 @@
+//! Triangle meshes: mapping through the TBSS, checks (closed, manifold, oriented), volume.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::tbss::{Orientation, Tbss};
+
+/// A triangle mesh with shared vertices.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub positions: Vec<DVec3>,
+    /// Triangles as vertex indices, counter-clockwise seen from outside the material.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// What [`Mesh::check`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MeshCheck {
+    /// Number of triangles.
+    pub triangles: usize,
+    /// Number of vertices used by triangles.
+    pub vertices: usize,
+    /// Number of distinct (undirected) edges.
+    pub edges: usize,
+    /// Edges used by only one triangle (holes).
+    pub boundary_edges: usize,
+    /// Edges used by more than two triangles.
+    pub nonmanifold_edges: usize,
+    /// Edges used twice in the same direction (inconsistent winding).
+    pub misoriented_edges: usize,
+    /// Triangles with a repeated vertex or zero area.
+    pub degenerate_triangles: usize,
+    /// Distinct vertices at exactly the same position.
+    pub duplicate_vertices: usize,
+    /// Connected components (through shared vertices).
+    pub components: usize,
+    /// V - E + F.
+    pub euler_characteristic: i64,
+    /// Enclosed volume by the divergence theorem (positive for outward normals).
+    pub volume: f64,
+    /// Surface area.
+    pub area: f64,
+    /// Every edge is shared by exactly two triangles in opposite directions.
+    pub closed: bool,
+    /// Closed, no degenerate triangles, no duplicate vertices, and positive volume.
+    pub ok: bool,
+}
+
+impl Mesh {
+    /// The signed volume enclosed (divergence theorem), positive when normals point outward.
+    pub fn signed_volume(&self) -> f64 {
+        let p = &self.positions;
+        self.triangles
+            .par_iter()
+            .map(|t| {
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                a.dot(b.cross(c))
+            })
+            .sum::<f64>()
+            / 6.0
+    }
+
+    /// The total surface area.
+    pub fn area(&self) -> f64 {
+        let p = &self.positions;
+        self.triangles
+            .par_iter()
+            .map(|t| {
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
+
+    /// Reverses every triangle's winding.
+    pub fn flip(&mut self) {
+        self.triangles.par_iter_mut().for_each(|t| t.swap(1, 2));
+    }
+
+    /// The axis-aligned bounding box (min, max); zero for an empty mesh.
+    pub fn bounding_box(&self) -> (DVec3, DVec3) {
+        if self.positions.is_empty() {
+            return (DVec3::ZERO, DVec3::ZERO);
+        }
+        self.positions.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        )
+    }
+
+    /// Maps a mesh of the parameter cube through the TBSS: same vertices in the same order and
+    /// same triangles, winding flipped when the TBSS is left-handed so that normals still point
+    /// out of the material.
+    pub fn map_through(&self, tbss: &Tbss, orientation: Orientation) -> Mesh {
+        let mut positions = vec![DVec3::ZERO; self.positions.len()];
+        positions
+            .par_chunks_mut(4096)
+            .zip(self.positions.par_chunks(4096))
+            .for_each(|(o, p)| {
+                for (x, q) in o.iter_mut().zip(p) {
+                    *x = tbss.eval(q.x, q.y, q.z);
+                }
+            });
+        let mut m = Mesh {
+            positions,
+            triangles: self.triangles.clone(),
+        };
+        if orientation == Orientation::Negative {
+            m.flip();
+        }
+        m
+    }
+
+    /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
+    pub fn check(&self) -> MeshCheck {
+        let n = self.positions.len();
+        // Directed edges keyed by the undirected pair, with the direction in the low bit.
+        let mut keys: Vec<u64> = self
+            .triangles
+            .par_iter()
+            .flat_map_iter(|t| {
+                (0..3).map(move |e| {
+                    let (a, b) = (t[e] as u64, t[(e + 1) % 3] as u64);
+                    let (lo, hi, dir) = if a < b { (a, b, 0) } else { (b, a, 1) };
+                    ((lo << 32 | hi) << 1) | dir
+                })
+            })
+            .collect();
+        keys.par_sort_unstable();
+        let (mut edges, mut boundary, mut nonmanifold, mut misoriented) = (0, 0, 0, 0);
+        let mut i = 0;
+        while i < keys.len() {
+            let k = keys[i] >> 1;
+            let mut j = i;
+            let (mut f, mut b) = (0, 0);
+            while j < keys.len() && keys[j] >> 1 == k {
+                if keys[j] & 1 == 0 {
+                    f += 1;
+                } else {
+                    b += 1;
+                }
+                j += 1;
+            }
+            edges += 1;
+            match f + b {
+                1 => boundary += 1,
+                2 if f == 1 => {}
+                2 => misoriented += 1,
+                _ => nonmanifold += 1,
+            }
+            i = j;
+        }
+        let p = &self.positions;
+        let scale = {
+            let (lo, hi) = self.bounding_box();
+            (hi - lo).length_squared().max(f64::MIN_POSITIVE)
+        };
+        let degenerate = self
+            .triangles
+            .par_iter()
+            .filter(|t| {
+                if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                    return true;
+                }
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
+            })
+            .count();
+        let mut used = vec![false; n];
+        for t in &self.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        let mut pos: Vec<[u64; 3]> = (0..n)
+            .filter(|&v| used[v])
+            .map(|v| {
+                let q = p[v];
+                [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]
+            })
+            .collect();
+        pos.par_sort_unstable();
+        let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
+        // Components by union-find over vertices.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                parent[x as usize] = parent[parent[x as usize] as usize];
+                x = parent[x as usize];
+            }
+            x
+        }
+        for t in &self.triangles {
+            let a = find(&mut parent, t[0]);
+            for &v in &t[1..] {
+                let b = find(&mut parent, v);
+                if a != b {
+                    parent[b as usize] = a;
+                }
+            }
+        }
+        let components = (0..n as u32).filter(|&v| used[v as usize] && find(&mut parent, v) == v).count();
+        let vertices = used.iter().filter(|&&u| u).count();
+        let volume = self.signed_volume();
+        let closed = boundary == 0 && nonmanifold == 0 && misoriented == 0;
+        MeshCheck {
+            triangles: self.triangles.len(),
+            vertices,
+            edges,
+            boundary_edges: boundary,
+            nonmanifold_edges: nonmanifold,
+            misoriented_edges: misoriented,
+            degenerate_triangles: degenerate,
+            duplicate_vertices: duplicates,
+            components,
+            euler_characteristic: vertices as i64 - edges as i64 + self.triangles.len() as i64,
+            volume,
+            area: self.area(),
+            closed,
+            ok: closed && degenerate == 0 && duplicates == 0 && volume > 0.0 && !self.triangles.is_empty(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    fn tetra() -> Mesh {
+        Mesh {
+            positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn closed_tetrahedron() {
+        let c = tetra().check();
+        assert!(c.ok, "{c:?}");
+        assert_eq!((c.vertices, c.edges, c.triangles, c.euler_characteristic, c.components), (4, 6, 4, 2, 1));
+        assert!((c.volume - 1.0 / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn finds_defects() {
+        let mut m = tetra();
+        m.triangles[3].swap(1, 2);
+        let c = m.check();
+        assert!(!c.closed && c.misoriented_edges == 3);
+        let mut m = tetra();
+        m.triangles.pop();
+        let c = m.check();
+        assert_eq!(c.boundary_edges, 3);
+        let mut m = tetra();
+        m.flip();
+        let c = m.check();
+        assert!(c.closed && !c.ok && c.volume < 0.0);
+        let mut m = tetra();
+        m.positions.push(DVec3::X);
+        m.triangles[1] = [0, 4, 3];
+        let c = m.check();
+        assert_eq!(c.duplicate_vertices, 1);
+    }
+}

@@ -1,0 +1,224 @@
+//! Triply periodic minimal surfaces: their nodal approximations psi(X, Y, Z) (SPEC.md Table 1),
+//! valid threshold ranges, and the structure types (pore, rod, sheet).
+
+use std::f64::consts::TAU;
+
+use serde::{Deserialize, Serialize};
+
+/// What can go wrong choosing a TPMS or a structure.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TpmsError {
+    /// The name is not a TPMS type: use one of p, d, g, iwp, g-authors.
+    #[error("unknown TPMS type '{0}' (use p, d, g, iwp or g-authors)")]
+    UnknownKind(String),
+    /// The name is not a structure type: use pore, rod or sheet.
+    #[error("unknown structure '{0}' (use pore, rod or sheet)")]
+    UnknownStructure(String),
+    /// The sheet thickness must be a positive number.
+    #[error("sheet thickness {0} must be a positive number")]
+    BadThickness(f64),
+}
+
+/// The TPMS types.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TpmsKind {
+    /// Schwarz primitive: cos X + cos Y + cos Z.
+    P,
+    /// Schwarz diamond: cos X cos Y cos Z - sin X sin Y sin Z.
+    D,
+    /// Schoen gyroid (Table 1): sin X cos Y + sin Y cos Z + sin Z cos X.
+    G,
+    /// Schoen I-WP: 2(cos X cos Y + cos Y cos Z + cos Z cos X) - (cos 2X + cos 2Y + cos 2Z).
+    Iwp,
+    /// The gyroid as the authors' code evaluates it: cos X sin Y + cos Y sin Z + cos Z sin X,
+    /// the mirror image of Table 1's (same porosity curve). Read from the authors' TDF files.
+    GAuthors,
+}
+
+/// sin and cos of X and 2X for one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisTrig {
+    /// sin X
+    pub s: f64,
+    /// cos X
+    pub c: f64,
+    /// cos 2X
+    pub c2: f64,
+}
+
+impl AxisTrig {
+    /// The values at angle `x`.
+    #[inline]
+    pub fn new(x: f64) -> Self {
+        let (s, c) = x.sin_cos();
+        AxisTrig {
+            s,
+            c,
+            c2: 2.0 * c * c - 1.0,
+        }
+    }
+}
+
+impl TpmsKind {
+    /// All types, in listing order.
+    pub const ALL: [TpmsKind; 5] = [TpmsKind::P, TpmsKind::D, TpmsKind::G, TpmsKind::Iwp, TpmsKind::GAuthors];
+
+    /// The short name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TpmsKind::P => "p",
+            TpmsKind::D => "d",
+            TpmsKind::G => "g",
+            TpmsKind::Iwp => "iwp",
+            TpmsKind::GAuthors => "g-authors",
+        }
+    }
+
+    /// Parses a short name (case-insensitive; `i-wp` and `gyroid` accepted too).
+    pub fn parse(s: &str) -> Result<Self, TpmsError> {
+        match s.to_ascii_lowercase().as_str() {
+            "p" | "primitive" => Ok(TpmsKind::P),
+            "d" | "diamond" => Ok(TpmsKind::D),
+            "g" | "gyroid" => Ok(TpmsKind::G),
+            "iwp" | "i-wp" => Ok(TpmsKind::Iwp),
+            "g-authors" => Ok(TpmsKind::GAuthors),
+            _ => Err(TpmsError::UnknownKind(s.to_string())),
+        }
+    }
+
+    /// psi at angles (X, Y, Z).
+    #[inline]
+    pub fn psi(self, x: f64, y: f64, z: f64) -> f64 {
+        self.psi_trig(AxisTrig::new(x), AxisTrig::new(y), AxisTrig::new(z))
+    }
+
+    /// psi from precomputed per-axis sines and cosines (grid sampling tabulates these per axis).
+    #[inline]
+    pub fn psi_trig(self, x: AxisTrig, y: AxisTrig, z: AxisTrig) -> f64 {
+        match self {
+            TpmsKind::P => x.c + y.c + z.c,
+            TpmsKind::D => x.c * y.c * z.c - x.s * y.s * z.s,
+            TpmsKind::G => x.s * y.c + y.s * z.c + z.s * x.c,
+            TpmsKind::GAuthors => x.c * y.s + y.c * z.s + z.c * x.s,
+            TpmsKind::Iwp => 2.0 * (x.c * y.c + y.c * z.c + z.c * x.c) - (x.c2 + y.c2 + z.c2),
+        }
+    }
+
+    /// The range of thresholds C that keeps every cell complete (SPEC.md Table 1).
+    pub fn valid_range(self, structure: Structure) -> (f64, f64) {
+        let sheet = matches!(structure, Structure::Sheet { .. });
+        match (self, sheet) {
+            (TpmsKind::P, false) | (TpmsKind::G, false) | (TpmsKind::GAuthors, false) => (-0.8, 0.8),
+            (TpmsKind::P, true) | (TpmsKind::G, true) | (TpmsKind::GAuthors, true) => (-0.6, 0.8),
+            (TpmsKind::D, false) => (-0.6, 0.6),
+            (TpmsKind::D, true) => (-0.4, 0.6),
+            (TpmsKind::Iwp, false) => (-2.0, 2.0),
+            (TpmsKind::Iwp, true) => (-1.8, 2.0),
+        }
+    }
+}
+
+/// Which side of the level set is material.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "type")]
+pub enum Structure {
+    /// psi >= C: the pores are where psi < C.
+    Pore,
+    /// psi <= C.
+    Rod,
+    /// C - thickness <= psi <= C.
+    Sheet {
+        /// The band width eps (the authors' code uses 0.2).
+        thickness: f64,
+    },
+}
+
+/// The sheet thickness the authors' code uses.
+pub const DEFAULT_SHEET_THICKNESS: f64 = 0.2;
+
+impl Structure {
+    /// Parses pore, rod or sheet (with the given thickness).
+    pub fn parse(s: &str, thickness: f64) -> Result<Self, TpmsError> {
+        match s.to_ascii_lowercase().as_str() {
+            "pore" => Ok(Structure::Pore),
+            "rod" => Ok(Structure::Rod),
+            "sheet" => {
+                if !(thickness.is_finite() && thickness > 0.0) {
+                    return Err(TpmsError::BadThickness(thickness));
+                }
+                Ok(Structure::Sheet { thickness })
+            }
+            _ => Err(TpmsError::UnknownStructure(s.to_string())),
+        }
+    }
+
+    /// The short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Structure::Pore => "pore",
+            Structure::Rod => "rod",
+            Structure::Sheet { .. } => "sheet",
+        }
+    }
+
+    /// The level functions whose common non-negative set is the material, as `(sign, offset)`
+    /// pairs applied to g = psi - C: level = sign * g + offset.
+    pub fn levels(self) -> Vec<(f64, f64)> {
+        match self {
+            Structure::Pore => vec![(1.0, 0.0)],
+            Structure::Rod => vec![(-1.0, 0.0)],
+            Structure::Sheet { thickness } => vec![(1.0, thickness), (-1.0, 0.0)],
+        }
+    }
+
+    /// True when a point with g = psi - C is material.
+    #[inline]
+    pub fn is_solid(self, g: f64) -> bool {
+        match self {
+            Structure::Pore => g >= 0.0,
+            Structure::Rod => g <= 0.0,
+            Structure::Sheet { thickness } => g + thickness >= 0.0 && g <= 0.0,
+        }
+    }
+}
+
+/// Period coefficients: the number of unit cells along each parametric direction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PeriodCoefficients(pub [f64; 3]);
+
+impl PeriodCoefficients {
+    /// The angles (X, Y, Z) = 2 pi (wu u, wv v, ww w).
+    #[inline]
+    pub fn angles(&self, u: f64, v: f64, w: f64) -> [f64; 3] {
+        [TAU * self.0[0] * u, TAU * self.0[1] * v, TAU * self.0[2] * w]
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn trig_form_matches_direct_formulas() {
+        for &(x, y, z) in &[(0.3, 1.1, -2.0), (4.0, 0.0, 2.5)] {
+            let (cx, cy, cz, sx, sy, sz) = (f64::cos(x), f64::cos(y), f64::cos(z), f64::sin(x), f64::sin(y), f64::sin(z));
+            assert!((TpmsKind::P.psi(x, y, z) - (cx + cy + cz)).abs() < 1e-14);
+            assert!((TpmsKind::D.psi(x, y, z) - (cx * cy * cz - sx * sy * sz)).abs() < 1e-14);
+            assert!((TpmsKind::G.psi(x, y, z) - (sx * cy + sy * cz + sz * cx)).abs() < 1e-14);
+            assert!((TpmsKind::GAuthors.psi(x, y, z) - TpmsKind::G.psi(y, x, z)).abs() < 1e-14);
+            let iwp = 2.0 * (cx * cy + cy * cz + cz * cx) - ((2.0 * x).cos() + (2.0 * y).cos() + (2.0 * z).cos());
+            assert!((TpmsKind::Iwp.psi(x, y, z) - iwp).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for k in TpmsKind::ALL {
+            assert_eq!(TpmsKind::parse(k.name()).unwrap(), k);
+        }
+        assert!(TpmsKind::parse("q").is_err());
+        assert!(Structure::parse("sheet", 0.0).is_err());
+        assert_eq!(Structure::parse("Sheet", 0.2).unwrap(), Structure::Sheet { thickness: 0.2 });
+    }
+}
