@@ -12,5 +12,7 @@ pub mod expr;
 pub mod extract;
 pub mod io;
 pub mod mesh;
+pub mod pipeline;
 pub mod tbss;
+pub mod tdf;
 pub mod tpms;

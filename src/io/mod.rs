@@ -1,6 +1,7 @@
 //! Files: the authors' TDF format, G+Smo XML, mesh writers and readers, design files.
 //! Every writer goes through [`write_atomic`]: a temporary file renamed only when complete.
 
+pub mod design_file;
 pub mod gismo;
 pub mod mesh_files;
 pub mod tdf_file;

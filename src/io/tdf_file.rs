@@ -35,7 +35,12 @@ pub struct TdfFile {
     /// True when the file is in Table 1's conventions (porospline's mark), false for the
     /// authors' conventions.
     pub table1_conventions: bool,
+    /// A sheet thickness other than the authors' 0.2, kept in the structure comment line as
+    /// `[porospline: sheet thickness E]`.
+    pub sheet_thickness: Option<f64>,
 }
+
+const THICKNESS_MARK: &str = "[porospline: sheet thickness ";
 
 struct Reader<'a> {
     file: &'a Path,
@@ -43,6 +48,7 @@ struct Reader<'a> {
     pos: usize,
     last_line: usize,
     first_comment: Option<&'a str>,
+    thickness: Option<(usize, &'a str)>,
 }
 
 impl<'a> Reader<'a> {
@@ -50,10 +56,15 @@ impl<'a> Reader<'a> {
         let mut lines = Vec::new();
         let mut first_comment = None;
         let mut last_line = 0;
+        let mut thickness = None;
         for (i, l) in text.lines().enumerate() {
             last_line = i + 1;
             let t = l.trim();
             if t.starts_with('#') {
+                if let Some(p) = t.find(THICKNESS_MARK) {
+                    let rest = &t[p + THICKNESS_MARK.len()..];
+                    thickness = Some((i + 1, rest.trim_end_matches(']').trim()));
+                }
                 if first_comment.is_none() && lines.is_empty() {
                     first_comment = Some(t);
                 }
@@ -69,6 +80,7 @@ impl<'a> Reader<'a> {
             pos: 0,
             last_line,
             first_comment,
+            thickness,
         }
     }
 
@@ -165,6 +177,14 @@ impl TdfFile {
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
         let mut r = Reader::new(path, text);
         let table1_conventions = r.first_comment.is_some_and(|c| c.contains(POROSPLINE_MARK));
+        let sheet_thickness = match r.thickness {
+            Some((line, t)) => match parse_f64(t) {
+                Ok(x) if x > 0.0 => Some(x),
+                Ok(x) => return Err(r.err(line, "sheet thickness", format!("{x} is not positive"))),
+                Err(m) => return Err(r.err(line, "sheet thickness", m)),
+            },
+            None => None,
+        };
         let (_, m) = r.integers("TPMS type", 1)?;
         let (_, n) = r.integers("structure type", 1)?;
         let (pl, periods) = r.numbers("period coefficients", Some(3))?;
@@ -226,6 +246,7 @@ impl TdfFile {
             tdf,
             tbss,
             table1_conventions,
+            sheet_thickness,
         })
     }
 
@@ -239,7 +260,8 @@ impl TdfFile {
         };
         let _ = writeln!(s, "#TPMS type, m=0: P-type; m=1: G-type; m=2: D-type; m=3: I-WP-type{mark}");
         let _ = writeln!(s, "{}", self.tpms_code);
-        let _ = writeln!(s, "#structure type, n=0: rod structure; n=1: pore structure; n=2: sheet structure");
+        let thick = self.sheet_thickness.map(|t| format!(" {THICKNESS_MARK}{}]", fmt_f64(t))).unwrap_or_default();
+        let _ = writeln!(s, "#structure type, n=0: rod structure; n=1: pore structure; n=2: sheet structure{thick}");
         let _ = writeln!(s, "{}", self.structure_code);
         let _ = writeln!(s, "#period coefficients (rho_u,rho_v,rho_w)");
         let _ = writeln!(s, "{} {} {}", fmt_f64(self.periods[0]), fmt_f64(self.periods[1]), fmt_f64(self.periods[2]));
@@ -342,7 +364,9 @@ mod test {
         let mut f = parse(SMALL).unwrap();
         assert!(!f.table1_conventions);
         f.table1_conventions = true;
+        f.sheet_thickness = Some(0.35);
         let g = parse(&f.to_text()).unwrap();
         assert!(g.table1_conventions);
+        assert_eq!(g.sheet_thickness, Some(0.35));
     }
 }

@@ -1,0 +1,284 @@
+//! Design files (TOML): everything `porospline generate` takes, so that a design can be kept in
+//! version control and rerun with `porospline generate design.toml`. Command-line flags use the
+//! same [`DesignSpec`], laid over the file's.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::tdf_file::TdfFile;
+use super::{load_tbss, IoError};
+use crate::pipeline::{Design, GenerateOptions, PipelineError};
+use crate::tdf::Threshold;
+use crate::tpms::{PeriodCoefficients, Structure, TpmsError, TpmsKind, DEFAULT_SHEET_THICKNESS};
+
+/// What can go wrong turning a design specification into a design.
+#[derive(Debug, thiserror::Error)]
+pub enum DesignError {
+    /// A file could not be read: see the inner error.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// A TPMS or structure name is wrong.
+    #[error("{field}: {source}")]
+    Tpms {
+        /// The field.
+        field: &'static str,
+        /// The error.
+        source: TpmsError,
+    },
+    /// An expression is wrong.
+    #[error("{field}: {source}")]
+    Expr {
+        /// The field.
+        field: &'static str,
+        /// The error.
+        source: crate::expr::ExprError,
+    },
+    /// A TDF file's codes are wrong.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A field has a malformed value: the message says what is expected.
+    #[error("{field}: {message}")]
+    Value {
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The TOML file does not parse: fix the named line.
+    #[error("{}: {message}", file.display())]
+    Toml {
+        /// The file.
+        file: PathBuf,
+        /// toml's message, with line and column.
+        message: String,
+    },
+}
+
+/// A number or an expression.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum NumOrExpr {
+    /// A number.
+    Num(f64),
+    /// An expression in u, v, w.
+    Expr(String),
+}
+
+/// One number for all three axes, or three.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerAxis<T> {
+    /// The same for all axes.
+    One(T),
+    /// u, v, w.
+    Three([T; 3]),
+}
+
+impl<T: Copy> PerAxis<T> {
+    /// The three values.
+    pub fn get(&self) -> [T; 3] {
+        match self {
+            PerAxis::One(x) => [*x; 3],
+            PerAxis::Three(a) => *a,
+        }
+    }
+}
+
+/// Everything `generate` takes; unset fields fall back to the TDF file (`from`) and then to
+/// the embedded default design.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignSpec {
+    /// A design in the authors' TDF format to start from.
+    pub from: Option<PathBuf>,
+    /// The solid: a built-in name, a .tdf or a G+Smo .xml file.
+    pub tbss: Option<String>,
+    /// TPMS type: p, d, g, iwp, g-authors.
+    pub tpms: Option<String>,
+    /// pore, rod or sheet.
+    pub structure: Option<String>,
+    /// Sheet thickness eps.
+    pub sheet_thickness: Option<f64>,
+    /// Unit cells along u, v, w (period coefficients).
+    pub cells: Option<PerAxis<f64>>,
+    /// The threshold C: a number or an expression in u, v, w.
+    pub threshold: Option<NumOrExpr>,
+    /// Grid cells per axis.
+    pub resolution: Option<PerAxis<usize>>,
+    /// Output mesh (.stl, .ply, .obj, .3mf).
+    pub out: Option<PathBuf>,
+    /// ASCII STL.
+    pub ascii: Option<bool>,
+    /// The solid in the parameter cube.
+    pub param_out: Option<PathBuf>,
+    /// JSON report.
+    pub report: Option<PathBuf>,
+    /// Refuse a folded TBSS.
+    pub strict: Option<bool>,
+    /// Save the design as a TDF file.
+    pub save_tdf: Option<PathBuf>,
+    /// How to build a B-spline TDF (the paper's methods).
+    pub tdf: Option<crate::tdf::design::TdfSpec>,
+}
+
+/// Where `generate` writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    /// The mesh.
+    pub out: PathBuf,
+    /// ASCII STL.
+    pub ascii: bool,
+    /// The parameter-cube mesh.
+    pub param_out: Option<PathBuf>,
+    /// The JSON report.
+    pub report: Option<PathBuf>,
+    /// The TDF file.
+    pub save_tdf: Option<PathBuf>,
+}
+
+/// The embedded default design: a half ring (`tube`) holding a gyroid sheet whose threshold
+/// grows along the ring, so the walls thicken from one end to the other.
+pub fn default_spec() -> DesignSpec {
+    DesignSpec {
+        tbss: Some("tube".into()),
+        tpms: Some("g".into()),
+        structure: Some("sheet".into()),
+        sheet_thickness: Some(DEFAULT_SHEET_THICKNESS),
+        cells: Some(PerAxis::Three([2.0, 8.0, 2.0])),
+        threshold: Some(NumOrExpr::Expr("-0.5 + 1.2*v".into())),
+        resolution: Some(PerAxis::Three([40, 160, 40])),
+        out: Some("scaffold.stl".into()),
+        ..DesignSpec::default()
+    }
+}
+
+impl DesignSpec {
+    /// Reads a TOML design file; relative paths in it are taken relative to its folder.
+    pub fn read(path: &Path) -> Result<Self, DesignError> {
+        let text = super::read_text(path)?;
+        let mut spec: DesignSpec = toml::from_str(&text).map_err(|e| DesignError::Toml {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let fix = |p: &mut Option<PathBuf>| {
+            if let Some(x) = p {
+                if x.is_relative() {
+                    *x = base.join(&*x);
+                }
+            }
+        };
+        fix(&mut spec.from);
+        fix(&mut spec.out);
+        fix(&mut spec.param_out);
+        fix(&mut spec.report);
+        fix(&mut spec.save_tdf);
+        if let Some(t) = &spec.tbss {
+            let p = base.join(t);
+            if Path::new(t).is_relative() && p.exists() {
+                spec.tbss = Some(p.to_string_lossy().into_owned());
+            }
+        }
+        Ok(spec)
+    }
+
+    /// The TOML text of this specification.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// `self` with every field that `over` sets replaced by `over`'s.
+    pub fn overlay(mut self, over: &DesignSpec) -> DesignSpec {
+        macro_rules! take {
+            ($($f:ident),*) => { $( if over.$f.is_some() { self.$f = over.$f.clone(); } )* };
+        }
+        take!(from, tbss, tpms, structure, sheet_thickness, cells, threshold, resolution, out, ascii, param_out, report, strict, save_tdf, tdf);
+        self
+    }
+
+    /// Builds the design, the generation options and the outputs. Fields not set here come
+    /// from the TDF file `from`, and then from [`default_spec`] (when `from` is not set).
+    pub fn build(&self) -> Result<(Design, GenerateOptions, Outputs), DesignError> {
+        let spec = match &self.from {
+            Some(_) => self.clone(),
+            None => default_spec().overlay(self),
+        };
+        let base: Option<Design> = match &spec.from {
+            Some(p) => Some(Design::from_tdf_file(&TdfFile::read(p)?)?),
+            None => None,
+        };
+        let tbss = match (&spec.tbss, &base) {
+            (Some(s), _) => load_tbss(s)?,
+            (None, Some(b)) => b.tbss.clone(),
+            (None, None) => unreachable!("the default sets tbss"),
+        };
+        let tpms = match (&spec.tpms, &base) {
+            (Some(s), _) => TpmsKind::parse(s).map_err(|e| DesignError::Tpms { field: "tpms", source: e })?,
+            (None, Some(b)) => b.tpms,
+            (None, None) => unreachable!("the default sets tpms"),
+        };
+        let thickness = spec
+            .sheet_thickness
+            .or(match base.as_ref().map(|b| b.structure) {
+                Some(Structure::Sheet { thickness }) => Some(thickness),
+                _ => None,
+            })
+            .unwrap_or(DEFAULT_SHEET_THICKNESS);
+        let structure = match (&spec.structure, &base) {
+            (Some(s), _) => Structure::parse(s, thickness).map_err(|e| DesignError::Tpms { field: "structure", source: e })?,
+            (None, Some(b)) => match b.structure {
+                Structure::Sheet { .. } => Structure::Sheet { thickness },
+                s => s,
+            },
+            (None, None) => unreachable!("the default sets structure"),
+        };
+        let periods = match (&spec.cells, &base) {
+            (Some(c), _) => PeriodCoefficients(c.get()),
+            (None, Some(b)) => b.periods,
+            (None, None) => unreachable!("the default sets cells"),
+        };
+        if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
+            return Err(DesignError::Value {
+                field: "cells",
+                message: format!("{:?} must be positive numbers", periods.0),
+            });
+        }
+        let mut threshold = match (&spec.threshold, &base) {
+            (Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
+            (Some(NumOrExpr::Expr(e)), _) => Threshold::parse(e).map_err(|e| DesignError::Expr { field: "threshold", source: e })?,
+            (None, Some(b)) => b.threshold.clone(),
+            (None, None) => unreachable!("the default sets threshold"),
+        };
+        let resolution = spec.resolution.as_ref().map(|r| r.get()).unwrap_or([100; 3]);
+        if resolution.iter().any(|&r| r == 0 || r > 4096) {
+            return Err(DesignError::Value {
+                field: "resolution",
+                message: format!("{resolution:?}: 1 to 4096 cells per axis"),
+            });
+        }
+        if let Some(t) = &spec.tdf {
+            threshold = t.build(&tbss, tpms, structure)?.threshold;
+        }
+        let design = Design {
+            tbss,
+            tpms,
+            structure,
+            periods,
+            threshold,
+        };
+        let options = GenerateOptions {
+            resolution,
+            strict: spec.strict.unwrap_or(false),
+            ..GenerateOptions::default()
+        };
+        let outputs = Outputs {
+            out: spec.out.clone().unwrap_or_else(|| "scaffold.stl".into()),
+            ascii: spec.ascii.unwrap_or(false),
+            param_out: spec.param_out.clone(),
+            report: spec.report.clone(),
+            save_tdf: spec.save_tdf.clone(),
+        };
+        Ok((design, options, outputs))
+    }
+}

@@ -1,0 +1,373 @@
+//! Design -> scaffold: the one function the command line and the library both call.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::extract::sample::{ThresholdSource, TpmsField};
+use crate::extract::{self, ExtractError, FieldSource};
+use crate::io::tdf_file::TdfFile;
+use crate::mesh::{Mesh, MeshCheck};
+use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
+use crate::tdf::Threshold;
+use crate::tpms::{PeriodCoefficients, Structure, TpmsKind, DEFAULT_SHEET_THICKNESS};
+
+/// What can go wrong turning a design into a scaffold.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The grid or mesh size is out of range: see the inner error.
+    #[error(transparent)]
+    Extract(#[from] ExtractError),
+    /// `--strict` refuses a TBSS whose sampled det J changes sign: repair the solid's folds.
+    #[error("the TBSS folds: det J has the wrong sign at {fraction:.3e} of {samples}^3 samples (worst {worst:.3e} at u,v,w = {at:?}); rerun without --strict to generate anyway")]
+    Folded {
+        /// Folded fraction of samples.
+        fraction: f64,
+        /// Samples per axis.
+        samples: usize,
+        /// The det J furthest on the wrong side.
+        worst: f64,
+        /// Where.
+        at: [f64; 3],
+    },
+    /// The threshold is not a finite number somewhere: fix the expression.
+    #[error("the threshold is not finite at u,v,w = {0:?}: check the expression")]
+    NonFiniteThreshold([f64; 3]),
+    /// A TDF file's codes are not a known TPMS or structure type.
+    #[error("TDF file: {0}")]
+    BadCode(String),
+    /// Period coefficients must be positive.
+    #[error("period coefficients {0:?} must be positive")]
+    BadPeriods([f64; 3]),
+}
+
+/// Result alias for this module.
+pub type Result<T> = std::result::Result<T, PipelineError>;
+
+/// Everything that defines a scaffold.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The solid.
+    pub tbss: Tbss,
+    /// The TPMS type.
+    pub tpms: TpmsKind,
+    /// Pore, rod or sheet.
+    pub structure: Structure,
+    /// Unit cells along u, v, w.
+    pub periods: PeriodCoefficients,
+    /// The threshold field C.
+    pub threshold: Threshold,
+}
+
+const TDF_STRUCTURE_CODES: [&str; 3] = ["rod", "pore", "sheet"];
+
+impl Design {
+    /// The design a TDF file holds, read in the file's conventions (see [`crate::io::tdf_file`]).
+    pub fn from_tdf_file(f: &TdfFile) -> Result<Self> {
+        let tpms = match (f.tpms_code, f.table1_conventions) {
+            (0, _) => TpmsKind::P,
+            (1, false) => TpmsKind::GAuthors,
+            (1, true) => TpmsKind::G,
+            (2, _) => TpmsKind::D,
+            (3, _) => TpmsKind::Iwp,
+            (4, true) => TpmsKind::GAuthors,
+            (m, _) => return Err(PipelineError::BadCode(format!("TPMS type {m} is not 0 (P), 1 (G), 2 (D) or 3 (I-WP)"))),
+        };
+        let mut n = f.structure_code;
+        if !(0..=2).contains(&n) {
+            return Err(PipelineError::BadCode(format!("structure type {n} is not 0 (rod), 1 (pore) or 2 (sheet)")));
+        }
+        if tpms == TpmsKind::Iwp && !f.table1_conventions && n < 2 {
+            // The authors' code swaps pore and rod for I-WP.
+            n = 1 - n;
+        }
+        let thickness = f.sheet_thickness.unwrap_or(DEFAULT_SHEET_THICKNESS);
+        let structure = Structure::parse(TDF_STRUCTURE_CODES[n as usize], thickness).map_err(|e| PipelineError::BadCode(e.to_string()))?;
+        Ok(Design {
+            tbss: f.tbss.clone(),
+            tpms,
+            structure,
+            periods: PeriodCoefficients(f.periods),
+            threshold: Threshold::Spline(f.tdf.clone()),
+        })
+    }
+
+    /// The TDF file of this design; the threshold must be a spline (fit expressions first).
+    /// Returns `None` for a non-spline threshold.
+    pub fn to_tdf_file(&self) -> Option<TdfFile> {
+        let tdf = match &self.threshold {
+            Threshold::Spline(s) => s.clone(),
+            _ => return None,
+        };
+        let table1 = self.tpms == TpmsKind::G;
+        let tpms_code = match self.tpms {
+            TpmsKind::P => 0,
+            TpmsKind::G | TpmsKind::GAuthors => 1,
+            TpmsKind::D => 2,
+            TpmsKind::Iwp => 3,
+        };
+        let mut structure_code = match self.structure {
+            Structure::Rod => 0,
+            Structure::Pore => 1,
+            Structure::Sheet { .. } => 2,
+        };
+        if self.tpms == TpmsKind::Iwp && structure_code < 2 {
+            structure_code = 1 - structure_code;
+        }
+        let sheet_thickness = match self.structure {
+            Structure::Sheet { thickness } if thickness != DEFAULT_SHEET_THICKNESS => Some(thickness),
+            _ => None,
+        };
+        Some(TdfFile {
+            tpms_code,
+            structure_code,
+            periods: self.periods.0,
+            tdf,
+            tbss: self.tbss.clone(),
+            table1_conventions: table1,
+            sheet_thickness,
+        })
+    }
+}
+
+/// How to generate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GenerateOptions {
+    /// Grid cells along u, v, w.
+    pub resolution: [usize; 3],
+    /// Refuse a TBSS with folds.
+    pub strict: bool,
+    /// det J samples per axis for the fold report.
+    pub jacobian_samples: usize,
+}
+
+impl Default for GenerateOptions {
+    fn default() -> Self {
+        GenerateOptions {
+            resolution: [100; 3],
+            strict: false,
+            jacobian_samples: 101,
+        }
+    }
+}
+
+/// Wall-clock seconds per stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Seconds {
+    /// TDF construction (set by callers that build one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<f64>,
+    /// Sampling psi - C at the grid nodes (thread-seconds spent sampling, divided by the
+    /// worker threads: sampling runs inside the slab loop).
+    pub sample: f64,
+    /// Marching tetrahedra and capping: the rest of the slab loop.
+    pub extract: f64,
+    /// Mapping the vertices through the TBSS.
+    pub map: f64,
+    /// Writing the output files (set by callers).
+    pub write: f64,
+    /// The Jacobian sampling and TBSS volume.
+    pub jacobian: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+/// Sizes of the files written (set by callers).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Bytes {
+    /// The mesh file.
+    pub mesh: u64,
+    /// The parameter-cube mesh file, if written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub param_mesh: Option<u64>,
+    /// The TDF file, if written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<u64>,
+    /// The size a binary STL of this mesh takes (84 + 50 per triangle).
+    pub stl_equivalent: u64,
+}
+
+/// The report of one generation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// TPMS type.
+    pub tpms: String,
+    /// Structure type.
+    pub structure: String,
+    /// Sheet thickness, for sheets.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sheet_thickness: Option<f64>,
+    /// Period coefficients.
+    pub cells: [f64; 3],
+    /// Grid cells per axis.
+    pub resolution: [usize; 3],
+    /// The threshold field.
+    pub threshold: String,
+    /// Smallest and largest threshold value (control values for a spline).
+    pub threshold_range: [f64; 2],
+    /// The valid range of the type and structure.
+    pub valid_range: [f64; 2],
+    /// Triangles of the mesh.
+    pub triangles: usize,
+    /// Vertices of the mesh.
+    pub vertices: usize,
+    /// Every edge shared by two triangles in opposite directions, in the physical mesh.
+    pub closed: bool,
+    /// The physical mesh check.
+    pub check: MeshCheck,
+    /// 1 - V(solid) / V(TBSS) in physical space.
+    pub porosity: f64,
+    /// 1 - V(solid in the parameter cube).
+    pub porosity_parametric: f64,
+    /// Volume of the physical solid (divergence theorem).
+    pub volume_solid: f64,
+    /// Volume of the TBSS (Gauss-Legendre, |signed integral of det J|).
+    pub volume_tbss: f64,
+    /// Smallest sampled det J.
+    pub jacobian_min: f64,
+    /// Largest sampled det J.
+    pub jacobian_max: f64,
+    /// TBSS orientation.
+    pub orientation: Orientation,
+    /// Fraction of det J samples with the wrong sign.
+    pub folded_fraction: f64,
+    /// Where the folds are.
+    pub folds: Vec<FoldRegion>,
+    /// Timings.
+    pub seconds: Seconds,
+    /// File sizes.
+    pub bytes: Bytes,
+    /// TDF file size as a fraction saved against the binary STL (when a TDF was written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub storage_saving: Option<f64>,
+}
+
+/// A generated scaffold: the solid in the parameter cube, in physical space, and the report.
+#[derive(Debug, Clone)]
+pub struct Scaffold {
+    /// The solid in the parameter cube (outward normals in parameter space).
+    pub param_mesh: Mesh,
+    /// The physical solid (same vertices in the same order; outward normals).
+    pub mesh: Mesh,
+    /// Measurements.
+    pub report: Report,
+    /// The full Jacobian report.
+    pub jacobian: JacobianReport,
+}
+
+struct Timed<'a> {
+    inner: TpmsField<'a>,
+    nanos: AtomicU64,
+}
+
+impl FieldSource for Timed<'_> {
+    fn sample_plane(&self, i: usize, out: &mut [f64]) {
+        let t = Instant::now();
+        self.inner.sample_plane(i, out);
+        for x in out.iter_mut() {
+            if !x.is_finite() {
+                *x = -1e300;
+            }
+        }
+        self.nanos.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    }
+}
+
+/// Generates the scaffold of `design`. `progress` gets (slabs done, slabs in all).
+pub fn generate(design: &Design, options: &GenerateOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Scaffold> {
+    let start = Instant::now();
+    if design.periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
+        return Err(PipelineError::BadPeriods(design.periods.0));
+    }
+    let t = Instant::now();
+    let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
+    let tbss_volume = design.tbss.volume_report();
+    let jac_seconds = t.elapsed().as_secs_f64();
+    if options.strict && jacobian.folded_fraction > 0.0 {
+        let worst_at = if jacobian.orientation == Orientation::Positive { jacobian.min_at } else { jacobian.max_at };
+        let worst = if jacobian.orientation == Orientation::Positive { jacobian.min } else { jacobian.max };
+        return Err(PipelineError::Folded {
+            fraction: jacobian.folded_fraction,
+            samples: jacobian.samples_per_axis,
+            worst,
+            at: worst_at,
+        });
+    }
+    // A threshold that is NaN somewhere would leave holes: look for it first.
+    if let Threshold::Expr(_) = design.threshold {
+        let g = crate::tbss::unit_grid(17);
+        for &u in &g {
+            for &v in &g {
+                for &w in &g {
+                    if !design.threshold.at(u, v, w).is_finite() {
+                        return Err(PipelineError::NonFiniteThreshold([u, v, w]));
+                    }
+                }
+            }
+        }
+    }
+    let field = Timed {
+        inner: TpmsField::new(design.tpms, design.periods, &design.threshold, options.resolution),
+        nanos: AtomicU64::new(0),
+    };
+    let t = Instant::now();
+    let param_mesh = extract::extract(&field, options.resolution, &design.structure.levels(), progress)?;
+    let loop_seconds = t.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads().max(1) as f64;
+    let sample = (field.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds);
+    let t = Instant::now();
+    let mesh = param_mesh.map_through(&design.tbss, jacobian.orientation);
+    let map = t.elapsed().as_secs_f64();
+    let check = mesh.check();
+    let volume_solid = check.volume;
+    let volume_tbss = tbss_volume.signed.abs();
+    let valid = design.tpms.valid_range(design.structure);
+    let range = design.threshold.range(33);
+    let report = Report {
+        tpms: design.tpms.name().to_string(),
+        structure: design.structure.name().to_string(),
+        sheet_thickness: match design.structure {
+            Structure::Sheet { thickness } => Some(thickness),
+            _ => None,
+        },
+        cells: design.periods.0,
+        resolution: options.resolution,
+        threshold: design.threshold.describe(),
+        threshold_range: [range.0, range.1],
+        valid_range: [valid.0, valid.1],
+        triangles: mesh.triangles.len(),
+        vertices: mesh.positions.len(),
+        closed: check.closed,
+        porosity: 1.0 - volume_solid / volume_tbss,
+        porosity_parametric: 1.0 - param_mesh.signed_volume(),
+        volume_solid,
+        volume_tbss,
+        jacobian_min: jacobian.min,
+        jacobian_max: jacobian.max,
+        orientation: jacobian.orientation,
+        folded_fraction: jacobian.folded_fraction,
+        folds: jacobian.folds.clone(),
+        seconds: Seconds {
+            tdf: None,
+            sample,
+            extract: loop_seconds - sample,
+            map,
+            write: 0.0,
+            jacobian: jac_seconds,
+            total: start.elapsed().as_secs_f64(),
+        },
+        bytes: Bytes {
+            stl_equivalent: 84 + 50 * mesh.triangles.len() as u64,
+            ..Bytes::default()
+        },
+        storage_saving: None,
+        check,
+    };
+    Ok(Scaffold {
+        param_mesh,
+        mesh,
+        report,
+        jacobian,
+    })
+}
