@@ -1,6 +1,10 @@
 //! Subcommands of the `porospline` binary.
 
+mod args;
+mod check;
+mod generate;
 mod tbss_cmd;
+mod tdf_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -15,6 +19,15 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Generate a scaffold (with no arguments: the embedded default design).
+    Generate(Box<generate::GenerateArgs>),
+    /// Check that a mesh (STL, PLY, OBJ) is closed, manifold and outward oriented.
+    Check(check::CheckArgs),
+    /// Build, modify and inspect threshold distribution fields (TDF files).
+    Tdf {
+        #[command(subcommand)]
+        command: tdf_cmd::TdfCommand,
+    },
     /// Inspect, evaluate and export trivariate B-spline solids.
     Tbss {
         #[command(subcommand)]
@@ -22,14 +35,19 @@ enum Command {
     },
 }
 
-/// Runs the command line and returns the process exit status: 0 on success, 2 on bad input.
+/// Runs the command line and returns the process exit status: 0 on success, 1 when `check`
+/// finds a defective mesh, 2 on bad input.
 pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Tbss { command } => tbss_cmd::run(command),
+        Command::Generate(args) => generate::run(*args).map(|_| true),
+        Command::Check(args) => check::run(args),
+        Command::Tdf { command } => tdf_cmd::run(command).map(|_| true),
+        Command::Tbss { command } => tbss_cmd::run(command).map(|_| true),
     };
     match result {
-        Ok(()) => 0,
+        Ok(true) => 0,
+        Ok(false) => 1,
         Err(e) => {
             eprintln!("error: {e:#}");
             2

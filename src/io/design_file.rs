@@ -200,6 +200,12 @@ impl DesignSpec {
     /// Builds the design, the generation options and the outputs. Fields not set here come
     /// from the TDF file `from`, and then from [`default_spec`] (when `from` is not set).
     pub fn build(&self) -> Result<(Design, GenerateOptions, Outputs), DesignError> {
+        if self.threshold.is_some() && self.tdf.is_some() {
+            return Err(DesignError::Value {
+                field: "threshold",
+                message: "give either a threshold or a TDF method (tdf), not both".into(),
+            });
+        }
         let spec = match &self.from {
             Some(_) => self.clone(),
             None => default_spec().overlay(self),

@@ -1,0 +1,187 @@
+//! `porospline generate`: design -> scaffold, files and report.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use porospline::io::design_file::DesignSpec;
+use porospline::io::mesh_files::write_mesh;
+use porospline::pipeline::{generate, Design, Report};
+use porospline::tdf::design::TdfSpec;
+use porospline::tdf::Threshold;
+
+use super::args::{per_axis, threshold, DesignArgs, TdfArgs};
+
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// A design file (TOML) with any of the options below; flags override it.
+    pub design: Option<PathBuf>,
+    #[command(flatten)]
+    pub design_args: DesignArgs,
+    /// The threshold C: a number or an expression in u, v, w (e.g. 0.3*u-0.2).
+    #[arg(long, value_name = "EXPR", allow_hyphen_values = true)]
+    pub threshold: Option<String>,
+    #[command(flatten)]
+    pub tdf: TdfArgs,
+    /// Grid cells per axis: N or A,B,C (default 100).
+    #[arg(long, value_name = "N")]
+    pub resolution: Option<String>,
+    /// Output mesh: .stl (binary), .ply, .obj or .3mf (default scaffold.stl).
+    #[arg(long, short, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write ASCII STL instead of binary.
+    #[arg(long)]
+    pub ascii: bool,
+    /// Also write the solid in the parameter cube (same vertices, same order).
+    #[arg(long, value_name = "FILE")]
+    pub param_out: Option<PathBuf>,
+    /// Write the report as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Save the design as a TDF file (an expression threshold is fitted to a B-spline first,
+    /// and that spline is what is generated, so the file regenerates the same mesh).
+    #[arg(long, value_name = "FILE.tdf")]
+    pub save_tdf: Option<PathBuf>,
+    /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
+    #[arg(long)]
+    pub strict: bool,
+    /// Print the design file (TOML) these options amount to, and stop.
+    #[arg(long)]
+    pub print_design: bool,
+    /// No progress bar and no report on screen.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl GenerateArgs {
+    fn spec(&self) -> Result<DesignSpec> {
+        let file = match &self.design {
+            Some(p) => DesignSpec::read(p)?,
+            None => DesignSpec::default(),
+        };
+        let mut flags = self.design_args.spec()?;
+        flags.threshold = self.threshold.as_deref().map(threshold);
+        flags.resolution = self.resolution.as_deref().map(|r| per_axis("resolution", r)).transpose()?;
+        flags.out = self.out.clone();
+        flags.ascii = self.ascii.then_some(true);
+        flags.param_out = self.param_out.clone();
+        flags.report = self.report.clone();
+        flags.save_tdf = self.save_tdf.clone();
+        flags.strict = self.strict.then_some(true);
+        flags.tdf = self.tdf.spec()?;
+        Ok(file.overlay(&flags))
+    }
+}
+
+pub fn run(args: GenerateArgs) -> Result<()> {
+    let start = Instant::now();
+    let spec = args.spec()?;
+    if args.print_design {
+        print!("{}", spec.to_toml());
+        return Ok(());
+    }
+    let t = Instant::now();
+    let (mut design, options, outputs) = spec.build()?;
+    let build_seconds = t.elapsed().as_secs_f64();
+    let tdf_seconds = spec.tdf.is_some().then_some(build_seconds);
+    let mut notes = Vec::new();
+    // A TDF file holds a spline: fit an expression first and generate from the fit.
+    if outputs.save_tdf.is_some() {
+        match &design.threshold {
+            Threshold::Spline(_) => {}
+            Threshold::Constant(c) => {
+                design.threshold = constant_spline(*c);
+            }
+            Threshold::Expr(e) => {
+                let fit = TdfSpec {
+                    function: Some(e.text().to_string()),
+                    raw: Some(true),
+                    ..TdfSpec::default()
+                }
+                .build(&design.tbss, design.tpms, design.structure)?;
+                notes.push(format!(
+                    "threshold expression fitted to a 20^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e} on a 50^3 grid); the scaffold uses the fit",
+                    fit.fit.max_error, fit.fit.rms_error
+                ));
+                design.threshold = fit.threshold;
+            }
+        }
+    }
+    let show = !args.quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let b = ProgressBar::new(options.resolution[0] as u64);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} slabs {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let progress = |done: usize, _total: usize| bar.set_position(done as u64);
+    let scaffold = generate(&design, &options, &progress)?;
+    bar.finish_and_clear();
+    let mut report = scaffold.report.clone();
+    report.seconds.tdf = tdf_seconds;
+    let t = Instant::now();
+    report.bytes.mesh = write_mesh(&scaffold.mesh, &outputs.out, outputs.ascii)?;
+    if let Some(p) = &outputs.param_out {
+        report.bytes.param_mesh = Some(write_mesh(&scaffold.param_mesh, p, outputs.ascii)?);
+    }
+    if let Some(p) = &outputs.save_tdf {
+        let file = design.to_tdf_file().context("the threshold is not a B-spline")?;
+        let bytes = file.write(p)?;
+        report.bytes.tdf = Some(bytes);
+        report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
+    }
+    report.seconds.write = t.elapsed().as_secs_f64();
+    report.seconds.total = start.elapsed().as_secs_f64();
+    if let Some(p) = &outputs.report {
+        let json = serde_json::to_string_pretty(&report)?;
+        porospline::io::write_atomic(p, |w| w.write_all(json.as_bytes()))?;
+    }
+    if !args.quiet {
+        print_report(&design, &report, &outputs.out, &notes);
+    }
+    Ok(())
+}
+
+fn constant_spline(c: f64) -> Threshold {
+    let b = porospline::bspline::KnotVector::clamped_uniform(3, 20).expect("valid knots");
+    Threshold::Spline(porospline::bspline::BSplineVolume::new([b.clone(), b.clone(), b], vec![c; 8000]).expect("valid spline"))
+}
+
+fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[String]) {
+    let thick = r.sheet_thickness.map(|t| format!(" (thickness {t})")).unwrap_or_default();
+    println!("design       {} {}{thick}, cells {:?}, grid {:?}", r.tpms, r.structure, r.cells, r.resolution);
+    println!("threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])", r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]);
+    if r.threshold_range[0] < r.valid_range[0] - 1e-9 || r.threshold_range[1] > r.valid_range[1] + 1e-9 {
+        println!("  warning: the threshold leaves the valid range; some cells may be incomplete or pinched");
+    }
+    let d = design.tbss.volume().dims();
+    println!("tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}", d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation);
+    if r.folded_fraction > 0.0 {
+        println!("  folds: {:.3e} of det J samples have the wrong sign, near {}", r.folded_fraction, r.folds.iter().take(4).map(|f| f.near.as_str()).collect::<Vec<_>>().join("; "));
+    }
+    println!(
+        "mesh         {} triangles, {} vertices, closed {}, components {}, Euler {}, degenerate {}",
+        r.triangles, r.vertices, r.closed, r.check.components, r.check.euler_characteristic, r.check.degenerate_triangles
+    );
+    println!("porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})", r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss);
+    let s = &r.seconds;
+    let tdf = s.tdf.map(|t| format!("tdf {t:.3}, ")).unwrap_or_default();
+    println!(
+        "seconds      {tdf}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, write {:.3}, total {:.3}",
+        s.sample, s.extract, s.map, s.jacobian, s.write, s.total
+    );
+    let tdf = r.bytes.tdf.map(|b| format!(", TDF {b} ({:.2}% saved against binary STL)", 100.0 * r.storage_saving.unwrap_or(0.0))).unwrap_or_default();
+    println!("wrote        {} ({} bytes){tdf}", out.display(), r.bytes.mesh);
+    for n in notes {
+        println!("note         {n}");
+    }
+}

@@ -1,0 +1,132 @@
+//! `porospline tdf ...`: build, modify and inspect TDF files.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::{Args, Subcommand};
+
+use porospline::bspline::FitOptions;
+use porospline::io::design_file::{DesignSpec, NumOrExpr};
+use porospline::io::tdf_file::TdfFile;
+use porospline::pipeline::Design;
+use porospline::tdf::design::{modify, Modification};
+use porospline::tdf::Threshold;
+
+use super::args::{threshold, DesignArgs, TdfArgs};
+
+#[derive(Debug, Subcommand)]
+pub enum TdfCommand {
+    /// Build a TDF by one of the paper's methods and write a .tdf design file.
+    Build(BuildArgs),
+    /// Edit a TDF locally (local LSPIA) and write a new .tdf file.
+    Modify(ModifyArgs),
+    /// Types, sizes, value range and valid range check of a .tdf file.
+    Info {
+        /// The .tdf file.
+        file: PathBuf,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct BuildArgs {
+    #[command(flatten)]
+    design: DesignArgs,
+    #[command(flatten)]
+    tdf: TdfArgs,
+    /// The output .tdf file.
+    #[arg(long, short)]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ModifyArgs {
+    /// The .tdf file to edit.
+    file: PathBuf,
+    /// The region: a box u0,u1,v0,v1,w0,w1 of parameter space.
+    #[arg(long = "box", value_name = "U0,U1,V0,V1,W0,W1")]
+    region_box: Option<String>,
+    /// Or a condition in u, v, w, e.g. "u < 0.3 && w > 0.5".
+    #[arg(long, value_name = "COND")]
+    region: Option<String>,
+    /// The new threshold there: a number or an expression in u, v, w and c (current value).
+    #[arg(long, value_name = "EXPR", allow_hyphen_values = true)]
+    value: String,
+    /// TDF grid vertices per axis whose values are edited (default 50).
+    #[arg(long, default_value_t = 50)]
+    grid: usize,
+    /// The output .tdf file.
+    #[arg(long, short)]
+    out: PathBuf,
+}
+
+pub fn run(cmd: TdfCommand) -> Result<()> {
+    match cmd {
+        TdfCommand::Build(a) => {
+            let Some(tdf) = a.tdf.spec()? else {
+                bail!("give a method: --tdf-function, --tdf-layers or --tdf-fill");
+            };
+            let spec = DesignSpec { tdf: Some(tdf), ..a.design.spec()? };
+            let (design, _, _) = spec.build()?;
+            let file = design.to_tdf_file().expect("a built TDF is a spline");
+            let bytes = file.write(&a.out)?;
+            eprintln!("wrote {} ({bytes} bytes)", a.out.display());
+            info(&a.out, &file)
+        }
+        TdfCommand::Modify(a) => {
+            let mut file = TdfFile::read(&a.file)?;
+            let region_box = match &a.region_box {
+                None => None,
+                Some(b) => {
+                    let v: Vec<f64> = b.split(',').map(|x| x.trim().parse::<f64>()).collect::<std::result::Result<_, _>>()
+                        .map_err(|_| anyhow::anyhow!("--box: '{b}' is not six numbers"))?;
+                    if v.len() != 6 {
+                        bail!("--box: '{b}' is not six numbers u0,u1,v0,v1,w0,w1");
+                    }
+                    Some([v[0], v[1], v[2], v[3], v[4], v[5]])
+                }
+            };
+            let value = match threshold(&a.value) {
+                NumOrExpr::Num(x) => NumOrExpr::Num(x),
+                e => e,
+            };
+            let m = Modification { region_box, region: a.region.clone(), value };
+            let g = porospline::tbss::unit_grid(a.grid.max(2));
+            let params = [g.clone(), g.clone(), g];
+            let (count, rep) = modify(&mut file.tdf, &params, &m, FitOptions { tolerance: 1e-8, max_iterations: 500 })?;
+            let bytes = file.write(&a.out)?;
+            eprintln!(
+                "modified {count} grid vertices: local LSPIA {} iterations, max error {:.3e}, rms {:.3e}; wrote {} ({bytes} bytes)",
+                rep.iterations, rep.max_error, rep.rms_error, a.out.display()
+            );
+            Ok(())
+        }
+        TdfCommand::Info { file } => {
+            let f = TdfFile::read(&file)?;
+            info(&file, &f)
+        }
+    }
+}
+
+fn info(path: &std::path::Path, f: &TdfFile) -> Result<()> {
+    let design = Design::from_tdf_file(f)?;
+    let conv = if f.table1_conventions { "Table 1 (porospline)" } else { "the authors' code" };
+    println!("file           {}", path.display());
+    println!("conventions    {conv}");
+    println!("TPMS           {} (code {})", design.tpms.name(), f.tpms_code);
+    println!("structure      {} (code {})", design.structure.name(), f.structure_code);
+    if let porospline::tpms::Structure::Sheet { thickness } = design.structure {
+        println!("sheet          thickness {thickness}");
+    }
+    println!("cells          {:?}", f.periods);
+    let d = f.tdf.dims();
+    println!("TDF            degrees {:?}, {}x{}x{} control values", f.tdf.degrees(), d[0], d[1], d[2]);
+    let (lo, hi) = Threshold::Spline(f.tdf.clone()).range(0);
+    let (vlo, vhi) = design.tpms.valid_range(design.structure);
+    let ok = lo >= vlo - 1e-9 && hi <= vhi + 1e-9;
+    println!("TDF values     [{lo}, {hi}] (valid [{vlo}, {vhi}]: {})", if ok { "inside" } else { "OUTSIDE" });
+    let t = f.tbss.volume().dims();
+    println!("TBSS           degrees {:?}, {}x{}x{} control points", f.tbss.volume().degrees(), t[0], t[1], t[2]);
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    println!("file size      {size} bytes");
+    Ok(())
+}
