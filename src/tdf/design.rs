@@ -88,6 +88,8 @@ pub struct TdfBuild {
     pub fit: FitReport,
     /// The Laplace solve, for the filling method.
     pub laplace: Option<LaplaceReport>,
+    /// Control values clamped into the valid range after the fit (see [`TdfSpec::build`]).
+    pub clamped: usize,
     /// Local modification reports, one per modification.
     pub modifications: Vec<(usize, FitReport)>,
     /// Wall-clock seconds for the whole construction.
@@ -175,13 +177,18 @@ impl TdfSpec {
         Ok((g, Some(rep)))
     }
 
-    /// Builds the TDF for a TBSS, TPMS type and structure.
+    /// Builds the TDF for a TBSS, TPMS type and structure: grid values by the method, the range
+    /// map, the fit, then the local modifications. When the values are mapped onto the valid
+    /// range (the default), control values the fit pushed outside it are clamped back, so the
+    /// TDF stays valid everywhere; the reported errors are those of the clamped spline.
     pub fn build(&self, tbss: &Tbss, tpms: TpmsKind, structure: Structure) -> Result<TdfBuild, DesignError> {
         let start = Instant::now();
         let (mut grid, laplace) = self.grid_values(tbss)?;
         if let Some(i) = grid.values.iter().position(|v| !v.is_finite()) {
             return Err(value_err("tdf", format!("the method gives a non-finite value at grid vertex {i}")));
         }
+        // Mapped onto the valid range, the fit is clamped into it too (below).
+        let clamp_to = (!self.raw.unwrap_or(false) && self.range.is_none()).then(|| tpms.valid_range(structure));
         if !self.raw.unwrap_or(false) {
             let (lo, hi) = match self.range {
                 Some(r) => (r[0], r[1]),
@@ -215,6 +222,23 @@ impl TdfSpec {
             other => return Err(value_err("tdf.fit", format!("'{other}' is not lspia or direct"))),
         }
         .map_err(|e| value_err("tdf", e.to_string()))?;
+        // A least-squares fit overshoots near kinks of the data; clamping the control values
+        // keeps the spline inside the valid range (a B-spline lies in its control values' hull).
+        let mut clamped = 0;
+        if let Some((lo, hi)) = clamp_to {
+            for c in spline.control_mut() {
+                if *c < lo || *c > hi {
+                    *c = c.clamp(lo, hi);
+                    clamped += 1;
+                }
+            }
+        }
+        let fit = if clamped > 0 {
+            let (rms, max) = crate::bspline::fit::grid_residual(&spline, &grid);
+            FitReport { rms_error: rms, max_error: max, ..fit }
+        } else {
+            fit
+        };
         let mut modifications = Vec::new();
         for m in &self.modify {
             modifications.push(modify(&mut spline, &grid.params, m, options)?);
@@ -224,6 +248,7 @@ impl TdfSpec {
             grid,
             fit,
             laplace,
+            clamped,
             modifications,
             seconds: start.elapsed().as_secs_f64(),
         })

@@ -1,0 +1,2 @@
+//! End-to-end tests, linked as one binary (see `suite/`).
+mod suite;
