@@ -155,8 +155,14 @@ mod test {
         assert_eq!(e.eval(&[1.0, 2.0, 3.0]), 3.0 - 2.0 + 20.0);
         let f = Expr::parse("abs(u-v) + abs(v-w) + abs(u-w)", &["u", "v", "w"]).unwrap();
         assert!((f.eval(&[0.1, 0.5, 0.2]) - 0.8).abs() < 1e-12);
-        assert!(matches!(Expr::parse("x + u", &["u", "v", "w"]), Err(ExprError::UnknownVariable { .. })));
-        assert!(matches!(Expr::parse("u +* )", &["u"]), Err(ExprError::Parse { .. })));
+        assert!(matches!(
+            Expr::parse("x + u", &["u", "v", "w"]),
+            Err(ExprError::UnknownVariable { .. })
+        ));
+        assert!(matches!(
+            Expr::parse("u +* )", &["u"]),
+            Err(ExprError::Parse { .. })
+        ));
         assert!(Expr::parse("0.25", &["u"]).unwrap().is_constant());
     }
 

@@ -7,6 +7,9 @@
 //! The modules follow the pipeline:
 //! - [`bspline`]: knot vectors, basis functions, [`bspline::BSplineVolume`] and fitting (LSPIA).
 //! - [`tbss`]: the solid: Jacobian, orientation and folds, volume, built-in solids.
+// Numeric kernels index several arrays with one loop variable; iterators would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bspline;
 pub mod expr;
 pub mod extract;

@@ -72,18 +72,25 @@ impl Design {
             (2, _) => TpmsKind::D,
             (3, _) => TpmsKind::Iwp,
             (4, true) => TpmsKind::GAuthors,
-            (m, _) => return Err(PipelineError::BadCode(format!("TPMS type {m} is not 0 (P), 1 (G), 2 (D) or 3 (I-WP)"))),
+            (m, _) => {
+                return Err(PipelineError::BadCode(format!(
+                    "TPMS type {m} is not 0 (P), 1 (G), 2 (D) or 3 (I-WP)"
+                )))
+            }
         };
         let mut n = f.structure_code;
         if !(0..=2).contains(&n) {
-            return Err(PipelineError::BadCode(format!("structure type {n} is not 0 (rod), 1 (pore) or 2 (sheet)")));
+            return Err(PipelineError::BadCode(format!(
+                "structure type {n} is not 0 (rod), 1 (pore) or 2 (sheet)"
+            )));
         }
         if tpms == TpmsKind::Iwp && !f.table1_conventions && n < 2 {
             // The authors' code swaps pore and rod for I-WP.
             n = 1 - n;
         }
         let thickness = f.sheet_thickness.unwrap_or(DEFAULT_SHEET_THICKNESS);
-        let structure = Structure::parse(TDF_STRUCTURE_CODES[n as usize], thickness).map_err(|e| PipelineError::BadCode(e.to_string()))?;
+        let structure = Structure::parse(TDF_STRUCTURE_CODES[n as usize], thickness)
+            .map_err(|e| PipelineError::BadCode(e.to_string()))?;
         Ok(Design {
             tbss: f.tbss.clone(),
             tpms,
@@ -116,7 +123,9 @@ impl Design {
             structure_code = 1 - structure_code;
         }
         let sheet_thickness = match self.structure {
-            Structure::Sheet { thickness } if thickness != DEFAULT_SHEET_THICKNESS => Some(thickness),
+            Structure::Sheet { thickness } if thickness != DEFAULT_SHEET_THICKNESS => {
+                Some(thickness)
+            }
             _ => None,
         };
         Some(TdfFile {
@@ -270,14 +279,24 @@ impl FieldSource for Timed<'_> {
                 *x = -1e300;
             }
         }
-        self.nanos.fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        self.nanos
+            .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
     }
 }
 
 /// Generates the scaffold of `design`. `progress` gets (slabs done, slabs in all).
-pub fn generate(design: &Design, options: &GenerateOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Scaffold> {
+pub fn generate(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Scaffold> {
     let start = Instant::now();
-    if design.periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
+    if design
+        .periods
+        .0
+        .iter()
+        .any(|&p| !(p.is_finite() && p > 0.0))
+    {
         return Err(PipelineError::BadPeriods(design.periods.0));
     }
     let t = Instant::now();
@@ -285,8 +304,16 @@ pub fn generate(design: &Design, options: &GenerateOptions, progress: &(dyn Fn(u
     let tbss_volume = design.tbss.volume_report();
     let jac_seconds = t.elapsed().as_secs_f64();
     if options.strict && jacobian.folded_fraction > 0.0 {
-        let worst_at = if jacobian.orientation == Orientation::Positive { jacobian.min_at } else { jacobian.max_at };
-        let worst = if jacobian.orientation == Orientation::Positive { jacobian.min } else { jacobian.max };
+        let worst_at = if jacobian.orientation == Orientation::Positive {
+            jacobian.min_at
+        } else {
+            jacobian.max_at
+        };
+        let worst = if jacobian.orientation == Orientation::Positive {
+            jacobian.min
+        } else {
+            jacobian.max
+        };
         return Err(PipelineError::Folded {
             fraction: jacobian.folded_fraction,
             samples: jacobian.samples_per_axis,
@@ -308,11 +335,21 @@ pub fn generate(design: &Design, options: &GenerateOptions, progress: &(dyn Fn(u
         }
     }
     let field = Timed {
-        inner: TpmsField::new(design.tpms, design.periods, &design.threshold, options.resolution),
+        inner: TpmsField::new(
+            design.tpms,
+            design.periods,
+            &design.threshold,
+            options.resolution,
+        ),
         nanos: AtomicU64::new(0),
     };
     let t = Instant::now();
-    let param_mesh = extract::extract(&field, options.resolution, &design.structure.levels(), progress)?;
+    let param_mesh = extract::extract(
+        &field,
+        options.resolution,
+        &design.structure.levels(),
+        progress,
+    )?;
     let loop_seconds = t.elapsed().as_secs_f64();
     let threads = rayon::current_num_threads().max(1) as f64;
     let sample = (field.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds);

@@ -62,7 +62,13 @@ impl AxisTrig {
 
 impl TpmsKind {
     /// All types, in listing order.
-    pub const ALL: [TpmsKind; 5] = [TpmsKind::P, TpmsKind::D, TpmsKind::G, TpmsKind::Iwp, TpmsKind::GAuthors];
+    pub const ALL: [TpmsKind; 5] = [
+        TpmsKind::P,
+        TpmsKind::D,
+        TpmsKind::G,
+        TpmsKind::Iwp,
+        TpmsKind::GAuthors,
+    ];
 
     /// The short name used on the command line.
     pub fn name(self) -> &'static str {
@@ -109,7 +115,9 @@ impl TpmsKind {
     pub fn valid_range(self, structure: Structure) -> (f64, f64) {
         let sheet = matches!(structure, Structure::Sheet { .. });
         match (self, sheet) {
-            (TpmsKind::P, false) | (TpmsKind::G, false) | (TpmsKind::GAuthors, false) => (-0.8, 0.8),
+            (TpmsKind::P, false) | (TpmsKind::G, false) | (TpmsKind::GAuthors, false) => {
+                (-0.8, 0.8)
+            }
             (TpmsKind::P, true) | (TpmsKind::G, true) | (TpmsKind::GAuthors, true) => (-0.6, 0.8),
             (TpmsKind::D, false) => (-0.6, 0.6),
             (TpmsKind::D, true) => (-0.4, 0.6),
@@ -191,7 +199,11 @@ impl PeriodCoefficients {
     /// The angles (X, Y, Z) = 2 pi (wu u, wv v, ww w).
     #[inline]
     pub fn angles(&self, u: f64, v: f64, w: f64) -> [f64; 3] {
-        [TAU * self.0[0] * u, TAU * self.0[1] * v, TAU * self.0[2] * w]
+        [
+            TAU * self.0[0] * u,
+            TAU * self.0[1] * v,
+            TAU * self.0[2] * w,
+        ]
     }
 }
 
@@ -202,12 +214,20 @@ mod test {
     #[test]
     fn trig_form_matches_direct_formulas() {
         for &(x, y, z) in &[(0.3, 1.1, -2.0), (4.0, 0.0, 2.5)] {
-            let (cx, cy, cz, sx, sy, sz) = (f64::cos(x), f64::cos(y), f64::cos(z), f64::sin(x), f64::sin(y), f64::sin(z));
+            let (cx, cy, cz, sx, sy, sz) = (
+                f64::cos(x),
+                f64::cos(y),
+                f64::cos(z),
+                f64::sin(x),
+                f64::sin(y),
+                f64::sin(z),
+            );
             assert!((TpmsKind::P.psi(x, y, z) - (cx + cy + cz)).abs() < 1e-14);
             assert!((TpmsKind::D.psi(x, y, z) - (cx * cy * cz - sx * sy * sz)).abs() < 1e-14);
             assert!((TpmsKind::G.psi(x, y, z) - (sx * cy + sy * cz + sz * cx)).abs() < 1e-14);
             assert!((TpmsKind::GAuthors.psi(x, y, z) - TpmsKind::G.psi(y, x, z)).abs() < 1e-14);
-            let iwp = 2.0 * (cx * cy + cy * cz + cz * cx) - ((2.0 * x).cos() + (2.0 * y).cos() + (2.0 * z).cos());
+            let iwp = 2.0 * (cx * cy + cy * cz + cz * cx)
+                - ((2.0 * x).cos() + (2.0 * y).cos() + (2.0 * z).cos());
             assert!((TpmsKind::Iwp.psi(x, y, z) - iwp).abs() < 1e-13);
         }
     }
@@ -219,6 +239,9 @@ mod test {
         }
         assert!(TpmsKind::parse("q").is_err());
         assert!(Structure::parse("sheet", 0.0).is_err());
-        assert_eq!(Structure::parse("Sheet", 0.2).unwrap(), Structure::Sheet { thickness: 0.2 });
+        assert_eq!(
+            Structure::parse("Sheet", 0.2).unwrap(),
+            Structure::Sheet { thickness: 0.2 }
+        );
     }
 }

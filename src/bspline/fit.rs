@@ -21,7 +21,11 @@ pub struct GridData<T> {
 impl<T: ControlValue> GridData<T> {
     /// The grid size along each axis.
     pub fn dims(&self) -> [usize; 3] {
-        [self.params[0].len(), self.params[1].len(), self.params[2].len()]
+        [
+            self.params[0].len(),
+            self.params[1].len(),
+            self.params[2].len(),
+        ]
     }
 
     /// Trilinear interpolation of the grid values at (u, v, w), clamped to the grid.
@@ -50,9 +54,21 @@ impl<T: ControlValue> GridData<T> {
         for da in 0..=su {
             for db in 0..=sv {
                 for dc in 0..=sw {
-                    let wa = if da == 1 { t[0] } else { 1.0 - t[0] * su as f64 };
-                    let wb = if db == 1 { t[1] } else { 1.0 - t[1] * sv as f64 };
-                    let wc = if dc == 1 { t[2] } else { 1.0 - t[2] * sw as f64 };
+                    let wa = if da == 1 {
+                        t[0]
+                    } else {
+                        1.0 - t[0] * su as f64
+                    };
+                    let wb = if db == 1 {
+                        t[1]
+                    } else {
+                        1.0 - t[1] * sv as f64
+                    };
+                    let wc = if dc == 1 {
+                        t[2]
+                    } else {
+                        1.0 - t[2] * sw as f64
+                    };
                     acc += at(idx[0] + da, idx[1] + db, idx[2] + dc) * (wa * wb * wc);
                 }
             }
@@ -61,7 +77,7 @@ impl<T: ControlValue> GridData<T> {
     }
 }
 
-/// When to stop LSPIA.
+/// When to stop LSPIA (plain or accelerated).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitOptions {
     /// Stop when the RMS residual changes by less than this fraction between two iterations.
@@ -136,7 +152,11 @@ pub fn lspia<T: ControlValue>(
     options: FitOptions,
 ) -> Result<(BSplineVolume<T>, FitReport)> {
     check_data(data)?;
-    let [gu, gv, gw] = [bases[0].greville(), bases[1].greville(), bases[2].greville()];
+    let [gu, gv, gw] = [
+        bases[0].greville(),
+        bases[1].greville(),
+        bases[2].greville(),
+    ];
     let mut init = Vec::with_capacity(gu.len() * gv.len() * gw.len());
     for &x in &gu {
         for &y in &gv {
@@ -148,6 +168,115 @@ pub fn lspia<T: ControlValue>(
     let mut vol = BSplineVolume::new(bases, init)?;
     let report = lspia_refine(&mut vol, data, options);
     Ok((vol, report))
+}
+
+/// LSPIA accelerated by conjugate gradients: the same weights `1 / sum_a N_i(t_a)` serve as a
+/// diagonal preconditioner of the normal equations, and conjugate directions replace LSPIA's
+/// plain steps. Same start, same limit (the least-squares fit), far fewer iterations; each
+/// iteration costs one evaluation and one weighted sum, as in LSPIA.
+pub fn lspia_cg<T: ControlValue>(
+    bases: [KnotVector; 3],
+    data: &GridData<T>,
+    options: FitOptions,
+) -> Result<(BSplineVolume<T>, FitReport)> {
+    let (mut vol, _) = lspia(
+        bases,
+        data,
+        FitOptions {
+            tolerance: 0.0,
+            max_iterations: 0,
+        },
+    )?;
+    let tables = vol.grid_tables(&data.params[0], &data.params[1], &data.params[2], [0, 0, 0]);
+    let dims = vol.dims();
+    let [nu, nv, nw] = dims;
+    let sums = [
+        column_sums(&tables.u, dims[0]),
+        column_sums(&tables.v, dims[1]),
+        column_sums(&tables.w, dims[2]),
+    ];
+    let weight = |i: usize| {
+        let (a, b, c) = (i / (nv * nw), i / nw % nv, i % nw);
+        let den = sums[0][a] * sums[1][b] * sums[2][c];
+        if den > 0.0 {
+            1.0 / den
+        } else {
+            0.0
+        }
+    };
+    let weights: Vec<f64> = (0..nu * nv * nw).map(weight).collect();
+    let mut fitted = vec![T::default(); data.values.len()];
+    vol.eval_grid_into(&tables, [0, 0, 0], &mut fitted);
+    // Data residual d = b - A x, gradient r = A^T d, preconditioned z = W r.
+    let mut d: Vec<T> = data
+        .values
+        .iter()
+        .zip(&fitted)
+        .map(|(&b, &f)| b - f)
+        .collect();
+    let mut r = adjoint(&tables, dims, data.dims(), &d);
+    let mut z: Vec<T> = r.iter().zip(&weights).map(|(&x, &w)| x * w).collect();
+    let mut p = z.clone();
+    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a.dot(*b)).sum();
+    let stats = |d: &[T]| {
+        let (s, m) = d.iter().fold((0.0f64, 0.0f64), |(s, m), x| {
+            let e = x.norm();
+            (s + e * e, m.max(e))
+        });
+        ((s / d.len() as f64).sqrt(), m)
+    };
+    let (mut rms, mut max) = stats(&d);
+    let mut iterations = 0;
+    let mut converged = rms <= 1e-15;
+    let mut dir = vol.clone();
+    let mut ap = vec![T::default(); data.values.len()];
+    while !converged && iterations < options.max_iterations {
+        dir.control_mut().copy_from_slice(&p);
+        dir.eval_grid_into(&tables, [0, 0, 0], &mut ap);
+        let q = adjoint(&tables, dims, data.dims(), &ap);
+        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a.dot(*b)).sum();
+        if pq <= 0.0 || !pq.is_finite() {
+            converged = true;
+            break;
+        }
+        let alpha = rz / pq;
+        for (x, &pi) in vol.control_mut().iter_mut().zip(&p) {
+            *x += pi * alpha;
+        }
+        d.par_iter_mut()
+            .zip(ap.par_iter())
+            .for_each(|(x, &a)| *x = *x - a * alpha);
+        for (ri, &qi) in r.iter_mut().zip(&q) {
+            *ri = *ri - qi * alpha;
+        }
+        for ((zi, &ri), &w) in z.iter_mut().zip(&r).zip(&weights) {
+            *zi = ri * w;
+        }
+        let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a.dot(*b)).sum();
+        let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
+        rz = rz_new;
+        for (pi, &zi) in p.iter_mut().zip(&z) {
+            *pi = zi + *pi * beta;
+        }
+        iterations += 1;
+        let previous = rms;
+        (rms, max) = stats(&d);
+        converged = rms <= 1e-15 || (previous - rms).abs() <= options.tolerance * previous;
+    }
+    // Report the residual of the returned spline itself (the running one drifts by rounding).
+    let (rms, max) = {
+        let _ = (rms, max);
+        grid_residual(&vol, data)
+    };
+    Ok((
+        vol,
+        FitReport {
+            iterations,
+            rms_error: rms,
+            max_error: max,
+            converged,
+        },
+    ))
 }
 
 /// Runs LSPIA iterations on an existing spline (all control values move).
@@ -174,7 +303,8 @@ pub fn lspia_refine<T: ControlValue>(
             .zip(data.values.par_iter().zip(fitted.par_iter()))
             .for_each(|(r, (&t, &f))| *r = t - f);
         let (rms, max) = residual_stats(&data.values, &fitted);
-        let converged = rms <= 1e-15 || (previous.is_finite() && (previous - rms).abs() <= options.tolerance * previous);
+        let converged = rms <= 1e-15
+            || (previous.is_finite() && (previous - rms).abs() <= options.tolerance * previous);
         if converged || iterations >= options.max_iterations {
             return FitReport {
                 iterations,
@@ -226,40 +356,44 @@ fn adjoint<T: ControlValue>(
     let [da, db, dc] = data;
     // Contract w and v for each data plane a: tmp[a][j][k].
     let mut tmp = vec![T::default(); da * nv * nw];
-    tmp.par_chunks_mut(nv * nw).enumerate().for_each(|(a, plane)| {
-        let mut line = vec![T::default(); nw];
-        for b in 0..db {
-            line.iter_mut().for_each(|x| *x = T::default());
-            let row = &d[(a * db + b) * dc..(a * db + b + 1) * dc];
-            for (c, &val) in row.iter().enumerate() {
-                let f = t.w.first[c];
-                for (r, &n) in t.w.values(0, c).iter().enumerate() {
-                    line[f + r] += val * n;
+    tmp.par_chunks_mut(nv * nw)
+        .enumerate()
+        .for_each(|(a, plane)| {
+            let mut line = vec![T::default(); nw];
+            for b in 0..db {
+                line.iter_mut().for_each(|x| *x = T::default());
+                let row = &d[(a * db + b) * dc..(a * db + b + 1) * dc];
+                for (c, &val) in row.iter().enumerate() {
+                    let f = t.w.first[c];
+                    for (r, &n) in t.w.values(0, c).iter().enumerate() {
+                        line[f + r] += val * n;
+                    }
+                }
+                let f = t.v.first[b];
+                for (r, &n) in t.v.values(0, b).iter().enumerate() {
+                    let dst = &mut plane[(f + r) * nw..(f + r + 1) * nw];
+                    for (x, &l) in dst.iter_mut().zip(&line) {
+                        *x += l * n;
+                    }
                 }
             }
-            let f = t.v.first[b];
-            for (r, &n) in t.v.values(0, b).iter().enumerate() {
-                let dst = &mut plane[(f + r) * nw..(f + r + 1) * nw];
-                for (x, &l) in dst.iter_mut().zip(&line) {
-                    *x += l * n;
-                }
-            }
-        }
-    });
+        });
     let mut out = vec![T::default(); nu * nv * nw];
-    out.par_chunks_mut(nv * nw).enumerate().for_each(|(i, dst)| {
-        for a in 0..da {
-            let f = t.u.first[a];
-            if i < f || i > f + t.u.width - 1 {
-                continue;
+    out.par_chunks_mut(nv * nw)
+        .enumerate()
+        .for_each(|(i, dst)| {
+            for a in 0..da {
+                let f = t.u.first[a];
+                if i < f || i > f + t.u.width - 1 {
+                    continue;
+                }
+                let n = t.u.values(0, a)[i - f];
+                let src = &tmp[a * nv * nw..(a + 1) * nv * nw];
+                for (x, &s) in dst.iter_mut().zip(src) {
+                    *x += s * n;
+                }
             }
-            let n = t.u.values(0, a)[i - f];
-            let src = &tmp[a * nv * nw..(a + 1) * nv * nw];
-            for (x, &s) in dst.iter_mut().zip(src) {
-                *x += s * n;
-            }
-        }
-    });
+        });
     out
 }
 
@@ -337,7 +471,8 @@ pub fn lspia_local<T: ControlValue>(
             max = max.max(e);
         }
         let rms = (sum / points.len() as f64).sqrt();
-        let converged = rms <= 1e-15 || (previous.is_finite() && (previous - rms).abs() <= options.tolerance * previous);
+        let converged = rms <= 1e-15
+            || (previous.is_finite() && (previous - rms).abs() <= options.tolerance * previous);
         if converged || iterations >= options.max_iterations {
             return Ok(FitReport {
                 iterations,
@@ -363,7 +498,10 @@ pub fn lspia_local<T: ControlValue>(
 
 /// Direct least-squares fit on a tensor grid, solved exactly as three one-dimensional problems
 /// (the normal matrix of a tensor grid is the Kronecker product of the axes' normal matrices).
-pub fn least_squares<T: ControlValue>(bases: [KnotVector; 3], data: &GridData<T>) -> Result<(BSplineVolume<T>, FitReport)> {
+pub fn least_squares<T: ControlValue>(
+    bases: [KnotVector; 3],
+    data: &GridData<T>,
+) -> Result<(BSplineVolume<T>, FitReport)> {
     check_data(data)?;
     let dims = [bases[0].n_basis(), bases[1].n_basis(), bases[2].n_basis()];
     let [da, db, dc] = data.dims();
@@ -525,15 +663,33 @@ mod test {
         let (vol, rep) = least_squares(cubic(6), &d).unwrap();
         assert!(rep.max_error < 1e-11, "{rep:?}");
         assert!((vol.eval(0.3, 0.6, 0.9) - (0.09 * 0.6 - 0.5 * 0.729 + 0.162)).abs() < 1e-11);
-        let (_, rep) = lspia(cubic(6), &d, FitOptions { tolerance: 1e-12, max_iterations: 5000 }).unwrap();
+        let (_, rep) = lspia(
+            cubic(6),
+            &d,
+            FitOptions {
+                tolerance: 1e-12,
+                max_iterations: 5000,
+            },
+        )
+        .unwrap();
         assert!(rep.max_error < 1e-5, "{rep:?}");
     }
 
     #[test]
     fn lspia_converges_to_direct_least_squares() {
-        let d = data(11, |u, v, w| (6.0 * u).sin() * (4.0 * v).cos() + (w - 0.5).abs());
+        let d = data(11, |u, v, w| {
+            (6.0 * u).sin() * (4.0 * v).cos() + (w - 0.5).abs()
+        });
         let (direct, drep) = least_squares(cubic(5), &d).unwrap();
-        let (iter, rep) = lspia(cubic(5), &d, FitOptions { tolerance: 1e-14, max_iterations: 20000 }).unwrap();
+        let (iter, rep) = lspia(
+            cubic(5),
+            &d,
+            FitOptions {
+                tolerance: 1e-14,
+                max_iterations: 20000,
+            },
+        )
+        .unwrap();
         assert!(rep.rms_error >= drep.rms_error - 1e-12);
         assert!((rep.rms_error - drep.rms_error).abs() < 1e-6 * drep.rms_error.max(1e-3));
         let diff = direct
@@ -546,12 +702,50 @@ mod test {
     }
 
     #[test]
+    fn accelerated_lspia_reaches_the_same_fit_in_fewer_iterations() {
+        let d = data(11, |u, v, w| {
+            (6.0 * u).sin() * (4.0 * v).cos() + (w - 0.5).abs()
+        });
+        let (direct, drep) = least_squares(cubic(5), &d).unwrap();
+        let (cg, rep) = lspia_cg(
+            cubic(5),
+            &d,
+            FitOptions {
+                tolerance: 1e-12,
+                max_iterations: 500,
+            },
+        )
+        .unwrap();
+        assert!(rep.iterations < 200, "{rep:?}");
+        assert!(
+            (rep.rms_error - drep.rms_error).abs() < 1e-9 * drep.rms_error.max(1e-3),
+            "{rep:?} vs {drep:?}"
+        );
+        let diff = direct
+            .control()
+            .iter()
+            .zip(cg.control())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(diff < 1e-6, "{diff}");
+    }
+
+    #[test]
     fn local_lspia_moves_only_the_support() {
         let d = data(15, |u, v, w| u + v * w);
         let (mut vol, _) = lspia(cubic(8), &d, FitOptions::default()).unwrap();
         let before = vol.clone();
         let pts = vec![[0.1, 0.1, 0.1], [0.15, 0.12, 0.1]];
-        let rep = lspia_local(&mut vol, &pts, &[2.0, 2.0], FitOptions { tolerance: 1e-12, max_iterations: 1000 }).unwrap();
+        let rep = lspia_local(
+            &mut vol,
+            &pts,
+            &[2.0, 2.0],
+            FitOptions {
+                tolerance: 1e-12,
+                max_iterations: 1000,
+            },
+        )
+        .unwrap();
         assert!(rep.max_error < 1e-6, "{rep:?}");
         let [_, nv, nw] = vol.dims();
         let mut changed = 0;

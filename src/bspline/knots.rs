@@ -16,6 +16,8 @@ pub const MAX_DEGREE: usize = 7;
 pub struct KnotVector {
     degree: usize,
     knots: Vec<f64>,
+    /// Spans per unit parameter: the first guess of `find_span`, exact for uniform knots.
+    spans_per_unit: f64,
 }
 
 impl KnotVector {
@@ -48,7 +50,9 @@ impl KnotVector {
         let tol = 1e-9 * (last - first).abs().max(1.0);
         let n = knots.len();
         let clamped_start = knots[..=degree].iter().all(|k| (k - first).abs() <= tol);
-        let clamped_end = knots[n - degree - 1..].iter().all(|k| (k - last).abs() <= tol);
+        let clamped_end = knots[n - degree - 1..]
+            .iter()
+            .all(|k| (k - last).abs() <= tol);
         if !clamped_start || !clamped_end {
             return Err(BSplineError::NotClamped { degree });
         }
@@ -75,7 +79,13 @@ impl KnotVector {
         for k in knots[n - degree - 1..].iter_mut() {
             *k = last;
         }
-        Ok(Self { degree, knots })
+        let nb = knots.len() - degree - 1;
+        let spans_per_unit = (nb - degree) as f64 / (last - first);
+        Ok(Self {
+            degree,
+            knots,
+            spans_per_unit,
+        })
     }
 
     /// Builds the validated knot vector for `n_basis` functions of degree `degree` and checks its
@@ -162,6 +172,22 @@ impl KnotVector {
         }
         if u <= k[p] {
             return p;
+        }
+        // Guess from a uniform spacing, then step to the right span; exact in one step for
+        // (nearly) uniform knots, binary search otherwise.
+        let guess = p + ((u - k[p]) * self.spans_per_unit) as usize;
+        let mut i = guess.min(n - 1);
+        for _ in 0..2 {
+            if u < k[i] {
+                i -= 1;
+            } else if u >= k[i + 1] {
+                i += 1;
+            } else {
+                return i;
+            }
+        }
+        if k[i] <= u && u < k[i + 1] {
+            return i;
         }
         // Binary search on k[p..=n] for the span.
         let mut lo = p;
@@ -388,6 +414,15 @@ mod test {
     }
 
     proptest! {
+        #[test]
+        fn span_search_matches_a_linear_scan(u in 0.0f64..1.0, a in 0.01f64..0.3, b in 0.31f64..0.32, c in 0.33f64..0.99) {
+            let k = KnotVector::new(2, vec![0., 0., 0., a, b, b, c, 1., 1., 1.]).unwrap();
+            let s = k.find_span(u);
+            let knots = k.knots();
+            let expected = (2..k.n_basis()).rev().find(|&i| knots[i] <= u && u < knots[i + 1]).unwrap();
+            prop_assert_eq!(s, expected);
+        }
+
         #[test]
         fn partition_of_unity_and_nonnegative(u in 0.0f64..=1.0) {
             let k = kv();

@@ -5,7 +5,9 @@ pub mod fit;
 pub mod knots;
 pub mod volume;
 
-pub use fit::{least_squares, lspia, lspia_local, lspia_refine, FitOptions, FitReport, GridData};
+pub use fit::{
+    least_squares, lspia, lspia_cg, lspia_local, lspia_refine, FitOptions, FitReport, GridData,
+};
 pub use knots::{BasisTable, KnotVector, MAX_DEGREE};
 pub use volume::{BSplineVolume, ControlValue, Derivatives, GridTables};
 

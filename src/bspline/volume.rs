@@ -28,6 +28,8 @@ pub trait ControlValue:
     fn norm(self) -> f64;
     /// True when every component is finite.
     fn is_finite(self) -> bool;
+    /// The Euclidean inner product.
+    fn dot(self, other: Self) -> f64;
 }
 
 impl ControlValue for f64 {
@@ -39,6 +41,10 @@ impl ControlValue for f64 {
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        self * other
+    }
 }
 
 impl ControlValue for DVec3 {
@@ -49,6 +55,10 @@ impl ControlValue for DVec3 {
     #[inline]
     fn is_finite(self) -> bool {
         DVec3::is_finite(self)
+    }
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        DVec3::dot(self, other)
     }
 }
 
@@ -142,6 +152,9 @@ impl<T: ControlValue> BSplineVolume<T> {
         let dv = bv.n_basis();
         let dw = bw.n_basis();
         let (iu, iv, iw) = (su - p, sv - q, sw - r);
+        if p == 3 && q == 3 && r == 3 {
+            return self.eval_cubic([iu, iv, iw], &nu, &nv, &nw);
+        }
         let mut acc = T::default();
         for a in 0..=p {
             let mut acc_v = T::default();
@@ -152,6 +165,27 @@ impl<T: ControlValue> BSplineVolume<T> {
                 for c in 0..=r {
                     acc_w += row[c] * nw[c];
                 }
+                acc_v += acc_w * nv[b];
+            }
+            acc += acc_v * nu[a];
+        }
+        acc
+    }
+
+    /// The tricubic case of [`BSplineVolume::eval`] with fixed trip counts, so the compiler
+    /// unrolls it (the authors' files and most TDFs are tricubic).
+    #[inline]
+    fn eval_cubic(&self, first: [usize; 3], nu: &[f64], nv: &[f64], nw: &[f64]) -> T {
+        let [_, dv, dw] = self.dims();
+        let mut acc = T::default();
+        for a in 0..4 {
+            let mut acc_v = T::default();
+            for b in 0..4 {
+                let base = ((first[0] + a) * dv + first[1] + b) * dw + first[2];
+                let row: &[T; 4] = self.control[base..base + 4]
+                    .try_into()
+                    .expect("four values");
+                let acc_w = row[0] * nw[0] + row[1] * nw[1] + row[2] * nw[2] + row[3] * nw[3];
                 acc_v += acc_w * nv[b];
             }
             acc += acc_v * nu[a];
@@ -220,8 +254,15 @@ impl<T: ControlValue> BSplineVolume<T> {
     }
 
     /// Basis tables for [`BSplineVolume::eval_grid_into`].
-    pub fn grid_tables(&self, us: &[f64], vs: &[f64], ws: &[f64], orders: [usize; 3]) -> GridTables {
-        let clamped = |xs: &[f64], b: &KnotVector| -> Vec<f64> { xs.iter().map(|&x| clamp(x, b)).collect() };
+    pub fn grid_tables(
+        &self,
+        us: &[f64],
+        vs: &[f64],
+        ws: &[f64],
+        orders: [usize; 3],
+    ) -> GridTables {
+        let clamped =
+            |xs: &[f64], b: &KnotVector| -> Vec<f64> { xs.iter().map(|&x| clamp(x, b)).collect() };
         GridTables {
             u: self.bases[0].basis_table(&clamped(us, &self.bases[0]), orders[0]),
             v: self.bases[1].basis_table(&clamped(vs, &self.bases[1]), orders[1]),
@@ -237,44 +278,42 @@ impl<T: ControlValue> BSplineVolume<T> {
             return;
         }
         let [_, cv, cw] = self.dims();
-        out.par_chunks_mut(nvs * nws)
-            .enumerate()
-            .for_each_init(
-                || (vec![T::default(); cv * cw], vec![T::default(); cw]),
-                |(plane, line), (iu, chunk)| {
-                    // Contract u: plane[j][k] = sum_a Nu_a P[first+a][j][k].
-                    let nu = t.u.values(orders[0], iu);
-                    let fu = t.u.first[iu];
-                    plane.iter_mut().for_each(|x| *x = T::default());
-                    for (a, &na) in nu.iter().enumerate() {
-                        let src = &self.control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
-                        for (x, &s) in plane.iter_mut().zip(src) {
-                            *x += s * na;
+        out.par_chunks_mut(nvs * nws).enumerate().for_each_init(
+            || (vec![T::default(); cv * cw], vec![T::default(); cw]),
+            |(plane, line), (iu, chunk)| {
+                // Contract u: plane[j][k] = sum_a Nu_a P[first+a][j][k].
+                let nu = t.u.values(orders[0], iu);
+                let fu = t.u.first[iu];
+                plane.iter_mut().for_each(|x| *x = T::default());
+                for (a, &na) in nu.iter().enumerate() {
+                    let src = &self.control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
+                    for (x, &s) in plane.iter_mut().zip(src) {
+                        *x += s * na;
+                    }
+                }
+                for iv in 0..nvs {
+                    let nv = t.v.values(orders[1], iv);
+                    let fv = t.v.first[iv];
+                    line.iter_mut().for_each(|x| *x = T::default());
+                    for (b, &nb) in nv.iter().enumerate() {
+                        let src = &plane[(fv + b) * cw..(fv + b + 1) * cw];
+                        for (x, &s) in line.iter_mut().zip(src) {
+                            *x += s * nb;
                         }
                     }
-                    for iv in 0..nvs {
-                        let nv = t.v.values(orders[1], iv);
-                        let fv = t.v.first[iv];
-                        line.iter_mut().for_each(|x| *x = T::default());
-                        for (b, &nb) in nv.iter().enumerate() {
-                            let src = &plane[(fv + b) * cw..(fv + b + 1) * cw];
-                            for (x, &s) in line.iter_mut().zip(src) {
-                                *x += s * nb;
-                            }
+                    let dst = &mut chunk[iv * nws..(iv + 1) * nws];
+                    for (iw, o) in dst.iter_mut().enumerate() {
+                        let nw = t.w.values(orders[2], iw);
+                        let fw = t.w.first[iw];
+                        let mut acc = T::default();
+                        for (c, &nc) in nw.iter().enumerate() {
+                            acc += line[fw + c] * nc;
                         }
-                        let dst = &mut chunk[iv * nws..(iv + 1) * nws];
-                        for (iw, o) in dst.iter_mut().enumerate() {
-                            let nw = t.w.values(orders[2], iw);
-                            let fw = t.w.first[iw];
-                            let mut acc = T::default();
-                            for (c, &nc) in nw.iter().enumerate() {
-                                acc += line[fw + c] * nc;
-                            }
-                            *o = acc;
-                        }
+                        *o = acc;
                     }
-                },
-            );
+                }
+            },
+        );
     }
 
     /// The minimum and maximum of the control values' components for scalars; for any `T`,
@@ -325,7 +364,9 @@ mod test {
         // Deterministic pseudo-random control points.
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let control = (0..n).map(|_| DVec3::new(rnd(), rnd(), rnd())).collect();
@@ -347,7 +388,12 @@ mod test {
             }
         }
         let vol = BSplineVolume::new([bu, bv, bw], control).unwrap();
-        for &(u, v, w) in &[(0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.3, 0.71, 0.05), (0.25, 0.5, 1.0)] {
+        for &(u, v, w) in &[
+            (0.0, 0.0, 0.0),
+            (1.0, 1.0, 1.0),
+            (0.3, 0.71, 0.05),
+            (0.25, 0.5, 1.0),
+        ] {
             let p = vol.eval(u, v, w);
             assert_abs_diff_eq!(p.x, u, epsilon = 1e-14);
             assert_abs_diff_eq!(p.y, v, epsilon = 1e-14);
@@ -371,8 +417,12 @@ mod test {
         assert!((fd_v - d.d[0][1][0]).length() < 1e-7);
         assert!((fd_w - d.d[0][0][1]).length() < 1e-7);
         let fd_uu = (f(u + h, v, w) - f(u, v, w) * 2.0 + f(u - h, v, w)) / (h * h);
-        let fd_uv = (f(u + h, v + h, w) - f(u + h, v - h, w) - f(u - h, v + h, w) + f(u - h, v - h, w)) / (4.0 * h * h);
-        let fd_vw = (f(u, v + h, w + h) - f(u, v + h, w - h) - f(u, v - h, w + h) + f(u, v - h, w - h)) / (4.0 * h * h);
+        let fd_uv = (f(u + h, v + h, w) - f(u + h, v - h, w) - f(u - h, v + h, w)
+            + f(u - h, v - h, w))
+            / (4.0 * h * h);
+        let fd_vw = (f(u, v + h, w + h) - f(u, v + h, w - h) - f(u, v - h, w + h)
+            + f(u, v - h, w - h))
+            / (4.0 * h * h);
         assert!((fd_uu - d.d[2][0][0]).length() < 1e-3);
         assert!((fd_uv - d.d[1][1][0]).length() < 1e-3);
         assert!((fd_vw - d.d[0][1][1]).length() < 1e-3);
@@ -407,7 +457,10 @@ mod test {
         let bases = [b.clone(), b.clone(), b];
         assert!(matches!(
             BSplineVolume::new(bases.clone(), vec![0.0f64; 7]),
-            Err(BSplineError::ControlCount { expected: 8, found: 7 })
+            Err(BSplineError::ControlCount {
+                expected: 8,
+                found: 7
+            })
         ));
         let mut c = vec![0.0f64; 8];
         c[3] = f64::NAN;

@@ -57,8 +57,9 @@ pub struct TdfArgs {
     /// Keep the grid values as thresholds (no range map).
     #[arg(long)]
     pub tdf_raw: bool,
-    /// Fit by lspia (default) or direct least squares.
-    #[arg(long, value_name = "lspia|direct")]
+    /// Fit by lspia-cg (default: LSPIA with conjugate-gradient acceleration), lspia (plain,
+    /// the paper's) or direct least squares.
+    #[arg(long, value_name = "lspia-cg|lspia|direct")]
     pub tdf_fit: Option<String>,
 }
 
@@ -73,7 +74,11 @@ pub fn per_axis<T: std::str::FromStr + Copy>(field: &str, s: &str) -> Result<Per
     };
     match parts.len() {
         1 => Ok(PerAxis::One(parse(parts[0])?)),
-        3 => Ok(PerAxis::Three([parse(parts[0])?, parse(parts[1])?, parse(parts[2])?])),
+        3 => Ok(PerAxis::Three([
+            parse(parts[0])?,
+            parse(parts[1])?,
+            parse(parts[2])?,
+        ])),
         n => bail!("--{field}: expected 1 or 3 comma-separated values, found {n}"),
     }
 }
@@ -87,7 +92,11 @@ impl DesignArgs {
             tpms: self.tpms.clone(),
             structure: self.structure.clone(),
             sheet_thickness: self.sheet_thickness,
-            cells: self.cells.as_deref().map(|c| per_axis("cells", c)).transpose()?,
+            cells: self
+                .cells
+                .as_deref()
+                .map(|c| per_axis("cells", c))
+                .transpose()?,
             ..DesignSpec::default()
         })
     }
@@ -114,7 +123,10 @@ impl TdfArgs {
         let range = match self.tdf_range.as_deref() {
             None => None,
             Some(r) => {
-                let v: Vec<f64> = r.split(',').map(|x| x.trim().parse::<f64>()).collect::<std::result::Result<_, _>>()
+                let v: Vec<f64> = r
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<std::result::Result<_, _>>()
                     .map_err(|_| anyhow::anyhow!("--tdf-range: '{r}' is not LO,HI"))?;
                 if v.len() != 2 {
                     bail!("--tdf-range: '{r}' is not LO,HI");
@@ -126,8 +138,16 @@ impl TdfArgs {
             function: self.tdf_function.clone(),
             layers,
             fill,
-            grid: self.tdf_grid.as_deref().map(|g| per_axis("tdf-grid", g)).transpose()?,
-            control: self.tdf_control.as_deref().map(|g| per_axis("tdf-control", g)).transpose()?,
+            grid: self
+                .tdf_grid
+                .as_deref()
+                .map(|g| per_axis("tdf-grid", g))
+                .transpose()?,
+            control: self
+                .tdf_control
+                .as_deref()
+                .map(|g| per_axis("tdf-control", g))
+                .transpose()?,
             range,
             raw: self.tdf_raw.then_some(true),
             fit: self.tdf_fit.clone(),
@@ -145,14 +165,23 @@ pub fn parse_layers(s: &str) -> Result<LayerSpec> {
     let (axis, faces) = if ["u", "v", "w"].contains(&left) {
         (Some(left.to_string()), None)
     } else {
-        (None, Some(left.split('+').map(|f| f.trim().to_string()).collect()))
+        (
+            None,
+            Some(left.split('+').map(|f| f.trim().to_string()).collect()),
+        )
     };
-    let nums: std::result::Result<Vec<f64>, _> = right.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    let nums: std::result::Result<Vec<f64>, _> =
+        right.split(',').map(|x| x.trim().parse::<f64>()).collect();
     let (values, expr) = match nums {
         Ok(v) => (Some(v), None),
         Err(_) => (None, Some(right.trim().to_string())),
     };
-    Ok(LayerSpec { axis, faces, values, expr })
+    Ok(LayerSpec {
+        axis,
+        faces,
+        values,
+        expr,
+    })
 }
 
 /// A threshold flag as a spec value.

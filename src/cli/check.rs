@@ -37,7 +37,15 @@ pub fn run(args: CheckArgs) -> Result<bool> {
         println!("volume             {:.9e}", c.volume);
         println!("area               {:.9e}", c.area);
         println!("closed             {}", c.closed);
-        println!("ok                 {}{}", c.ok, if c.ok { "" } else { " (closed, no degenerate or duplicate, positive volume required)" });
+        println!(
+            "ok                 {}{}",
+            c.ok,
+            if c.ok {
+                ""
+            } else {
+                " (closed, no degenerate or duplicate, positive volume required)"
+            }
+        );
     }
     Ok(c.ok)
 }

@@ -65,7 +65,11 @@ impl GenerateArgs {
         };
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(threshold);
-        flags.resolution = self.resolution.as_deref().map(|r| per_axis("resolution", r)).transpose()?;
+        flags.resolution = self
+            .resolution
+            .as_deref()
+            .map(|r| per_axis("resolution", r))
+            .transpose()?;
         flags.out = self.out.clone();
         flags.ascii = self.ascii.then_some(true);
         flags.param_out = self.param_out.clone();
@@ -115,9 +119,11 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     let bar = if show {
         let b = ProgressBar::new(options.resolution[0] as u64);
         b.set_style(
-            ProgressStyle::with_template("{spinner} slabs {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{spinner} slabs {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
         );
         b
     } else {
@@ -134,7 +140,9 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         report.bytes.param_mesh = Some(write_mesh(&scaffold.param_mesh, p, outputs.ascii)?);
     }
     if let Some(p) = &outputs.save_tdf {
-        let file = design.to_tdf_file().context("the threshold is not a B-spline")?;
+        let file = design
+            .to_tdf_file()
+            .context("the threshold is not a B-spline")?;
         let bytes = file.write(p)?;
         report.bytes.tdf = Some(bytes);
         report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
@@ -153,34 +161,81 @@ pub fn run(args: GenerateArgs) -> Result<()> {
 
 fn constant_spline(c: f64) -> Threshold {
     let b = porospline::bspline::KnotVector::clamped_uniform(3, 20).expect("valid knots");
-    Threshold::Spline(porospline::bspline::BSplineVolume::new([b.clone(), b.clone(), b], vec![c; 8000]).expect("valid spline"))
+    Threshold::Spline(
+        porospline::bspline::BSplineVolume::new([b.clone(), b.clone(), b], vec![c; 8000])
+            .expect("valid spline"),
+    )
 }
 
 fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[String]) {
-    let thick = r.sheet_thickness.map(|t| format!(" (thickness {t})")).unwrap_or_default();
-    println!("design       {} {}{thick}, cells {:?}, grid {:?}", r.tpms, r.structure, r.cells, r.resolution);
-    println!("threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])", r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]);
-    if r.threshold_range[0] < r.valid_range[0] - 1e-9 || r.threshold_range[1] > r.valid_range[1] + 1e-9 {
+    let thick = r
+        .sheet_thickness
+        .map(|t| format!(" (thickness {t})"))
+        .unwrap_or_default();
+    println!(
+        "design       {} {}{thick}, cells {:?}, grid {:?}",
+        r.tpms, r.structure, r.cells, r.resolution
+    );
+    println!(
+        "threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])",
+        r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]
+    );
+    if r.threshold_range[0] < r.valid_range[0] - 1e-9
+        || r.threshold_range[1] > r.valid_range[1] + 1e-9
+    {
         println!("  warning: the threshold leaves the valid range; some cells may be incomplete or pinched");
     }
     let d = design.tbss.volume().dims();
-    println!("tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}", d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation);
+    println!(
+        "tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}",
+        d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation
+    );
     if r.folded_fraction > 0.0 {
-        println!("  folds: {:.3e} of det J samples have the wrong sign, near {}", r.folded_fraction, r.folds.iter().take(4).map(|f| f.near.as_str()).collect::<Vec<_>>().join("; "));
+        println!(
+            "  folds: {:.3e} of det J samples have the wrong sign, near {}",
+            r.folded_fraction,
+            r.folds
+                .iter()
+                .take(4)
+                .map(|f| f.near.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
     }
     println!(
         "mesh         {} triangles, {} vertices, closed {}, components {}, Euler {}, degenerate {}",
-        r.triangles, r.vertices, r.closed, r.check.components, r.check.euler_characteristic, r.check.degenerate_triangles
+        r.triangles,
+        r.vertices,
+        r.closed,
+        r.check.components,
+        r.check.euler_characteristic,
+        r.check.degenerate_triangles
     );
-    println!("porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})", r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss);
+    println!(
+        "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
+        r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss
+    );
     let s = &r.seconds;
     let tdf = s.tdf.map(|t| format!("tdf {t:.3}, ")).unwrap_or_default();
     println!(
         "seconds      {tdf}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, write {:.3}, total {:.3}",
         s.sample, s.extract, s.map, s.jacobian, s.write, s.total
     );
-    let tdf = r.bytes.tdf.map(|b| format!(", TDF {b} ({:.2}% saved against binary STL)", 100.0 * r.storage_saving.unwrap_or(0.0))).unwrap_or_default();
-    println!("wrote        {} ({} bytes){tdf}", out.display(), r.bytes.mesh);
+    let tdf = r
+        .bytes
+        .tdf
+        .map(|b| {
+            format!(
+                ", TDF {b} ({:.2}% saved against binary STL)",
+                100.0 * r.storage_saving.unwrap_or(0.0)
+            )
+        })
+        .unwrap_or_default();
+    println!(
+        "wrote        {} ({} bytes){tdf}",
+        out.display(),
+        r.bytes.mesh
+    );
     for n in notes {
         println!("note         {n}");
     }

@@ -26,7 +26,7 @@ enum Command {
     /// Build, modify and inspect threshold distribution fields (TDF files).
     Tdf {
         #[command(subcommand)]
-        command: tdf_cmd::TdfCommand,
+        command: Box<tdf_cmd::TdfCommand>,
     },
     /// Inspect, evaluate and export trivariate B-spline solids.
     Tbss {
@@ -42,7 +42,7 @@ pub fn run() -> i32 {
     let result = match cli.command {
         Command::Generate(args) => generate::run(*args).map(|_| true),
         Command::Check(args) => check::run(args),
-        Command::Tdf { command } => tdf_cmd::run(command).map(|_| true),
+        Command::Tdf { command } => tdf_cmd::run(*command).map(|_| true),
         Command::Tbss { command } => tbss_cmd::run(command).map(|_| true),
     };
     match result {

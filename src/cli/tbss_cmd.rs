@@ -51,7 +51,11 @@ pub fn run(cmd: TbssCommand) -> Result<()> {
             }
             Ok(())
         }
-        TbssCommand::Info { source, samples, json } => {
+        TbssCommand::Info {
+            source,
+            samples,
+            json,
+        } => {
             let tbss = load_tbss(&source)?;
             info(&source, &tbss, samples, json)
         }
@@ -88,7 +92,11 @@ fn info(source: &str, tbss: &Tbss, samples: usize, json: bool) -> Result<()> {
     }
     println!("source        {source}");
     println!("degrees       {:?}", v.degrees());
-    println!("control grid  {:?} ({} points)", v.dims(), v.control().len());
+    println!(
+        "control grid  {:?} ({} points)",
+        v.dims(),
+        v.control().len()
+    );
     for (axis, b) in ['u', 'v', 'w'].iter().zip(v.bases()) {
         let k = b.knots();
         let shown: Vec<String> = if k.len() <= 16 {
@@ -101,7 +109,10 @@ fn info(source: &str, tbss: &Tbss, samples: usize, json: bool) -> Result<()> {
         };
         println!("knots {axis}       {}", shown.join(" "));
     }
-    println!("bounding box  [{:.6}, {:.6}, {:.6}] .. [{:.6}, {:.6}, {:.6}]", lo.x, lo.y, lo.z, hi.x, hi.y, hi.z);
+    println!(
+        "bounding box  [{:.6}, {:.6}, {:.6}] .. [{:.6}, {:.6}, {:.6}]",
+        lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+    );
     println!(
         "volume        {:.9e} (|det J| integral {:.9e}; Gauss-Legendre, {} points per span and axis)",
         vol.signed.abs(),
@@ -135,7 +146,11 @@ fn eval(tbss: &Tbss) -> Result<()> {
         }
         let toks: Vec<&str> = t.split_whitespace().collect();
         if toks.len() != 3 {
-            bail!("<stdin>:{}: u v w: expected 3 numbers, found {}", i + 1, toks.len());
+            bail!(
+                "<stdin>:{}: u v w: expected 3 numbers, found {}",
+                i + 1,
+                toks.len()
+            );
         }
         let mut p = [0.0; 3];
         for (k, (o, tok)) in p.iter_mut().zip(&toks).enumerate() {
@@ -145,7 +160,11 @@ fn eval(tbss: &Tbss) -> Result<()> {
                 _ => bail!("<stdin>:{}: {name}: '{tok}' is not a finite number", i + 1),
             };
             if !(0.0..=1.0).contains(o) {
-                bail!("<stdin>:{}: {name}: {} is outside the parameter domain [0, 1]", i + 1, o);
+                bail!(
+                    "<stdin>:{}: {name}: {} is outside the parameter domain [0, 1]",
+                    i + 1,
+                    o
+                );
             }
         }
         let x = tbss.eval(p[0], p[1], p[2]);

@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 
 use porospline::bspline::FitOptions;
-use porospline::io::design_file::{DesignSpec, NumOrExpr};
+use porospline::io::design_file::DesignSpec;
 use porospline::io::tdf_file::TdfFile;
 use porospline::pipeline::Design;
 use porospline::tdf::design::{modify, Modification};
@@ -17,7 +17,7 @@ use super::args::{threshold, DesignArgs, TdfArgs};
 #[derive(Debug, Subcommand)]
 pub enum TdfCommand {
     /// Build a TDF by one of the paper's methods and write a .tdf design file.
-    Build(BuildArgs),
+    Build(Box<BuildArgs>),
     /// Edit a TDF locally (local LSPIA) and write a new .tdf file.
     Modify(ModifyArgs),
     /// Types, sizes, value range and valid range check of a .tdf file.
@@ -65,7 +65,10 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             let Some(tdf) = a.tdf.spec()? else {
                 bail!("give a method: --tdf-function, --tdf-layers or --tdf-fill");
             };
-            let spec = DesignSpec { tdf: Some(tdf), ..a.design.spec()? };
+            let spec = DesignSpec {
+                tdf: Some(tdf),
+                ..a.design.spec()?
+            };
             let (design, _, _) = spec.build()?;
             let file = design.to_tdf_file().expect("a built TDF is a spline");
             let bytes = file.write(&a.out)?;
@@ -77,7 +80,10 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             let region_box = match &a.region_box {
                 None => None,
                 Some(b) => {
-                    let v: Vec<f64> = b.split(',').map(|x| x.trim().parse::<f64>()).collect::<std::result::Result<_, _>>()
+                    let v: Vec<f64> = b
+                        .split(',')
+                        .map(|x| x.trim().parse::<f64>())
+                        .collect::<std::result::Result<_, _>>()
                         .map_err(|_| anyhow::anyhow!("--box: '{b}' is not six numbers"))?;
                     if v.len() != 6 {
                         bail!("--box: '{b}' is not six numbers u0,u1,v0,v1,w0,w1");
@@ -85,14 +91,23 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
                     Some([v[0], v[1], v[2], v[3], v[4], v[5]])
                 }
             };
-            let value = match threshold(&a.value) {
-                NumOrExpr::Num(x) => NumOrExpr::Num(x),
-                e => e,
+            let value = threshold(&a.value);
+            let m = Modification {
+                region_box,
+                region: a.region.clone(),
+                value,
             };
-            let m = Modification { region_box, region: a.region.clone(), value };
             let g = porospline::tbss::unit_grid(a.grid.max(2));
             let params = [g.clone(), g.clone(), g];
-            let (count, rep) = modify(&mut file.tdf, &params, &m, FitOptions { tolerance: 1e-8, max_iterations: 500 })?;
+            let (count, rep) = modify(
+                &mut file.tdf,
+                &params,
+                &m,
+                FitOptions {
+                    tolerance: 1e-8,
+                    max_iterations: 500,
+                },
+            )?;
             let bytes = file.write(&a.out)?;
             eprintln!(
                 "modified {count} grid vertices: local LSPIA {} iterations, max error {:.3e}, rms {:.3e}; wrote {} ({bytes} bytes)",
@@ -109,23 +124,50 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
 
 fn info(path: &std::path::Path, f: &TdfFile) -> Result<()> {
     let design = Design::from_tdf_file(f)?;
-    let conv = if f.table1_conventions { "Table 1 (porospline)" } else { "the authors' code" };
+    let conv = if f.table1_conventions {
+        "Table 1 (porospline)"
+    } else {
+        "the authors' code"
+    };
     println!("file           {}", path.display());
     println!("conventions    {conv}");
-    println!("TPMS           {} (code {})", design.tpms.name(), f.tpms_code);
-    println!("structure      {} (code {})", design.structure.name(), f.structure_code);
+    println!(
+        "TPMS           {} (code {})",
+        design.tpms.name(),
+        f.tpms_code
+    );
+    println!(
+        "structure      {} (code {})",
+        design.structure.name(),
+        f.structure_code
+    );
     if let porospline::tpms::Structure::Sheet { thickness } = design.structure {
         println!("sheet          thickness {thickness}");
     }
     println!("cells          {:?}", f.periods);
     let d = f.tdf.dims();
-    println!("TDF            degrees {:?}, {}x{}x{} control values", f.tdf.degrees(), d[0], d[1], d[2]);
+    println!(
+        "TDF            degrees {:?}, {}x{}x{} control values",
+        f.tdf.degrees(),
+        d[0],
+        d[1],
+        d[2]
+    );
     let (lo, hi) = Threshold::Spline(f.tdf.clone()).range(0);
     let (vlo, vhi) = design.tpms.valid_range(design.structure);
     let ok = lo >= vlo - 1e-9 && hi <= vhi + 1e-9;
-    println!("TDF values     [{lo}, {hi}] (valid [{vlo}, {vhi}]: {})", if ok { "inside" } else { "OUTSIDE" });
+    println!(
+        "TDF values     [{lo}, {hi}] (valid [{vlo}, {vhi}]: {})",
+        if ok { "inside" } else { "OUTSIDE" }
+    );
     let t = f.tbss.volume().dims();
-    println!("TBSS           degrees {:?}, {}x{}x{} control points", f.tbss.volume().degrees(), t[0], t[1], t[2]);
+    println!(
+        "TBSS           degrees {:?}, {}x{}x{} control points",
+        f.tbss.volume().degrees(),
+        t[0],
+        t[1],
+        t[2]
+    );
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     println!("file size      {size} bytes");
     Ok(())

@@ -52,7 +52,10 @@ pub fn extract(
     levels: &[(f64, f64)],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ParamMesh> {
-    assert!((1..=2).contains(&levels.len()), "extract takes one or two levels");
+    assert!(
+        (1..=2).contains(&levels.len()),
+        "extract takes one or two levels"
+    );
     if cells.iter().any(|&c| c == 0 || c > 4096) {
         return Err(ExtractError::BadResolution(cells));
     }
@@ -69,7 +72,10 @@ pub fn extract(
     while i0 < nx {
         let i1 = (i0 + batch).min(nx);
         // Planes i0+1 ..= i1, in parallel, then their ids in order.
-        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1).into_par_iter().map(|i| grid.plane(field, i)).collect();
+        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
+            .into_par_iter()
+            .map(|i| grid.plane(field, i))
+            .collect();
         for p in planes.iter_mut() {
             offset += p.finish_ids(offset) as u64;
             mesh.positions.append(&mut p.positions);
@@ -89,7 +95,15 @@ pub fn extract(
         }
         let tris: Vec<Vec<[u32; 3]>> = (i0..i1)
             .into_par_iter()
-            .map(|i| grid.slab_triangles(i, &planes[i - i0], &planes[i - i0 + 1], &slabs[i - i0], &mesh.positions))
+            .map(|i| {
+                grid.slab_triangles(
+                    i,
+                    &planes[i - i0],
+                    &planes[i - i0 + 1],
+                    &slabs[i - i0],
+                    &mesh.positions,
+                )
+            })
             .collect();
         for mut t in tris {
             mesh.triangles.append(&mut t);
@@ -125,7 +139,11 @@ impl<F: Fn(f64, f64, f64) -> f64 + Sync> FieldSource for FnField<F> {
 mod test {
     use super::*;
 
-    fn solid(cells: [usize; 3], levels: &[(f64, f64)], f: impl Fn(f64, f64, f64) -> f64 + Sync) -> ParamMesh {
+    fn solid(
+        cells: [usize; 3],
+        levels: &[(f64, f64)],
+        f: impl Fn(f64, f64, f64) -> f64 + Sync,
+    ) -> ParamMesh {
         extract(&FnField { cells, f }, cells, levels, &|_, _| {}).unwrap()
     }
 
@@ -141,24 +159,38 @@ mod test {
     #[test]
     fn ball_in_cube_and_cut_ball() {
         // Inside a ball of radius 0.3 around the centre: a closed sphere.
-        let m = solid([20, 20, 20], &[(1.0, 0.0)], |u, v, w| 0.09 - ((u - 0.5).powi(2) + (v - 0.5).powi(2) + (w - 0.5).powi(2)));
+        let m = solid([20, 20, 20], &[(1.0, 0.0)], |u, v, w| {
+            0.09 - ((u - 0.5).powi(2) + (v - 0.5).powi(2) + (w - 0.5).powi(2))
+        });
         let c = m.check();
         assert!(c.ok, "{c:?}");
         assert_eq!(c.euler_characteristic, 2);
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.027;
-        assert!((c.volume - exact).abs() / exact < 0.03, "{} vs {exact}", c.volume);
+        assert!(
+            (c.volume - exact).abs() / exact < 0.03,
+            "{} vs {exact}",
+            c.volume
+        );
         // Ball centred on a corner: capped by three faces.
-        let m = solid([16, 17, 18], &[(1.0, 0.0)], |u, v, w| 0.25 - (u * u + v * v + w * w));
+        let m = solid([16, 17, 18], &[(1.0, 0.0)], |u, v, w| {
+            0.25 - (u * u + v * v + w * w)
+        });
         let c = m.check();
         assert!(c.ok, "{c:?}");
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.125 / 8.0;
-        assert!((c.volume - exact).abs() / exact < 0.02, "{} vs {exact}", c.volume);
+        assert!(
+            (c.volume - exact).abs() / exact < 0.02,
+            "{} vs {exact}",
+            c.volume
+        );
     }
 
     #[test]
     fn sheet_band_is_closed() {
         // A slab between two planes crossing the cube obliquely.
-        let m = solid([10, 11, 12], &[(1.0, 0.2), (-1.0, 0.0)], |u, v, w| 0.5 - (u + 0.5 * v + 0.25 * w) / 1.75);
+        let m = solid([10, 11, 12], &[(1.0, 0.2), (-1.0, 0.0)], |u, v, w| {
+            0.5 - (u + 0.5 * v + 0.25 * w) / 1.75
+        });
         let c = m.check();
         assert!(c.ok, "{c:?}");
         assert_eq!(c.euler_characteristic, 2);
@@ -167,10 +199,18 @@ mod test {
     #[test]
     fn exact_zeros_stay_manifold() {
         // g is exactly zero on many nodes.
-        let m = solid([8, 8, 8], &[(1.0, 0.0)], |u, v, _| ((u * 8.0).round() - 4.0) * ((v * 8.0).round() - 4.0).signum());
+        let m = solid([8, 8, 8], &[(1.0, 0.0)], |u, v, _| {
+            ((u * 8.0).round() - 4.0) * ((v * 8.0).round() - 4.0).signum()
+        });
         let c = m.check();
         assert!(c.ok, "{c:?}");
-        let m = solid([6, 6, 6], &[(1.0, 0.2), (-1.0, 0.0)], |u, _, _| if u < 0.5 { 0.0 } else { -0.2 });
+        let m = solid([6, 6, 6], &[(1.0, 0.2), (-1.0, 0.0)], |u, _, _| {
+            if u < 0.5 {
+                0.0
+            } else {
+                -0.2
+            }
+        });
         let c = m.check();
         assert!(c.ok, "{c:?}");
     }

@@ -91,7 +91,14 @@ impl Slab {
 type Node = (usize, usize, usize);
 
 /// The six Kuhn tetrahedra of a cube as monotone paths of axes.
-const PATHS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
+const PATHS: [[usize; 3]; 6] = [
+    [0, 1, 2],
+    [0, 2, 1],
+    [1, 0, 2],
+    [1, 2, 0],
+    [2, 0, 1],
+    [2, 1, 0],
+];
 
 #[inline]
 fn cut_t(a: f64, b: f64) -> f64 {
@@ -120,7 +127,11 @@ impl Grid {
 
     #[inline]
     fn param(&self, i: usize, j: usize, k: usize) -> DVec3 {
-        DVec3::new(i as f64 / self.nx as f64, j as f64 / self.ny as f64, k as f64 / self.nz as f64)
+        DVec3::new(
+            i as f64 / self.nx as f64,
+            j as f64 / self.ny as f64,
+            k as f64 / self.nz as f64,
+        )
     }
 
     #[inline]
@@ -208,12 +219,22 @@ impl Grid {
                 }
             }
         }
-        Slab { cross_ids, positions }
+        Slab {
+            cross_ids,
+            positions,
+        }
     }
 
     /// All triangles of slab `i`: the level surfaces in its tetrahedra and the caps on the
     /// faces of the cube that it touches. Ids must be final.
-    pub(super) fn slab_triangles(&self, i: usize, p0: &Plane, p1: &Plane, slab: &Slab, positions: &[DVec3]) -> Vec<[u32; 3]> {
+    pub(super) fn slab_triangles(
+        &self,
+        i: usize,
+        p0: &Plane,
+        p1: &Plane,
+        slab: &Slab,
+        positions: &[DVec3],
+    ) -> Vec<[u32; 3]> {
         let ctx = SlabCtx {
             g: self,
             i,
@@ -240,7 +261,12 @@ impl Grid {
             }
             for j in 0..ny {
                 for k in 0..nz {
-                    let (a, b, c, d) = ((pl, j, k), (pl, j + 1, k), (pl, j + 1, k + 1), (pl, j, k + 1));
+                    let (a, b, c, d) = (
+                        (pl, j, k),
+                        (pl, j + 1, k),
+                        (pl, j + 1, k + 1),
+                        (pl, j, k + 1),
+                    );
                     ctx.cap([a, b, c], x(0) * sign, &mut out);
                     ctx.cap([a, d, c], x(0) * sign, &mut out);
                 }
@@ -381,7 +407,8 @@ impl SlabCtx<'_> {
             let (a, b) = if m < n { (m, n) } else { (n, m) };
             self.edge_vertex(v[a], v[b], l)
         };
-        let centroid = |idx: &[usize]| idx.iter().map(|&m| self.param(v[m])).sum::<DVec3>() / idx.len() as f64;
+        let centroid =
+            |idx: &[usize]| idx.iter().map(|&m| self.param(v[m])).sum::<DVec3>() / idx.len() as f64;
         let out_dir = centroid(&neg[..nn]) - centroid(&pos[..np]);
         match np {
             1 => {

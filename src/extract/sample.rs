@@ -31,11 +31,22 @@ pub fn axis_params(n: usize) -> Vec<f64> {
 
 impl<'a> TpmsField<'a> {
     /// The field of `kind` with period coefficients `periods`, threshold `threshold`.
-    pub fn new(kind: TpmsKind, periods: PeriodCoefficients, threshold: &'a dyn ThresholdSource, cells: [usize; 3]) -> Self {
+    pub fn new(
+        kind: TpmsKind,
+        periods: PeriodCoefficients,
+        threshold: &'a dyn ThresholdSource,
+        cells: [usize; 3],
+    ) -> Self {
         let vs = axis_params(cells[1]);
         let ws = axis_params(cells[2]);
-        let ty = vs.iter().map(|&v| AxisTrig::new(periods.angles(0.0, v, 0.0)[1])).collect();
-        let tz = ws.iter().map(|&w| AxisTrig::new(periods.angles(0.0, 0.0, w)[2])).collect();
+        let ty = vs
+            .iter()
+            .map(|&v| AxisTrig::new(periods.angles(0.0, v, 0.0)[1]))
+            .collect();
+        let tz = ws
+            .iter()
+            .map(|&w| AxisTrig::new(periods.angles(0.0, 0.0, w)[2]))
+            .collect();
         TpmsField {
             kind,
             threshold,

@@ -193,7 +193,23 @@ impl DesignSpec {
         macro_rules! take {
             ($($f:ident),*) => { $( if over.$f.is_some() { self.$f = over.$f.clone(); } )* };
         }
-        take!(from, tbss, tpms, structure, sheet_thickness, cells, threshold, resolution, out, ascii, param_out, report, strict, save_tdf, tdf);
+        take!(
+            from,
+            tbss,
+            tpms,
+            structure,
+            sheet_thickness,
+            cells,
+            threshold,
+            resolution,
+            out,
+            ascii,
+            param_out,
+            report,
+            strict,
+            save_tdf,
+            tdf
+        );
         self
     }
 
@@ -220,7 +236,10 @@ impl DesignSpec {
             (None, None) => unreachable!("the default sets tbss"),
         };
         let tpms = match (&spec.tpms, &base) {
-            (Some(s), _) => TpmsKind::parse(s).map_err(|e| DesignError::Tpms { field: "tpms", source: e })?,
+            (Some(s), _) => TpmsKind::parse(s).map_err(|e| DesignError::Tpms {
+                field: "tpms",
+                source: e,
+            })?,
             (None, Some(b)) => b.tpms,
             (None, None) => unreachable!("the default sets tpms"),
         };
@@ -232,7 +251,10 @@ impl DesignSpec {
             })
             .unwrap_or(DEFAULT_SHEET_THICKNESS);
         let structure = match (&spec.structure, &base) {
-            (Some(s), _) => Structure::parse(s, thickness).map_err(|e| DesignError::Tpms { field: "structure", source: e })?,
+            (Some(s), _) => Structure::parse(s, thickness).map_err(|e| DesignError::Tpms {
+                field: "structure",
+                source: e,
+            })?,
             (None, Some(b)) => match b.structure {
                 Structure::Sheet { .. } => Structure::Sheet { thickness },
                 s => s,
@@ -252,11 +274,20 @@ impl DesignSpec {
         }
         let mut threshold = match (&spec.threshold, &base) {
             (Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
-            (Some(NumOrExpr::Expr(e)), _) => Threshold::parse(e).map_err(|e| DesignError::Expr { field: "threshold", source: e })?,
+            (Some(NumOrExpr::Expr(e)), _) => {
+                Threshold::parse(e).map_err(|e| DesignError::Expr {
+                    field: "threshold",
+                    source: e,
+                })?
+            }
             (None, Some(b)) => b.threshold.clone(),
             (None, None) => unreachable!("the default sets threshold"),
         };
-        let resolution = spec.resolution.as_ref().map(|r| r.get()).unwrap_or([100; 3]);
+        let resolution = spec
+            .resolution
+            .as_ref()
+            .map(|r| r.get())
+            .unwrap_or([100; 3]);
         if resolution.iter().any(|&r| r == 0 || r > 4096) {
             return Err(DesignError::Value {
                 field: "resolution",

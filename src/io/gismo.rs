@@ -23,7 +23,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
         IoError::parse(path, pos.row as usize, "XML", e.to_string())
     })?;
     let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row as usize;
-    let err = |n: roxmltree::Node, field: &str, msg: String| IoError::parse(path, line(n), field, msg);
+    let err =
+        |n: roxmltree::Node, field: &str, msg: String| IoError::parse(path, line(n), field, msg);
     let geo = doc
         .descendants()
         .find(|n| n.has_tag_name("Geometry") && n.attribute("type") == Some("TensorBSpline3"))
@@ -32,22 +33,49 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
                 .descendants()
                 .find(|n| n.has_tag_name("Geometry"))
                 .and_then(|n| n.attribute("type"))
-                .map(|t| format!(" (found type=\"{t}\"; only non-rational TensorBSpline3 is supported)"))
+                .map(|t| {
+                    format!(" (found type=\"{t}\"; only non-rational TensorBSpline3 is supported)")
+                })
                 .unwrap_or_default();
-            IoError::parse(path, 0, "Geometry", format!("no <Geometry type=\"TensorBSpline3\">{other}"))
+            IoError::parse(
+                path,
+                0,
+                "Geometry",
+                format!("no <Geometry type=\"TensorBSpline3\">{other}"),
+            )
         })?;
     let basis = geo
         .children()
         .find(|n| n.has_tag_name("Basis"))
-        .ok_or_else(|| err(geo, "Basis", "missing <Basis type=\"TensorBSplineBasis3\">".into()))?;
+        .ok_or_else(|| {
+            err(
+                geo,
+                "Basis",
+                "missing <Basis type=\"TensorBSplineBasis3\">".into(),
+            )
+        })?;
     if basis.attribute("type") != Some("TensorBSplineBasis3") {
-        return Err(err(basis, "Basis", format!("type {:?} is not TensorBSplineBasis3", basis.attribute("type"))));
+        return Err(err(
+            basis,
+            "Basis",
+            format!(
+                "type {:?} is not TensorBSplineBasis3",
+                basis.attribute("type")
+            ),
+        ));
     }
     let mut bases: Vec<Option<KnotVector>> = vec![None, None, None];
-    for (pos, b) in basis.children().filter(|n| n.has_tag_name("Basis")).enumerate() {
+    for (pos, b) in basis
+        .children()
+        .filter(|n| n.has_tag_name("Basis"))
+        .enumerate()
+    {
         let field = "Basis (BSplineBasis)";
         let index = match b.attribute("index") {
-            Some(t) => t.trim().parse::<usize>().map_err(|_| err(b, field, format!("index '{t}' is not 0, 1 or 2")))?,
+            Some(t) => t
+                .trim()
+                .parse::<usize>()
+                .map_err(|_| err(b, field, format!("index '{t}' is not 0, 1 or 2")))?,
             None => pos,
         };
         if index > 2 {
@@ -61,10 +89,13 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
         let degree = kv
             .attribute("degree")
             .ok_or_else(|| err(kv, &kfield, "missing degree attribute".into()))?;
-        let degree: usize = degree
-            .trim()
-            .parse()
-            .map_err(|_| err(kv, &kfield, format!("degree '{degree}' is not a whole number")))?;
+        let degree: usize = degree.trim().parse().map_err(|_| {
+            err(
+                kv,
+                &kfield,
+                format!("degree '{degree}' is not a whole number"),
+            )
+        })?;
         let knots = numbers(kv.text().unwrap_or("")).map_err(|m| err(kv, &kfield, m))?;
         let k = KnotVector::new(degree, knots).map_err(|e| err(kv, &kfield, e.to_string()))?;
         bases[index] = Some(k);
@@ -72,7 +103,9 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
     let bases: Vec<KnotVector> = bases
         .into_iter()
         .enumerate()
-        .map(|(i, b)| b.ok_or_else(|| err(basis, "Basis", format!("missing the basis with index {i}"))))
+        .map(|(i, b)| {
+            b.ok_or_else(|| err(basis, "Basis", format!("missing the basis with index {i}")))
+        })
         .collect::<Result<_>>()?;
     let coefs = geo
         .children()
@@ -89,7 +122,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
         return Err(err(
             coefs,
             "coefs",
-            format!("expected {} numbers ({nu}x{nv}x{nw} points), found {}", 3 * nu * nv * nw, values.len()),
+            format!(
+                "expected {} numbers ({nu}x{nv}x{nw} points), found {}",
+                3 * nu * nv * nw,
+                values.len()
+            ),
         ));
     }
     let mut control = vec![DVec3::ZERO; nu * nv * nw];
@@ -97,7 +134,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
         for j in 0..nv {
             for i in 0..nu {
                 let src = 3 * ((k * nv + j) * nu + i);
-                control[(i * nv + j) * nw + k] = DVec3::new(values[src], values[src + 1], values[src + 2]);
+                control[(i * nv + j) * nw + k] =
+                    DVec3::new(values[src], values[src + 1], values[src + 2]);
             }
         }
     }
@@ -126,7 +164,12 @@ pub fn to_xml(tbss: &Tbss) -> String {
     for (i, b) in v.bases().iter().enumerate() {
         let knots: Vec<String> = b.knots().iter().map(|&k| fmt_f64(k)).collect();
         let _ = writeln!(s, "      <Basis type=\"BSplineBasis\" index=\"{i}\">");
-        let _ = writeln!(s, "        <KnotVector degree=\"{}\">{}</KnotVector>", b.degree(), knots.join(" "));
+        let _ = writeln!(
+            s,
+            "        <KnotVector degree=\"{}\">{}</KnotVector>",
+            b.degree(),
+            knots.join(" ")
+        );
         let _ = writeln!(s, "      </Basis>");
     }
     let _ = writeln!(s, "    </Basis>");
@@ -170,7 +213,12 @@ mod test {
     fn u_index_is_fastest() {
         let t = builtin("box:1,2,3").unwrap();
         let xml = to_xml(&t);
-        let coefs: Vec<&str> = xml.lines().skip_while(|l| !l.contains("<coefs")).skip(1).take(2).collect();
+        let coefs: Vec<&str> = xml
+            .lines()
+            .skip_while(|l| !l.contains("<coefs"))
+            .skip(1)
+            .take(2)
+            .collect();
         assert_eq!(coefs, ["0 0 0", "1 0 0"]);
     }
 
@@ -178,17 +226,22 @@ mod test {
     fn errors_name_line_and_field() {
         let t = builtin("unit-cube").unwrap();
         let xml = to_xml(&t);
-        let bad = xml.replace("<KnotVector degree=\"1\">0 0 1 1</KnotVector>\n      </Basis>\n      <Basis type=\"BSplineBasis\" index=\"1\">",
-            "<KnotVector degree=\"1\">0 0 1 1</KnotVector>\n      </Basis>\n      <Basis type=\"BSplineBasis\" index=\"1\">").replacen("0 0 1 1", "0 1 0 1", 1);
+        let bad = xml.replacen("0 0 1 1", "0 1 0 1", 1);
         match parse(Path::new("x.xml"), &bad) {
-            Err(IoError::Parse { line, field, .. }) => assert_eq!((line, field.as_str()), (6, "KnotVector 0")),
+            Err(IoError::Parse { line, field, .. }) => {
+                assert_eq!((line, field.as_str()), (6, "KnotVector 0"))
+            }
             other => panic!("{other:?}"),
         }
         let bad = xml.replace("1 1 1\n    </coefs>", "1 1\n    </coefs>");
         match parse(Path::new("x.xml"), &bad) {
-            Err(IoError::Parse { line, field, .. }) => assert_eq!((line, field.as_str()), (15, "coefs")),
+            Err(IoError::Parse { line, field, .. }) => {
+                assert_eq!((line, field.as_str()), (15, "coefs"))
+            }
             other => panic!("{other:?}"),
         }
-        assert!(matches!(parse(Path::new("x.xml"), "<xml><Geometry"), Err(IoError::Parse { field, .. }) if field == "XML"));
+        assert!(
+            matches!(parse(Path::new("x.xml"), "<xml><Geometry"), Err(IoError::Parse { field, .. }) if field == "XML")
+        );
     }
 }

@@ -27,7 +27,10 @@ pub enum MeshFormat {
 impl MeshFormat {
     /// The format for a file name: .stl (binary unless `ascii`), .ply, .obj, .3mf.
     pub fn from_path(path: &Path, ascii: bool) -> Result<Self> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
         match ext.as_deref() {
             Some("stl") if ascii => Ok(MeshFormat::StlAscii),
             Some("stl") => Ok(MeshFormat::StlBinary),
@@ -56,7 +59,9 @@ pub fn write_mesh(mesh: &Mesh, path: &Path, ascii: bool) -> Result<u64> {
 
 fn normal(mesh: &Mesh, t: &[u32; 3]) -> DVec3 {
     let p = |i: u32| mesh.positions[i as usize];
-    (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])).normalize_or_zero()
+    (p(t[1]) - p(t[0]))
+        .cross(p(t[2]) - p(t[0]))
+        .normalize_or_zero()
 }
 
 fn write_stl_binary(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
@@ -84,10 +89,18 @@ fn write_stl_ascii(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
     writeln!(w, "solid porospline")?;
     for t in &mesh.triangles {
         let n = normal(mesh, t);
-        writeln!(w, "facet normal {:e} {:e} {:e}\nouter loop", n.x as f32, n.y as f32, n.z as f32)?;
+        writeln!(
+            w,
+            "facet normal {:e} {:e} {:e}\nouter loop",
+            n.x as f32, n.y as f32, n.z as f32
+        )?;
         for &i in t {
             let p = mesh.positions[i as usize];
-            writeln!(w, "vertex {:e} {:e} {:e}", p.x as f32, p.y as f32, p.z as f32)?;
+            writeln!(
+                w,
+                "vertex {:e} {:e} {:e}",
+                p.x as f32, p.y as f32, p.z as f32
+            )?;
         }
         writeln!(w, "endloop\nendfacet")?;
     }
@@ -134,17 +147,26 @@ fn write_3mf(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
     let mut model = String::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
     model.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" xml:lang=\"en-US\" xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">\n <resources>\n  <object id=\"1\" type=\"model\">\n   <mesh>\n    <vertices>\n");
     for p in &mesh.positions {
-        let _ = writeln!(model, "     <vertex x=\"{}\" y=\"{}\" z=\"{}\"/>", p.x as f32, p.y as f32, p.z as f32);
+        let _ = writeln!(
+            model,
+            "     <vertex x=\"{}\" y=\"{}\" z=\"{}\"/>",
+            p.x as f32, p.y as f32, p.z as f32
+        );
     }
     model.push_str("    </vertices>\n    <triangles>\n");
     for t in &mesh.triangles {
-        let _ = writeln!(model, "     <triangle v1=\"{}\" v2=\"{}\" v3=\"{}\"/>", t[0], t[1], t[2]);
+        let _ = writeln!(
+            model,
+            "     <triangle v1=\"{}\" v2=\"{}\" v3=\"{}\"/>",
+            t[0], t[1], t[2]
+        );
     }
     model.push_str("    </triangles>\n   </mesh>\n  </object>\n </resources>\n <build>\n  <item objectid=\"1\"/>\n </build>\n</model>\n");
     let content_types = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\"><Default Extension=\"rels\" ContentType=\"application/vnd.openxmlformats-package.relationships+xml\"/><Default Extension=\"model\" ContentType=\"application/vnd.ms-package.3dmanufacturing-3dmodel+xml\"/></Types>\n";
     let rels = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\"><Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>\n";
     let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
     let to_io = |e: zip::result::ZipError| std::io::Error::other(e.to_string());
     zip.start_file("[Content_Types].xml", opts).map_err(to_io)?;
     zip.write_all(content_types.as_bytes())?;
@@ -159,7 +181,10 @@ fn write_3mf(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
 /// Reads a mesh from an STL (binary or ASCII), PLY (ASCII or binary little-endian) or OBJ
 /// file. STL vertices with identical coordinates are merged.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
     let mut bytes = Vec::new();
     std::fs::File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
@@ -198,29 +223,49 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     if bytes.len() >= 84 {
         let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
         if bytes.len() == binary_size(n) {
-            let f = |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64;
+            let f = |o: usize| {
+                f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64
+            };
             let mut soup = Vec::with_capacity(n);
             for t in 0..n {
                 let base = 84 + 50 * t + 12;
-                let v = |k: usize| DVec3::new(f(base + 12 * k), f(base + 12 * k + 4), f(base + 12 * k + 8));
+                let v = |k: usize| {
+                    DVec3::new(f(base + 12 * k), f(base + 12 * k + 4), f(base + 12 * k + 8))
+                };
                 let tri = [v(0), v(1), v(2)];
                 if tri.iter().any(|p| !p.is_finite()) {
-                    return Err(IoError::parse(path, 0, format!("triangle {}", t + 1), "non-finite coordinate"));
+                    return Err(IoError::parse(
+                        path,
+                        0,
+                        format!("triangle {}", t + 1),
+                        "non-finite coordinate",
+                    ));
                 }
                 soup.push(tri);
             }
             return Ok(merge_soup(soup));
         }
     }
-    let text = std::str::from_utf8(bytes)
-        .map_err(|_| IoError::parse(path, 0, "STL", "neither a binary STL of consistent size nor ASCII text"))?;
+    let text = std::str::from_utf8(bytes).map_err(|_| {
+        IoError::parse(
+            path,
+            0,
+            "STL",
+            "neither a binary STL of consistent size nor ASCII text",
+        )
+    })?;
     let mut soup = Vec::new();
     let mut current = Vec::with_capacity(3);
     for (ln, line) in text.lines().enumerate() {
         let toks: Vec<&str> = line.split_whitespace().collect();
         if toks.first() == Some(&"vertex") {
             if toks.len() != 4 {
-                return Err(IoError::parse(path, ln + 1, "vertex", "expected 3 coordinates"));
+                return Err(IoError::parse(
+                    path,
+                    ln + 1,
+                    "vertex",
+                    "expected 3 coordinates",
+                ));
             }
             let mut c = [0.0; 3];
             for (o, t) in c.iter_mut().zip(&toks[1..]) {
@@ -228,12 +273,24 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     .parse::<f64>()
                     .ok()
                     .filter(|x| x.is_finite())
-                    .ok_or_else(|| IoError::parse(path, ln + 1, "vertex", format!("'{t}' is not a finite number")))?;
+                    .ok_or_else(|| {
+                        IoError::parse(
+                            path,
+                            ln + 1,
+                            "vertex",
+                            format!("'{t}' is not a finite number"),
+                        )
+                    })?;
             }
             current.push(DVec3::from_array(c));
         } else if toks.first() == Some(&"endloop") {
             if current.len() != 3 {
-                return Err(IoError::parse(path, ln + 1, "facet", format!("{} vertices, expected 3", current.len())));
+                return Err(IoError::parse(
+                    path,
+                    ln + 1,
+                    "facet",
+                    format!("{} vertices, expected 3", current.len()),
+                ));
             }
             soup.push([current[0], current[1], current[2]]);
             current.clear();
@@ -243,7 +300,8 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
 }
 
 fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
-    let text = std::str::from_utf8(bytes).map_err(|_| IoError::parse(path, 0, "OBJ", "not UTF-8 text"))?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|_| IoError::parse(path, 0, "OBJ", "not UTF-8 text"))?;
     let mut mesh = Mesh::default();
     let mut faces = Vec::new();
     for (ln, line) in text.lines().enumerate() {
@@ -259,7 +317,14 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                         .parse::<f64>()
                         .ok()
                         .filter(|x| x.is_finite())
-                        .ok_or_else(|| IoError::parse(path, ln + 1, "v", format!("'{t}' is not a finite number")))?;
+                        .ok_or_else(|| {
+                            IoError::parse(
+                                path,
+                                ln + 1,
+                                "v",
+                                format!("'{t}' is not a finite number"),
+                            )
+                        })?;
                 }
                 mesh.positions.push(DVec3::from_array(c));
             }
@@ -267,9 +332,9 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 let mut idx = Vec::new();
                 for t in &toks[1..] {
                     let first = t.split('/').next().unwrap_or("");
-                    let i: i64 = first
-                        .parse()
-                        .map_err(|_| IoError::parse(path, ln + 1, "f", format!("'{t}' is not a vertex index")))?;
+                    let i: i64 = first.parse().map_err(|_| {
+                        IoError::parse(path, ln + 1, "f", format!("'{t}' is not a vertex index"))
+                    })?;
                     idx.push((ln, i));
                 }
                 if idx.len() < 3 {
@@ -285,11 +350,19 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         let resolve = |i: i64| -> Result<u32> {
             let r = if i > 0 { i - 1 } else { n + i };
             if r < 0 || r >= n {
-                return Err(IoError::parse(path, ln + 1, "f", format!("vertex index {i} out of range")));
+                return Err(IoError::parse(
+                    path,
+                    ln + 1,
+                    "f",
+                    format!("vertex index {i} out of range"),
+                ));
             }
             Ok(r as u32)
         };
-        let v: Vec<u32> = idx.iter().map(|&(_, i)| resolve(i)).collect::<Result<_>>()?;
+        let v: Vec<u32> = idx
+            .iter()
+            .map(|&(_, i)| resolve(i))
+            .collect::<Result<_>>()?;
         for m in 1..v.len() - 1 {
             mesh.triangles.push([v[0], v[m], v[m + 1]]);
         }
@@ -302,7 +375,8 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         .windows(11)
         .position(|w| w == b"end_header\n")
         .ok_or_else(|| IoError::parse(path, 0, "PLY header", "no end_header line"))?;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| IoError::parse(path, 0, "PLY header", "not text"))?;
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| IoError::parse(path, 0, "PLY header", "not text"))?;
     let body = &bytes[end + 11..];
     let mut format = "";
     let mut elements: Vec<(String, usize, Vec<Vec<String>>)> = Vec::new();
@@ -311,9 +385,14 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         match t.first() {
             Some(&"format") => format = if t.len() > 1 { t[1] } else { "" },
             Some(&"element") if t.len() == 3 => {
-                let n = t[2]
-                    .parse()
-                    .map_err(|_| IoError::parse(path, ln + 1, "element", format!("'{}' is not a count", t[2])))?;
+                let n = t[2].parse().map_err(|_| {
+                    IoError::parse(
+                        path,
+                        ln + 1,
+                        "element",
+                        format!("'{}' is not a count", t[2]),
+                    )
+                })?;
                 elements.push((t[1].to_string(), n, Vec::new()));
             }
             Some(&"property") => {
@@ -336,22 +415,39 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let mut mesh = Mesh::default();
     match format {
         "ascii" => {
-            let text = std::str::from_utf8(body).map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?;
+            let text = std::str::from_utf8(body)
+                .map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?;
             let mut lines = text.lines();
             for (name, n, props) in &elements {
                 for i in 0..*n {
-                    let line = lines
-                        .next()
-                        .ok_or_else(|| IoError::parse(path, 0, name.clone(), format!("truncated at element {}", i + 1)))?;
-                    let vals: Vec<f64> = line.split_whitespace().filter_map(|s| s.parse().ok()).collect();
+                    let line = lines.next().ok_or_else(|| {
+                        IoError::parse(
+                            path,
+                            0,
+                            name.clone(),
+                            format!("truncated at element {}", i + 1),
+                        )
+                    })?;
+                    let vals: Vec<f64> = line
+                        .split_whitespace()
+                        .filter_map(|s| s.parse().ok())
+                        .collect();
                     if name == "vertex" {
                         if vals.len() < 3 {
-                            return Err(IoError::parse(path, 0, "vertex", format!("vertex {} has fewer than 3 values", i + 1)));
+                            return Err(IoError::parse(
+                                path,
+                                0,
+                                "vertex",
+                                format!("vertex {} has fewer than 3 values", i + 1),
+                            ));
                         }
                         mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
                     } else if name == "face" && !props.is_empty() && !vals.is_empty() {
                         let k = vals[0] as usize;
-                        let idx: Vec<u32> = vals[1..=k.min(vals.len() - 1)].iter().map(|&x| x as u32).collect();
+                        let idx: Vec<u32> = vals[1..=k.min(vals.len() - 1)]
+                            .iter()
+                            .map(|&x| x as u32)
+                            .collect();
                         for m in 1..idx.len().saturating_sub(1) {
                             mesh.triangles.push([idx[0], idx[m], idx[m + 1]]);
                         }
@@ -376,7 +472,14 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
                 })
             };
-            let truncated = |name: &str| IoError::parse(path, 0, name.to_string(), "binary data truncated or bad property type");
+            let truncated = |name: &str| {
+                IoError::parse(
+                    path,
+                    0,
+                    name.to_string(),
+                    "binary data truncated or bad property type",
+                )
+            };
             for (name, n, props) in &elements {
                 for _ in 0..*n {
                     let mut vals = Vec::new();
@@ -385,7 +488,9 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                         if p[0] == "list" && p.len() >= 4 {
                             let k = take(&mut off, &p[1]).ok_or_else(|| truncated(name))? as usize;
                             for _ in 0..k {
-                                list.push(take(&mut off, &p[2]).ok_or_else(|| truncated(name))? as u32);
+                                list.push(
+                                    take(&mut off, &p[2]).ok_or_else(|| truncated(name))? as u32
+                                );
                             }
                         } else {
                             vals.push(take(&mut off, &p[0]).ok_or_else(|| truncated(name))?);
@@ -393,7 +498,12 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     }
                     if name == "vertex" {
                         if vals.len() < 3 {
-                            return Err(IoError::parse(path, 0, "vertex", "fewer than 3 properties"));
+                            return Err(IoError::parse(
+                                path,
+                                0,
+                                "vertex",
+                                "fewer than 3 properties",
+                            ));
                         }
                         mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
                     } else if name == "face" {
@@ -405,12 +515,26 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             }
         }
         other => {
-            return Err(IoError::parse(path, 2, "format", format!("'{other}' is not supported (ascii or binary_little_endian)")));
+            return Err(IoError::parse(
+                path,
+                2,
+                "format",
+                format!("'{other}' is not supported (ascii or binary_little_endian)"),
+            ));
         }
     }
     let n = mesh.positions.len() as u32;
-    if let Some(t) = mesh.triangles.iter().position(|t| t.iter().any(|&i| i >= n)) {
-        return Err(IoError::parse(path, 0, format!("face {}", t + 1), "vertex index out of range"));
+    if let Some(t) = mesh
+        .triangles
+        .iter()
+        .position(|t| t.iter().any(|&i| i >= n))
+    {
+        return Err(IoError::parse(
+            path,
+            0,
+            format!("face {}", t + 1),
+            "vertex index out of range",
+        ));
     }
     Ok(mesh)
 }
@@ -430,7 +554,12 @@ mod test {
     fn every_format_round_trips() {
         let dir = tempfile::tempdir().unwrap();
         let m = tetra();
-        for (name, ascii) in [("a.stl", false), ("b.stl", true), ("c.ply", false), ("d.obj", false)] {
+        for (name, ascii) in [
+            ("a.stl", false),
+            ("b.stl", true),
+            ("c.ply", false),
+            ("d.obj", false),
+        ] {
             let p = dir.path().join(name);
             let bytes = write_mesh(&m, &p, ascii).unwrap();
             assert_eq!(bytes, std::fs::metadata(&p).unwrap().len());
@@ -444,15 +573,24 @@ mod test {
         let f = std::fs::File::open(&p).unwrap();
         let mut z = zip::ZipArchive::new(f).unwrap();
         let mut model = String::new();
-        z.by_name("3D/3dmodel.model").unwrap().read_to_string(&mut model).unwrap();
-        assert!(model.contains("unit=\"millimeter\"") && model.contains("<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>"));
+        z.by_name("3D/3dmodel.model")
+            .unwrap()
+            .read_to_string(&mut model)
+            .unwrap();
+        assert!(
+            model.contains("unit=\"millimeter\"")
+                && model.contains("<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>")
+        );
     }
 
     #[test]
     fn unknown_extension_writes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.xyz");
-        assert!(matches!(write_mesh(&tetra(), &p, false), Err(IoError::UnknownFormat { .. })));
+        assert!(matches!(
+            write_mesh(&tetra(), &p, false),
+            Err(IoError::UnknownFormat { .. })
+        ));
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 }

@@ -51,7 +51,12 @@ pub type Result<T> = std::result::Result<T, IoError>;
 
 impl IoError {
     /// A parse error at `line` of `file` in `field`.
-    pub fn parse(file: &Path, line: usize, field: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn parse(
+        file: &Path,
+        line: usize,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         IoError::Parse {
             file: file.to_path_buf(),
             line,
@@ -72,12 +77,18 @@ impl IoError {
 /// Writes a file through a temporary file in the same folder, renamed over `path` only when
 /// `write` has succeeded and the data is flushed: a failed write never leaves a partial file.
 /// Returns the number of bytes written.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<u64> {
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<u64> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| -> std::io::Result<u64> {
         let file = std::fs::File::create(&tmp)?;
@@ -118,7 +129,10 @@ pub fn fmt_f64(x: f64) -> String {
 /// section) or a G+Smo `.xml` file.
 pub fn load_tbss(source: &str) -> Result<crate::tbss::Tbss> {
     let path = Path::new(source);
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
     match ext.as_deref() {
         Some("tdf") => Ok(tdf_file::TdfFile::read(path)?.tbss),
         Some("xml") => gismo::read(path),

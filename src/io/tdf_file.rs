@@ -102,7 +102,11 @@ impl<'a> Reader<'a> {
         let (n, toks) = self.line(field)?;
         if let Some(c) = count {
             if toks.len() != c {
-                return Err(self.err(n, field, format!("expected {c} values, found {}", toks.len())));
+                return Err(self.err(
+                    n,
+                    field,
+                    format!("expected {c} values, found {}", toks.len()),
+                ));
             }
         }
         let mut out = Vec::with_capacity(toks.len());
@@ -115,7 +119,11 @@ impl<'a> Reader<'a> {
     fn integers(&mut self, field: &str, count: usize) -> Result<(usize, Vec<i64>)> {
         let (n, toks) = self.line(field)?;
         if toks.len() != count {
-            return Err(self.err(n, field, format!("expected {count} values, found {}", toks.len())));
+            return Err(self.err(
+                n,
+                field,
+                format!("expected {count} values, found {}", toks.len()),
+            ));
         }
         let mut out = Vec::new();
         for t in toks {
@@ -132,7 +140,11 @@ impl<'a> Reader<'a> {
         let mut r = [0usize; 3];
         for (o, &x) in r.iter_mut().zip(&v) {
             if !(2..=10_000).contains(&x) {
-                return Err(self.err(n, field, format!("{x} is not a control grid size (2 to 10000)")));
+                return Err(self.err(
+                    n,
+                    field,
+                    format!("{x} is not a control grid size (2 to 10000)"),
+                ));
             }
             *o = x as usize;
         }
@@ -180,7 +192,9 @@ impl TdfFile {
         let sheet_thickness = match r.thickness {
             Some((line, t)) => match parse_f64(t) {
                 Ok(x) if x > 0.0 => Some(x),
-                Ok(x) => return Err(r.err(line, "sheet thickness", format!("{x} is not positive"))),
+                Ok(x) => {
+                    return Err(r.err(line, "sheet thickness", format!("{x} is not positive")))
+                }
                 Err(m) => return Err(r.err(line, "sheet thickness", m)),
             },
             None => None,
@@ -189,7 +203,11 @@ impl TdfFile {
         let (_, n) = r.integers("structure type", 1)?;
         let (pl, periods) = r.numbers("period coefficients", Some(3))?;
         if let Some(p) = periods.iter().find(|p| **p <= 0.0 || **p > 10_000.0) {
-            return Err(r.err(pl, "period coefficients", format!("{p} is not a positive number of cells")));
+            return Err(r.err(
+                pl,
+                "period coefficients",
+                format!("{p} is not a positive number of cells"),
+            ));
         }
         let dims = r.resolution("resolution of the control grid of TDF")?;
         let count: usize = dims.iter().product();
@@ -203,8 +221,8 @@ impl TdfFile {
             tdf_knots.push(r.knots(&format!("knot vector in {}-direction of TDF", AXES[a]), d)?);
         }
         let tdf_knots: [KnotVector; 3] = tdf_knots.try_into().expect("three knot vectors");
-        let tdf = BSplineVolume::new(tdf_knots, tdf_ctrl)
-            .map_err(|e| r.err(0, "TDF", e.to_string()))?;
+        let tdf =
+            BSplineVolume::new(tdf_knots, tdf_ctrl).map_err(|e| r.err(0, "TDF", e.to_string()))?;
         let dims = r.resolution("resolution of the control grid of TBSS")?;
         let count: usize = dims.iter().product();
         let mut ctrl = Vec::with_capacity(count);
@@ -219,13 +237,21 @@ impl TdfFile {
             knots.push(r.knots(&format!("knot vector in {}-direction of TBSS", AXES[a]), d)?);
         }
         if let Some(&(line, _)) = r.lines.get(r.pos) {
-            return Err(r.err(line, "end of file", "unexpected data after the last knot vector"));
+            return Err(r.err(
+                line,
+                "end of file",
+                "unexpected data after the last knot vector",
+            ));
         }
         let knots: [KnotVector; 3] = knots.try_into().expect("three knot vectors");
         let tbss = Tbss::from_parts(knots, ctrl).map_err(|e| match e {
             TbssError::NotUnitDomain { axis, .. } => {
                 let a = AXES.iter().position(|&c| c == axis).unwrap_or(0);
-                r.err(knot_lines[a], &format!("knot vector in {axis}-direction of TBSS"), e.to_string())
+                r.err(
+                    knot_lines[a],
+                    &format!("knot vector in {axis}-direction of TBSS"),
+                    e.to_string(),
+                )
             }
             other => r.err(0, "TBSS", other.to_string()),
         })?;
@@ -258,13 +284,28 @@ impl TdfFile {
         } else {
             String::new()
         };
-        let _ = writeln!(s, "#TPMS type, m=0: P-type; m=1: G-type; m=2: D-type; m=3: I-WP-type{mark}");
+        let _ = writeln!(
+            s,
+            "#TPMS type, m=0: P-type; m=1: G-type; m=2: D-type; m=3: I-WP-type{mark}"
+        );
         let _ = writeln!(s, "{}", self.tpms_code);
-        let thick = self.sheet_thickness.map(|t| format!(" {THICKNESS_MARK}{}]", fmt_f64(t))).unwrap_or_default();
-        let _ = writeln!(s, "#structure type, n=0: rod structure; n=1: pore structure; n=2: sheet structure{thick}");
+        let thick = self
+            .sheet_thickness
+            .map(|t| format!(" {THICKNESS_MARK}{}]", fmt_f64(t)))
+            .unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "#structure type, n=0: rod structure; n=1: pore structure; n=2: sheet structure{thick}"
+        );
         let _ = writeln!(s, "{}", self.structure_code);
         let _ = writeln!(s, "#period coefficients (rho_u,rho_v,rho_w)");
-        let _ = writeln!(s, "{} {} {}", fmt_f64(self.periods[0]), fmt_f64(self.periods[1]), fmt_f64(self.periods[2]));
+        let _ = writeln!(
+            s,
+            "{} {} {}",
+            fmt_f64(self.periods[0]),
+            fmt_f64(self.periods[1]),
+            fmt_f64(self.periods[2])
+        );
         let d = self.tdf.dims();
         let _ = writeln!(s, "#resolution of the control grid of TDF");
         let _ = writeln!(s, "{} {} {}", d[0], d[1], d[2]);
@@ -314,7 +355,12 @@ mod test {
 
     fn expect_err(text: &str, line: usize, field: &str) {
         match parse(text) {
-            Err(IoError::Parse { line: l, field: f, message, .. }) => {
+            Err(IoError::Parse {
+                line: l,
+                field: f,
+                message,
+                ..
+            }) => {
                 assert_eq!((l, f.as_str()), (line, field), "message: {message}");
             }
             other => panic!("expected a parse error, got {other:?}"),
@@ -338,25 +384,53 @@ mod test {
         let cut: String = SMALL.lines().take(20).map(|l| format!("{l}\n")).collect();
         expect_err(&cut, 20, "knot vector in v-direction of TDF");
         // Non-numeric token.
-        expect_err(&SMALL.replace("\n0.3\n", "\n0.3x\n"), 12, "TDF control point 3");
+        expect_err(
+            &SMALL.replace("\n0.3\n", "\n0.3x\n"),
+            12,
+            "TDF control point 3",
+        );
         // NaN.
-        expect_err(&SMALL.replace("\n0.3\n", "\nnan\n"), 12, "TDF control point 3");
+        expect_err(
+            &SMALL.replace("\n0.3\n", "\nnan\n"),
+            12,
+            "TDF control point 3",
+        );
         // Wrong counts.
-        expect_err(&SMALL.replace("\n2 2 2\n#ctrl\n0.1", "\n2 2\n#ctrl\n0.1"), 8, "resolution of the control grid of TDF");
-        expect_err(&SMALL.replace("0 1 1\n1 0 0", "0 1\n1 0 0"), 30, "TBSS control point 4");
+        expect_err(
+            &SMALL.replace("\n2 2 2\n#ctrl\n0.1", "\n2 2\n#ctrl\n0.1"),
+            8,
+            "resolution of the control grid of TDF",
+        );
+        expect_err(
+            &SMALL.replace("0 1 1\n1 0 0", "0 1\n1 0 0"),
+            30,
+            "TBSS control point 4",
+        );
         // Decreasing knots.
         let lines: Vec<&str> = SMALL.lines().collect();
         let mut l = lines.clone();
         l[35] = "0 0.5 0.4 1";
-        expect_err(&(l.join("\n") + "\n"), 36, "knot vector in u-direction of TBSS");
+        expect_err(
+            &(l.join("\n") + "\n"),
+            36,
+            "knot vector in u-direction of TBSS",
+        );
         // Unsupported degree: 12 knots for 2 points is degree 9.
         let mut l = lines.clone();
         l[18] = "0 0 0 0 0 0 0 0 0 0 0 1";
-        expect_err(&(l.join("\n") + "\n"), 19, "knot vector in u-direction of TDF");
+        expect_err(
+            &(l.join("\n") + "\n"),
+            19,
+            "knot vector in u-direction of TDF",
+        );
         // Domain not [0,1].
         let mut l = lines;
         l[39] = "0 0 2 2";
-        expect_err(&(l.join("\n") + "\n"), 40, "knot vector in w-direction of TBSS");
+        expect_err(
+            &(l.join("\n") + "\n"),
+            40,
+            "knot vector in w-direction of TBSS",
+        );
     }
 
     #[test]

@@ -201,7 +201,9 @@ impl Mesh {
                 }
             }
         }
-        let components = (0..n as u32).filter(|&v| used[v as usize] && find(&mut parent, v) == v).count();
+        let components = (0..n as u32)
+            .filter(|&v| used[v as usize] && find(&mut parent, v) == v)
+            .count();
         let vertices = used.iter().filter(|&&u| u).count();
         let volume = self.signed_volume();
         let closed = boundary == 0 && nonmanifold == 0 && misoriented == 0;
@@ -219,7 +221,11 @@ impl Mesh {
             volume,
             area: self.area(),
             closed,
-            ok: closed && degenerate == 0 && duplicates == 0 && volume > 0.0 && !self.triangles.is_empty(),
+            ok: closed
+                && degenerate == 0
+                && duplicates == 0
+                && volume > 0.0
+                && !self.triangles.is_empty(),
         }
     }
 }
@@ -239,7 +245,16 @@ mod test {
     fn closed_tetrahedron() {
         let c = tetra().check();
         assert!(c.ok, "{c:?}");
-        assert_eq!((c.vertices, c.edges, c.triangles, c.euler_characteristic, c.components), (4, 6, 4, 2, 1));
+        assert_eq!(
+            (
+                c.vertices,
+                c.edges,
+                c.triangles,
+                c.euler_characteristic,
+                c.components
+            ),
+            (4, 6, 4, 2, 1)
+        );
         assert!((c.volume - 1.0 / 6.0).abs() < 1e-15);
     }
 

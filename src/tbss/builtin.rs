@@ -62,10 +62,18 @@ fn params(name: &str, text: Option<&str>, defaults: &[f64]) -> Result<Vec<f64>> 
     };
     let values: Vec<f64> = text
         .split(',')
-        .map(|s| s.trim().parse::<f64>().map_err(|_| bad(format!("'{s}' is not a number"))))
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| bad(format!("'{s}' is not a number")))
+        })
         .collect::<Result<_>>()?;
     if values.len() != defaults.len() {
-        return Err(bad(format!("expected {} values, found {}", defaults.len(), values.len())));
+        return Err(bad(format!(
+            "expected {} values, found {}",
+            defaults.len(),
+            values.len()
+        )));
     }
     if let Some(v) = values.iter().find(|v| !v.is_finite() || **v <= 0.0) {
         return Err(bad(format!("{v} is not a positive number")));
@@ -138,7 +146,11 @@ fn bent_beam(l: f64, w: f64, h: f64, rise: f64) -> Result<Tbss> {
     for (i, off) in [0.0, 2.0 * rise, 0.0].iter().enumerate() {
         for j in 0..2 {
             for k in 0..2 {
-                c.push(DVec3::new(l * i as f64 / 2.0, w * j as f64, h * k as f64 + off));
+                c.push(DVec3::new(
+                    l * i as f64 / 2.0,
+                    w * j as f64,
+                    h * k as f64 + off,
+                ));
             }
         }
     }
@@ -146,7 +158,11 @@ fn bent_beam(l: f64, w: f64, h: f64, rise: f64) -> Result<Tbss> {
 }
 
 /// Fits `map` (from the unit cube) by least squares on a tensor grid of `m` points per axis.
-fn fit(bases: [KnotVector; 3], m: [usize; 3], map: impl Fn(f64, f64, f64) -> DVec3) -> Result<Tbss> {
+fn fit(
+    bases: [KnotVector; 3],
+    m: [usize; 3],
+    map: impl Fn(f64, f64, f64) -> DVec3,
+) -> Result<Tbss> {
     let g = |n: usize| super::unit_grid(n);
     let params = [g(m[0]), g(m[1]), g(m[2])];
     let mut values = Vec::with_capacity(m[0] * m[1] * m[2]);
@@ -168,11 +184,15 @@ fn tube(r0: f64, r1: f64, h: f64, degrees: f64) -> Result<Tbss> {
     let sweep = degrees.to_radians();
     // u: radius, v: angle, w: height (this order is right-handed).
     let bv = KnotVector::clamped_uniform(3, TUBE_ARC_POINTS)?;
-    fit([linear(), bv, linear()], [2, 6 * TUBE_ARC_POINTS, 2], |u, v, w| {
-        let r = r0 + (r1 - r0) * u;
-        let a = sweep * v;
-        DVec3::new(r * a.cos(), r * a.sin(), h * w)
-    })
+    fit(
+        [linear(), bv, linear()],
+        [2, 6 * TUBE_ARC_POINTS, 2],
+        |u, v, w| {
+            let r = r0 + (r1 - r0) * u;
+            let a = sweep * v;
+            DVec3::new(r * a.cos(), r * a.sin(), h * w)
+        },
+    )
 }
 
 /// The 3D elliptical grid mapping of the cube [-1,1]^3 onto the unit ball, scaled by `r`,
@@ -222,8 +242,16 @@ mod test {
         for &(name, exact, rel) in cases {
             let t = builtin(name).unwrap();
             let v = t.volume_report();
-            eprintln!("{name}: volume {} vs {exact}, det J min {}", v.signed, t.jacobian_report(41).min);
-            assert!(((v.signed - exact) / exact).abs() < rel, "{name}: {} vs {exact}", v.signed);
+            eprintln!(
+                "{name}: volume {} vs {exact}, det J min {}",
+                v.signed,
+                t.jacobian_report(41).min
+            );
+            assert!(
+                ((v.signed - exact) / exact).abs() < rel,
+                "{name}: {} vs {exact}",
+                v.signed
+            );
             let j = t.jacobian_report(41);
             assert!(j.min > 0.0, "{name}: det J min {}", j.min);
             assert_eq!(j.folded_fraction, 0.0, "{name}");
@@ -252,7 +280,14 @@ mod test {
         for i in 0..=60 {
             for j in 0..=60 {
                 let (s, q) = (i as f64 / 60.0, j as f64 / 60.0);
-                for p in [[0.0, s, q], [1.0, s, q], [s, 0.0, q], [s, 1.0, q], [s, q, 0.0], [s, q, 1.0]] {
+                for p in [
+                    [0.0, s, q],
+                    [1.0, s, q],
+                    [s, 0.0, q],
+                    [s, 1.0, q],
+                    [s, q, 0.0],
+                    [s, q, 1.0],
+                ] {
                     let x = t.eval(p[0], p[1], p[2]);
                     worst = worst.max((x.length() - 10.0).abs() / 10.0);
                 }
@@ -264,9 +299,21 @@ mod test {
 
     #[test]
     fn bad_parameters_are_rejected() {
-        assert!(matches!(builtin("box:1,2"), Err(TbssError::BuiltinParameters { .. })));
-        assert!(matches!(builtin("box:1,x,2"), Err(TbssError::BuiltinParameters { .. })));
-        assert!(matches!(builtin("tube:2,1,1,90"), Err(TbssError::BuiltinParameters { .. })));
-        assert!(matches!(builtin("donut"), Err(TbssError::UnknownBuiltin(_))));
+        assert!(matches!(
+            builtin("box:1,2"),
+            Err(TbssError::BuiltinParameters { .. })
+        ));
+        assert!(matches!(
+            builtin("box:1,x,2"),
+            Err(TbssError::BuiltinParameters { .. })
+        ));
+        assert!(matches!(
+            builtin("tube:2,1,1,90"),
+            Err(TbssError::BuiltinParameters { .. })
+        ));
+        assert!(matches!(
+            builtin("donut"),
+            Err(TbssError::UnknownBuiltin(_))
+        ));
     }
 }

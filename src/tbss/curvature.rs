@@ -17,12 +17,30 @@ pub struct Face {
 impl Face {
     /// All six faces: u=0, u=1, v=0, v=1, w=0, w=1.
     pub const ALL: [Face; 6] = [
-        Face { axis: 0, high: false },
-        Face { axis: 0, high: true },
-        Face { axis: 1, high: false },
-        Face { axis: 1, high: true },
-        Face { axis: 2, high: false },
-        Face { axis: 2, high: true },
+        Face {
+            axis: 0,
+            high: false,
+        },
+        Face {
+            axis: 0,
+            high: true,
+        },
+        Face {
+            axis: 1,
+            high: false,
+        },
+        Face {
+            axis: 1,
+            high: true,
+        },
+        Face {
+            axis: 2,
+            high: false,
+        },
+        Face {
+            axis: 2,
+            high: true,
+        },
     ];
 
     /// The parameter point of the face at face coordinates (s, t), the two free parameters in
@@ -108,14 +126,46 @@ mod test {
         // Sector of radii 10..20: the outer face (u=1) is a cylinder of radius 20, convex
         // (H = 1/40, K = 0); the inner face (u=0) is concave (H = -1/20).
         let t = builtin("tube").unwrap();
-        let outer = t.boundary_curvature(Face { axis: 0, high: true }, 0.4, 0.5, CurvatureKind::Mean);
-        let inner = t.boundary_curvature(Face { axis: 0, high: false }, 0.4, 0.5, CurvatureKind::Mean);
-        let k = t.boundary_curvature(Face { axis: 0, high: true }, 0.4, 0.5, CurvatureKind::Gauss);
+        let outer = t.boundary_curvature(
+            Face {
+                axis: 0,
+                high: true,
+            },
+            0.4,
+            0.5,
+            CurvatureKind::Mean,
+        );
+        let inner = t.boundary_curvature(
+            Face {
+                axis: 0,
+                high: false,
+            },
+            0.4,
+            0.5,
+            CurvatureKind::Mean,
+        );
+        let k = t.boundary_curvature(
+            Face {
+                axis: 0,
+                high: true,
+            },
+            0.4,
+            0.5,
+            CurvatureKind::Gauss,
+        );
         assert!((outer - 1.0 / 40.0).abs() < 1e-4, "{outer}");
         assert!((inner + 1.0 / 20.0).abs() < 1e-4, "{inner}");
         assert!(k.abs() < 1e-6, "{k}");
         // Flat end faces.
-        let h = t.boundary_curvature(Face { axis: 2, high: false }, 0.3, 0.3, CurvatureKind::Mean);
+        let h = t.boundary_curvature(
+            Face {
+                axis: 2,
+                high: false,
+            },
+            0.3,
+            0.3,
+            CurvatureKind::Mean,
+        );
         assert!(h.abs() < 1e-9);
     }
 }

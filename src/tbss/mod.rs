@@ -123,7 +123,11 @@ impl Tbss {
         for (axis, b) in ['u', 'v', 'w'].iter().zip(volume.bases()) {
             let (lo, hi) = b.domain();
             if lo.abs() > 1e-9 || (hi - 1.0).abs() > 1e-9 {
-                return Err(TbssError::NotUnitDomain { axis: *axis, lo, hi });
+                return Err(TbssError::NotUnitDomain {
+                    axis: *axis,
+                    lo,
+                    hi,
+                });
             }
         }
         Ok(Self { volume })
@@ -171,8 +175,12 @@ impl Tbss {
     pub fn bounding_box(&self) -> (DVec3, DVec3) {
         let g = unit_grid(33);
         let pts = self.volume.eval_grid(&g, &g, &g, [0, 0, 0]);
-        let lo = pts.iter().fold(DVec3::splat(f64::INFINITY), |a, &b| a.min(b));
-        let hi = pts.iter().fold(DVec3::splat(f64::NEG_INFINITY), |a, &b| a.max(b));
+        let lo = pts
+            .iter()
+            .fold(DVec3::splat(f64::INFINITY), |a, &b| a.min(b));
+        let hi = pts
+            .iter()
+            .fold(DVec3::splat(f64::NEG_INFINITY), |a, &b| a.max(b));
         (lo, hi)
     }
 
@@ -239,7 +247,7 @@ impl Tbss {
                 }
             })
             .collect();
-        folds.sort_by(|a, b| b.samples.cmp(&a.samples));
+        folds.sort_by_key(|f| std::cmp::Reverse(f.samples));
         folds.truncate(12);
         JacobianReport {
             samples_per_axis: n,

@@ -16,7 +16,13 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
                 p0 = p1;
                 p1 = p2;
             }
-            let pn = if n == 0 { 1.0 } else if n == 1 { z } else { p1 };
+            let pn = if n == 0 {
+                1.0
+            } else if n == 1 {
+                z
+            } else {
+                p1
+            };
             let pm = if n == 1 { 1.0 } else { p0 };
             dp = n as f64 * (z * pn - pm) / (z * z - 1.0);
             let dz = pn / dp;
@@ -42,7 +48,11 @@ mod test {
             assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-13);
             for d in 0..2 * n {
                 let num: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(d as i32)).sum();
-                let exact = if d % 2 == 1 { 0.0 } else { 2.0 / (d as f64 + 1.0) };
+                let exact = if d % 2 == 1 {
+                    0.0
+                } else {
+                    2.0 / (d as f64 + 1.0)
+                };
                 assert!((num - exact).abs() < 1e-13, "n={n} d={d}: {num} vs {exact}");
             }
         }

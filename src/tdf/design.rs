@@ -8,7 +8,10 @@ use serde::{Deserialize, Serialize};
 
 use super::fill::{laplace_fill, LaplaceReport};
 use super::Threshold;
-use crate::bspline::{least_squares, lspia, lspia_local, BSplineVolume, FitOptions, FitReport, GridData, KnotVector};
+use crate::bspline::{
+    least_squares, lspia, lspia_cg, lspia_local, BSplineVolume, FitOptions, FitReport, GridData,
+    KnotVector,
+};
 use crate::expr::{Condition, Expr};
 use crate::io::design_file::{DesignError, NumOrExpr, PerAxis};
 use crate::tbss::curvature::{CurvatureKind, Face};
@@ -45,6 +48,9 @@ pub struct Modification {
     pub value: NumOrExpr,
 }
 
+/// The default fitting method of a TDF.
+pub const DEFAULT_FIT: &str = "lspia-cg";
+
 /// How to build a B-spline TDF.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -66,11 +72,13 @@ pub struct TdfSpec {
     pub control: Option<PerAxis<usize>>,
     /// Degree of the fitted spline (default 3).
     pub degree: Option<usize>,
-    /// LSPIA stops when the RMS error changes by less than this fraction (default 1e-6).
+    /// LSPIA stops when the RMS error changes by less than this fraction (default 1e-5).
     pub tolerance: Option<f64>,
     /// LSPIA iteration cap (default 200).
     pub max_iterations: Option<usize>,
-    /// `lspia` (the paper's method, default) or `direct` (separable least squares).
+    /// `lspia-cg` (default: LSPIA's weights as the preconditioner of conjugate gradients, same
+    /// limit, far fewer iterations), `lspia` (the paper's plain iteration) or `direct`
+    /// (separable least squares, exact).
     pub fit: Option<String>,
     /// Local modifications, applied in order after the fit.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -108,17 +116,23 @@ fn expr_err(field: &'static str) -> impl Fn(crate::expr::ExprError) -> DesignErr
 }
 
 /// The grid data of `n` vertices per axis filled by `f(u, v, w, a, b, c)`.
-fn fill_grid(n: [usize; 3], f: impl Fn(f64, f64, f64, usize, usize, usize) -> f64 + Sync) -> GridData<f64> {
+fn fill_grid(
+    n: [usize; 3],
+    f: impl Fn(f64, f64, f64, usize, usize, usize) -> f64 + Sync,
+) -> GridData<f64> {
     use rayon::prelude::*;
     let params = [unit_grid(n[0]), unit_grid(n[1]), unit_grid(n[2])];
     let mut values = vec![0.0; n[0] * n[1] * n[2]];
-    values.par_chunks_mut(n[1] * n[2]).enumerate().for_each(|(a, plane)| {
-        for b in 0..n[1] {
-            for c in 0..n[2] {
-                plane[b * n[2] + c] = f(params[0][a], params[1][b], params[2][c], a, b, c);
+    values
+        .par_chunks_mut(n[1] * n[2])
+        .enumerate()
+        .for_each(|(a, plane)| {
+            for b in 0..n[1] {
+                for c in 0..n[2] {
+                    plane[b * n[2] + c] = f(params[0][a], params[1][b], params[2][c], a, b, c);
+                }
             }
-        }
-    });
+        });
     GridData { params, values }
 }
 
@@ -129,14 +143,27 @@ impl TdfSpec {
     }
 
     /// The grid values by the chosen method (before the range map).
-    pub fn grid_values(&self, tbss: &Tbss) -> Result<(GridData<f64>, Option<LaplaceReport>), DesignError> {
+    pub fn grid_values(
+        &self,
+        tbss: &Tbss,
+    ) -> Result<(GridData<f64>, Option<LaplaceReport>), DesignError> {
         let n = self.grid_size();
         if n.iter().any(|&x| !(2..=1000).contains(&x)) {
-            return Err(value_err("tdf.grid", format!("{n:?}: 2 to 1000 vertices per axis")));
+            return Err(value_err(
+                "tdf.grid",
+                format!("{n:?}: 2 to 1000 vertices per axis"),
+            ));
         }
-        let methods = [self.function.is_some(), self.layers.is_some(), self.fill.is_some()];
+        let methods = [
+            self.function.is_some(),
+            self.layers.is_some(),
+            self.fill.is_some(),
+        ];
         if methods.iter().filter(|&&m| m).count() != 1 {
-            return Err(value_err("tdf", "give exactly one of function, layers, fill"));
+            return Err(value_err(
+                "tdf",
+                "give exactly one of function, layers, fill",
+            ));
         }
         if let Some(f) = &self.function {
             let e = Expr::parse(f, &["u", "v", "w"]).map_err(expr_err("tdf.function"))?;
@@ -181,21 +208,33 @@ impl TdfSpec {
     /// map, the fit, then the local modifications. When the values are mapped onto the valid
     /// range (the default), control values the fit pushed outside it are clamped back, so the
     /// TDF stays valid everywhere; the reported errors are those of the clamped spline.
-    pub fn build(&self, tbss: &Tbss, tpms: TpmsKind, structure: Structure) -> Result<TdfBuild, DesignError> {
+    pub fn build(
+        &self,
+        tbss: &Tbss,
+        tpms: TpmsKind,
+        structure: Structure,
+    ) -> Result<TdfBuild, DesignError> {
         let start = Instant::now();
         let (mut grid, laplace) = self.grid_values(tbss)?;
         if let Some(i) = grid.values.iter().position(|v| !v.is_finite()) {
-            return Err(value_err("tdf", format!("the method gives a non-finite value at grid vertex {i}")));
+            return Err(value_err(
+                "tdf",
+                format!("the method gives a non-finite value at grid vertex {i}"),
+            ));
         }
         // Mapped onto the valid range, the fit is clamped into it too (below).
-        let clamp_to = (!self.raw.unwrap_or(false) && self.range.is_none()).then(|| tpms.valid_range(structure));
+        let clamp_to = (!self.raw.unwrap_or(false) && self.range.is_none())
+            .then(|| tpms.valid_range(structure));
         if !self.raw.unwrap_or(false) {
             let (lo, hi) = match self.range {
                 Some(r) => (r[0], r[1]),
                 None => tpms.valid_range(structure),
             };
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(value_err("tdf.range", format!("[{lo}, {hi}] is not an increasing pair of numbers")));
+                return Err(value_err(
+                    "tdf.range",
+                    format!("[{lo}, {hi}] is not an increasing pair of numbers"),
+                ));
             }
             map_range(&mut grid.values, lo, hi);
         }
@@ -209,17 +248,26 @@ impl TdfSpec {
                     format!("{c} control values along axis {axis}: need more than the degree ({degree}) and at most the grid size ({})", grid.params[axis].len()),
                 ));
             }
-            bases.push(KnotVector::clamped_uniform(degree, c).map_err(|e| value_err("tdf.degree", e.to_string()))?);
+            bases.push(
+                KnotVector::clamped_uniform(degree, c)
+                    .map_err(|e| value_err("tdf.degree", e.to_string()))?,
+            );
         }
         let bases: [KnotVector; 3] = bases.try_into().expect("three bases");
         let options = FitOptions {
-            tolerance: self.tolerance.unwrap_or(1e-6),
+            tolerance: self.tolerance.unwrap_or(1e-5),
             max_iterations: self.max_iterations.unwrap_or(200),
         };
-        let (mut spline, fit) = match self.fit.as_deref().unwrap_or("lspia") {
+        let (mut spline, fit) = match self.fit.as_deref().unwrap_or(DEFAULT_FIT) {
             "lspia" => lspia(bases, &grid, options),
+            "lspia-cg" => lspia_cg(bases, &grid, options),
             "direct" => least_squares(bases, &grid),
-            other => return Err(value_err("tdf.fit", format!("'{other}' is not lspia or direct"))),
+            other => {
+                return Err(value_err(
+                    "tdf.fit",
+                    format!("'{other}' is not lspia, lspia-cg or direct"),
+                ))
+            }
         }
         .map_err(|e| value_err("tdf", e.to_string()))?;
         // A least-squares fit overshoots near kinks of the data; clamping the control values
@@ -235,7 +283,11 @@ impl TdfSpec {
         }
         let fit = if clamped > 0 {
             let (rms, max) = crate::bspline::fit::grid_residual(&spline, &grid);
-            FitReport { rms_error: rms, max_error: max, ..fit }
+            FitReport {
+                rms_error: rms,
+                max_error: max,
+                ..fit
+            }
         } else {
             fit
         };
@@ -258,7 +310,11 @@ impl TdfSpec {
 /// Maps values linearly so that their minimum goes to `lo` and their maximum to `hi`
 /// (a constant field goes to the middle of the range).
 pub fn map_range(values: &mut [f64], lo: f64, hi: f64) {
-    let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let (min, max) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
     if max > min {
         let s = (hi - lo) / (max - min);
         for v in values.iter_mut() {
@@ -276,7 +332,12 @@ fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>, DesignError> {
                 "u" => 0,
                 "v" => 1,
                 "w" => 2,
-                _ => return Err(value_err("tdf.layers.axis", format!("'{a}' is not u, v or w"))),
+                _ => {
+                    return Err(value_err(
+                        "tdf.layers.axis",
+                        format!("'{a}' is not u, v or w"),
+                    ))
+                }
             };
             Box::new(move |a, b, c| [a, b, c][axis])
         }
@@ -291,12 +352,22 @@ fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>, DesignError> {
                     Some('u') => 0,
                     Some('v') => 1,
                     Some('w') => 2,
-                    _ => return Err(value_err("tdf.layers.faces", format!("'{f}' is not u0, u1, v0, v1, w0, w1 or all"))),
+                    _ => {
+                        return Err(value_err(
+                            "tdf.layers.faces",
+                            format!("'{f}' is not u0, u1, v0, v1, w0, w1 or all"),
+                        ))
+                    }
                 };
                 let high = match &f[1..] {
                     "0" => false,
                     "1" => true,
-                    _ => return Err(value_err("tdf.layers.faces", format!("'{f}' is not u0, u1, v0, v1, w0, w1 or all"))),
+                    _ => {
+                        return Err(value_err(
+                            "tdf.layers.faces",
+                            format!("'{f}' is not u0, u1, v0, v1, w0, w1 or all"),
+                        ))
+                    }
                 };
                 chosen.push((axis, high));
             }
@@ -307,7 +378,13 @@ fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>, DesignError> {
                 let idx = [a, b, c];
                 chosen
                     .iter()
-                    .map(|&(axis, high)| if high { n[axis] - 1 - idx[axis] } else { idx[axis] })
+                    .map(|&(axis, high)| {
+                        if high {
+                            n[axis] - 1 - idx[axis]
+                        } else {
+                            idx[axis]
+                        }
+                    })
                     .min()
                     .unwrap_or(0)
             })
@@ -334,7 +411,12 @@ fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>, DesignError> {
             let e = Expr::parse(e, &["i", "n"]).map_err(expr_err("tdf.layers.expr"))?;
             Box::new(move |i| e.eval(&[i as f64, count as f64]))
         }
-        _ => return Err(value_err("tdf.layers", "give exactly one of values (a non-empty list), expr")),
+        _ => {
+            return Err(value_err(
+                "tdf.layers",
+                "give exactly one of values (a non-empty list), expr",
+            ))
+        }
     };
     Ok(fill_grid(n, |_, _, _, a, b, c| value(index(a, b, c))))
 }
@@ -349,7 +431,9 @@ pub fn modify(
     let inside: Box<dyn Fn(f64, f64, f64) -> bool> = match (&m.region_box, &m.region) {
         (Some(b), None) => {
             let b = *b;
-            Box::new(move |u, v, w| b[0] <= u && u <= b[1] && b[2] <= v && v <= b[3] && b[4] <= w && w <= b[5])
+            Box::new(move |u, v, w| {
+                b[0] <= u && u <= b[1] && b[2] <= v && v <= b[3] && b[4] <= w && w <= b[5]
+            })
         }
         (None, Some(r)) => {
             let c = Condition::parse(r, &["u", "v", "w"]).map_err(expr_err("tdf.modify.region"))?;
@@ -382,7 +466,8 @@ pub fn modify(
     if points.is_empty() {
         return Err(value_err("tdf.modify", "the region holds no grid vertex"));
     }
-    let rep = lspia_local(spline, &points, &targets, options).map_err(|e| value_err("tdf.modify", e.to_string()))?;
+    let rep = lspia_local(spline, &points, &targets, options)
+        .map_err(|e| value_err("tdf.modify", e.to_string()))?;
     Ok((points.len(), rep))
 }
 
@@ -469,14 +554,25 @@ mod test {
         };
         let t = builtin("unit-cube").unwrap();
         let b = spec.build(&t, TpmsKind::G, Structure::Pore).unwrap();
-        let Threshold::Spline(before) = b.threshold else { panic!() };
+        let Threshold::Spline(before) = b.threshold else {
+            panic!()
+        };
         let mut after = before.clone();
         let m = Modification {
             region_box: Some([0.0, 0.2, 0.0, 0.2, 0.0, 0.2]),
             region: None,
             value: NumOrExpr::Num(0.7),
         };
-        let (count, rep) = modify(&mut after, &b.grid.params, &m, FitOptions { tolerance: 1e-10, max_iterations: 2000 }).unwrap();
+        let (count, rep) = modify(
+            &mut after,
+            &b.grid.params,
+            &m,
+            FitOptions {
+                tolerance: 1e-10,
+                max_iterations: 2000,
+            },
+        )
+        .unwrap();
         assert_eq!(count, 10 * 10 * 10); // i/49 <= 0.2 for i = 0..=9
         assert!(rep.max_error < 0.05, "{rep:?}");
         // 20 cubic functions on 17 spans: u <= 0.2 touches spans 0..=3, functions 0..=6.

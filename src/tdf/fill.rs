@@ -21,8 +21,14 @@ pub const LAPLACE_TOLERANCE: f64 = 1e-10;
 pub fn laplace_fill(values: &mut [f64], n: [usize; 3]) -> LaplaceReport {
     let [na, nb, nc] = n;
     let idx = |a: usize, b: usize, c: usize| (a * nb + b) * nc + c;
-    let inner = |a: usize, b: usize, c: usize| a > 0 && b > 0 && c > 0 && a + 1 < na && b + 1 < nb && c + 1 < nc;
-    let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
+    let inner = |a: usize, b: usize, c: usize| {
+        a > 0 && b > 0 && c > 0 && a + 1 < na && b + 1 < nb && c + 1 < nc
+    };
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
     let scale = (hi - lo).abs().max(1e-300);
     if na < 3 || nb < 3 || nc < 3 {
         return LaplaceReport {
@@ -34,32 +40,47 @@ pub fn laplace_fill(values: &mut [f64], n: [usize; 3]) -> LaplaceReport {
     // neighbours' sum. Apply A on the full grid with boundary entries treated as zero.
     let total = values.len();
     let apply = |x: &[f64], out: &mut [f64]| {
-        out.par_chunks_mut(nb * nc).enumerate().for_each(|(a, plane)| {
-            for b in 0..nb {
-                for c in 0..nc {
-                    let o = b * nc + c;
-                    if !inner(a, b, c) {
-                        plane[o] = 0.0;
-                        continue;
+        out.par_chunks_mut(nb * nc)
+            .enumerate()
+            .for_each(|(a, plane)| {
+                for b in 0..nb {
+                    for c in 0..nc {
+                        let o = b * nc + c;
+                        if !inner(a, b, c) {
+                            plane[o] = 0.0;
+                            continue;
+                        }
+                        let get = |a2: usize, b2: usize, c2: usize| {
+                            if inner(a2, b2, c2) {
+                                x[idx(a2, b2, c2)]
+                            } else {
+                                0.0
+                            }
+                        };
+                        plane[o] = 6.0 * x[idx(a, b, c)]
+                            - get(a - 1, b, c)
+                            - get(a + 1, b, c)
+                            - get(a, b - 1, c)
+                            - get(a, b + 1, c)
+                            - get(a, b, c - 1)
+                            - get(a, b, c + 1);
                     }
-                    let get = |a2: usize, b2: usize, c2: usize| if inner(a2, b2, c2) { x[idx(a2, b2, c2)] } else { 0.0 };
-                    plane[o] = 6.0 * x[idx(a, b, c)]
-                        - get(a - 1, b, c)
-                        - get(a + 1, b, c)
-                        - get(a, b - 1, c)
-                        - get(a, b + 1, c)
-                        - get(a, b, c - 1)
-                        - get(a, b, c + 1);
                 }
-            }
-        });
+            });
     };
     let mut rhs = vec![0.0; total];
     for a in 1..na - 1 {
         for b in 1..nb - 1 {
             for c in 1..nc - 1 {
                 let mut s = 0.0;
-                for (a2, b2, c2) in [(a - 1, b, c), (a + 1, b, c), (a, b - 1, c), (a, b + 1, c), (a, b, c - 1), (a, b, c + 1)] {
+                for (a2, b2, c2) in [
+                    (a - 1, b, c),
+                    (a + 1, b, c),
+                    (a, b - 1, c),
+                    (a, b + 1, c),
+                    (a, b, c - 1),
+                    (a, b, c + 1),
+                ] {
                     if !inner(a2, b2, c2) {
                         s += values[idx(a2, b2, c2)];
                     }
@@ -81,7 +102,11 @@ pub fn laplace_fill(values: &mut [f64], n: [usize; 3]) -> LaplaceReport {
         .collect();
     let mut ax = vec![0.0; total];
     apply(&x, &mut ax);
-    let mut r: Vec<f64> = rhs.par_iter().zip(ax.par_iter()).map(|(b, a)| b - a).collect();
+    let mut r: Vec<f64> = rhs
+        .par_iter()
+        .zip(ax.par_iter())
+        .map(|(b, a)| b - a)
+        .collect();
     let mut p = r.clone();
     let mut rr: f64 = r.par_iter().map(|v| v * v).sum();
     let mut ap = vec![0.0; total];
@@ -96,12 +121,18 @@ pub fn laplace_fill(values: &mut [f64], n: [usize; 3]) -> LaplaceReport {
             break;
         }
         let alpha = rr / pap;
-        x.par_iter_mut().zip(p.par_iter()).for_each(|(x, p)| *x += alpha * p);
-        r.par_iter_mut().zip(ap.par_iter()).for_each(|(r, a)| *r -= alpha * a);
+        x.par_iter_mut()
+            .zip(p.par_iter())
+            .for_each(|(x, p)| *x += alpha * p);
+        r.par_iter_mut()
+            .zip(ap.par_iter())
+            .for_each(|(r, a)| *r -= alpha * a);
         let rr_new: f64 = r.par_iter().map(|v| v * v).sum();
         let beta = rr_new / rr;
         rr = rr_new;
-        p.par_iter_mut().zip(r.par_iter()).for_each(|(p, r)| *p = r + beta * *p);
+        p.par_iter_mut()
+            .zip(r.par_iter())
+            .for_each(|(p, r)| *p = r + beta * *p);
         iterations += 1;
         res = max_res(&r);
     }
@@ -134,7 +165,12 @@ mod test {
         for a in 0..n[0] {
             for b in 0..n[1] {
                 for c in 0..n[2] {
-                    let boundary = a == 0 || b == 0 || c == 0 || a == n[0] - 1 || b == n[1] - 1 || c == n[2] - 1;
+                    let boundary = a == 0
+                        || b == 0
+                        || c == 0
+                        || a == n[0] - 1
+                        || b == n[1] - 1
+                        || c == n[2] - 1;
                     values.push(if boundary { f(a, b, c) } else { 0.0 });
                 }
             }

@@ -14,7 +14,7 @@ pub enum Threshold {
     /// One value everywhere (a homogeneous scaffold).
     Constant(f64),
     /// An expression in u, v, w, evaluated directly at every node.
-    Expr(Expr),
+    Expr(Box<Expr>),
     /// A trivariate B-spline (the TDF of the paper and of TDF files).
     Spline(BSplineVolume<f64>),
 }
@@ -31,7 +31,7 @@ impl Threshold {
         if e.is_constant() {
             return Ok(Threshold::Constant(e.eval(&[])));
         }
-        Ok(Threshold::Expr(e))
+        Ok(Threshold::Expr(Box::new(e)))
     }
 
     /// A short description for reports.
@@ -41,7 +41,13 @@ impl Threshold {
             Threshold::Expr(e) => format!("expression {}", e.text()),
             Threshold::Spline(s) => {
                 let d = s.dims();
-                format!("B-spline TDF, degrees {:?}, {}x{}x{} control values", s.degrees(), d[0], d[1], d[2])
+                format!(
+                    "B-spline TDF, degrees {:?}, {}x{}x{} control values",
+                    s.degrees(),
+                    d[0],
+                    d[1],
+                    d[2]
+                )
             }
         }
     }
@@ -54,7 +60,9 @@ impl Threshold {
             Threshold::Spline(s) => s
                 .control()
                 .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &c| (lo.min(c), hi.max(c))),
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &c| {
+                    (lo.min(c), hi.max(c))
+                }),
             Threshold::Expr(_) => {
                 let g = crate::tbss::unit_grid(n);
                 let mut out = vec![0.0; n * n];

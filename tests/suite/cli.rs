@@ -18,7 +18,11 @@ fn run(dir: &Path, args: &[&str]) -> Output {
 fn small_tdf() -> String {
     let tbss = porospline::tbss::builtin("box:2,3,4").unwrap();
     let b = porospline::bspline::KnotVector::clamped_uniform(3, 5).unwrap();
-    let tdf = porospline::bspline::BSplineVolume::new([b.clone(), b.clone(), b], (0..125).map(|i| (i as f64 / 124.0) - 0.5).collect()).unwrap();
+    let tdf = porospline::bspline::BSplineVolume::new(
+        [b.clone(), b.clone(), b],
+        (0..125).map(|i| (i as f64 / 124.0) - 0.5).collect(),
+    )
+    .unwrap();
     TdfFile {
         tpms_code: 0,
         structure_code: 1,
@@ -34,7 +38,11 @@ fn small_tdf() -> String {
 /// Replaces the first data line after the comment `comment` by `new`.
 fn replace_after(text: &str, comment: &str, new: &str) -> (String, usize) {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    let at = lines.iter().position(|l| l.starts_with(comment)).expect("comment present") + 1;
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with(comment))
+        .expect("comment present")
+        + 1;
     lines[at] = new.to_string();
     (lines.join("\n") + "\n", at + 1)
 }
@@ -48,26 +56,69 @@ fn bad_tdf_files_exit_2_naming_file_line_and_field() {
     let (non_numeric, l1) = replace_after(&good, "#control points of TDF", "0.1abc");
     let (nan, l2) = replace_after(&good, "#control points of TBSS", "0 nan 0");
     let (counts, l3) = replace_after(&good, "#resolution of the control grid of TBSS", "2 2");
-    let (decreasing, l4) = replace_after(&good, "#knot vector in v-direction of TBSS", "0 0.7 0.2 1");
-    let (degree, l5) = replace_after(&good, "#knot vector in u-direction of TDF", "0 0 0 0 0 0 0 0 0 0 0.5 1 1 1 1 1 1 1 1 1 1");
+    let (decreasing, l4) =
+        replace_after(&good, "#knot vector in v-direction of TBSS", "0 0.7 0.2 1");
+    let (degree, l5) = replace_after(
+        &good,
+        "#knot vector in u-direction of TDF",
+        "0 0 0 0 0 0 0 0 0 0 0.5 1 1 1 1 1 1 1 1 1 1",
+    );
     let (wrong_count, l6) = replace_after(&good, "#period coefficients", "2 2");
     let cases: Vec<(&str, String, String)> = vec![
-        ("truncated", truncated, format!("truncated.tdf:{}: knot vector in v-direction of TBSS: unexpected end of file", lines.len() - 3)),
-        ("non_numeric", non_numeric, format!("non_numeric.tdf:{l1}: TDF control point 1: '0.1abc' is not a number")),
-        ("nan", nan, format!("nan.tdf:{l2}: TBSS control point 1: 'nan' is not a finite number")),
-        ("counts", counts, format!("counts.tdf:{l3}: resolution of the control grid of TBSS: expected 3 values")),
-        ("decreasing", decreasing, format!("decreasing.tdf:{l4}: knot vector in v-direction of TBSS: knots decrease")),
-        ("degree", degree, format!("degree.tdf:{l5}: knot vector in u-direction of TDF: unsupported degree 15")),
-        ("wrong_count", wrong_count, format!("wrong_count.tdf:{l6}: period coefficients: expected 3 values, found 2")),
+        (
+            "truncated",
+            truncated,
+            format!(
+                "truncated.tdf:{}: knot vector in v-direction of TBSS: unexpected end of file",
+                lines.len() - 3
+            ),
+        ),
+        (
+            "non_numeric",
+            non_numeric,
+            format!("non_numeric.tdf:{l1}: TDF control point 1: '0.1abc' is not a number"),
+        ),
+        (
+            "nan",
+            nan,
+            format!("nan.tdf:{l2}: TBSS control point 1: 'nan' is not a finite number"),
+        ),
+        (
+            "counts",
+            counts,
+            format!("counts.tdf:{l3}: resolution of the control grid of TBSS: expected 3 values"),
+        ),
+        (
+            "decreasing",
+            decreasing,
+            format!("decreasing.tdf:{l4}: knot vector in v-direction of TBSS: knots decrease"),
+        ),
+        (
+            "degree",
+            degree,
+            format!("degree.tdf:{l5}: knot vector in u-direction of TDF: unsupported degree 15"),
+        ),
+        (
+            "wrong_count",
+            wrong_count,
+            format!("wrong_count.tdf:{l6}: period coefficients: expected 3 values, found 2"),
+        ),
     ];
     for (name, text, expected) in cases {
         let file = format!("{name}.tdf");
         std::fs::write(dir.path().join(&file), text).unwrap();
-        for args in [vec!["tbss", "info", file.as_str()], vec!["generate", "--from", file.as_str(), "--out", "x.stl"], vec!["tdf", "info", file.as_str()]] {
+        for args in [
+            vec!["tbss", "info", file.as_str()],
+            vec!["generate", "--from", file.as_str(), "--out", "x.stl"],
+            vec!["tdf", "info", file.as_str()],
+        ] {
             let out = run(dir.path(), &args);
             let err = String::from_utf8_lossy(&out.stderr);
             assert_eq!(out.status.code(), Some(2), "{name} {args:?}: {err}");
-            assert!(err.contains(&expected), "{name} {args:?}: expected '{expected}' in '{err}'");
+            assert!(
+                err.contains(&expected),
+                "{name} {args:?}: expected '{expected}' in '{err}'"
+            );
             assert!(!err.contains("panicked"), "{name}: {err}");
             assert!(!dir.path().join("x.stl").exists(), "{name}: partial output");
         }
@@ -75,7 +126,11 @@ fn bad_tdf_files_exit_2_naming_file_line_and_field() {
     // The untouched file is fine.
     std::fs::write(dir.path().join("good.tdf"), &good).unwrap();
     let out = run(dir.path(), &["tbss", "info", "good.tdf"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -85,7 +140,10 @@ fn bad_xml_and_bad_flags_exit_2() {
     let out = run(dir.path(), &["tbss", "info", "bad.xml"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
-    assert!(err.contains("bad.xml:2: Basis: missing the basis with index 0"), "{err}");
+    assert!(
+        err.contains("bad.xml:2: Basis: missing the basis with index 0"),
+        "{err}"
+    );
     for args in [
         vec!["generate", "--threshold", "0.3*x", "--resolution", "8"],
         vec!["generate", "--tpms", "q", "--resolution", "8"],
@@ -100,40 +158,93 @@ fn bad_xml_and_bad_flags_exit_2() {
         assert!(err.starts_with("error: "), "{args:?}: {err}");
         assert!(!err.contains("panicked"));
     }
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 1, "only bad.xml should be there: {names:?}");
 }
 
 #[test]
 fn default_generate_writes_a_closed_mesh_and_report() {
     let dir = tempfile::tempdir().unwrap();
-    let out = run(dir.path(), &["generate", "--report", "r.json", "--save-tdf", "d.tdf"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(
+        dir.path(),
+        &["generate", "--report", "r.json", "--save-tdf", "d.tdf"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("porosity"), "{stdout}");
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
-    for key in ["triangles", "vertices", "closed", "porosity", "porosity_parametric", "volume_solid", "volume_tbss", "jacobian_min", "jacobian_max", "folded_fraction"] {
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    for key in [
+        "triangles",
+        "vertices",
+        "closed",
+        "porosity",
+        "porosity_parametric",
+        "volume_solid",
+        "volume_tbss",
+        "jacobian_min",
+        "jacobian_max",
+        "folded_fraction",
+    ] {
         assert!(r.get(key).is_some(), "report lacks {key}");
     }
     for key in ["sample", "extract", "map", "write", "total"] {
-        assert!(r["seconds"].get(key).is_some(), "report lacks seconds.{key}");
+        assert!(
+            r["seconds"].get(key).is_some(),
+            "report lacks seconds.{key}"
+        );
     }
     assert!(r["closed"].as_bool().unwrap());
-    let size = std::fs::metadata(dir.path().join("scaffold.stl")).unwrap().len();
+    let size = std::fs::metadata(dir.path().join("scaffold.stl"))
+        .unwrap()
+        .len();
     assert_eq!(r["bytes"]["mesh"].as_u64().unwrap(), size);
     assert_eq!(size, 84 + 50 * r["triangles"].as_u64().unwrap());
     let check = run(dir.path(), &["check", "scaffold.stl"]);
-    assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stdout));
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
     // The saved design regenerates the same mesh.
-    let again = run(dir.path(), &["generate", "--from", "d.tdf", "--resolution", "40,160,40", "--out", "again.stl"]);
-    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
-    assert_eq!(std::fs::read(dir.path().join("scaffold.stl")).unwrap(), std::fs::read(dir.path().join("again.stl")).unwrap());
+    let again = run(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            "d.tdf",
+            "--resolution",
+            "40,160,40",
+            "--out",
+            "again.stl",
+        ],
+    );
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("scaffold.stl")).unwrap(),
+        std::fs::read(dir.path().join("again.stl")).unwrap()
+    );
 }
 
 #[test]
 fn check_reports_a_hole_with_exit_1() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("open.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n").unwrap();
+    std::fs::write(
+        dir.path().join("open.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n",
+    )
+    .unwrap();
     let out = run(dir.path(), &["check", "open.obj"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stdout).contains("boundary edges     3"));
@@ -148,11 +259,26 @@ fn tbss_eval_prints_points_and_jacobians() {
         .spawn()
         .unwrap();
     use std::io::Write;
-    child.stdin.take().unwrap().write_all(b"0 0 0\n1 1 1\n0.5 0.25 1\n").unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0 0 0\n1 1 1\n0.5 0.25 1\n")
+        .unwrap();
     let out = child.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    let rows: Vec<Vec<f64>> = text.lines().map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect()).collect();
-    assert_eq!(rows, vec![vec![0.0, 0.0, 0.0, 24.0], vec![2.0, 3.0, 4.0, 24.0], vec![1.0, 0.75, 4.0, 24.0]]);
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(
+        rows,
+        vec![
+            vec![0.0, 0.0, 0.0, 24.0],
+            vec![2.0, 3.0, 4.0, 24.0],
+            vec![1.0, 0.75, 4.0, 24.0]
+        ]
+    );
 }
 
 #[test]

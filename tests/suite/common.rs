@@ -4,11 +4,16 @@ use std::path::PathBuf;
 
 /// The shared data folder (`../shared/data` beside the repository), if present.
 pub fn shared_file(name: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(name);
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(name);
     if p.exists() {
         Some(p)
     } else {
-        eprintln!("SKIPPED: {} not found (the shared data folder is absent)", p.display());
+        eprintln!(
+            "SKIPPED: {} not found (the shared data folder is absent)",
+            p.display()
+        );
         None
     }
 }

@@ -14,7 +14,11 @@ const KINDS: [TpmsKind; 4] = [TpmsKind::P, TpmsKind::D, TpmsKind::G, TpmsKind::I
 const CELLS: [f64; 3] = [1.0, 2.0, 1.0];
 
 fn structures() -> [Structure; 3] {
-    [Structure::Pore, Structure::Rod, Structure::Sheet { thickness: 0.2 }]
+    [
+        Structure::Pore,
+        Structure::Rod,
+        Structure::Sheet { thickness: 0.2 },
+    ]
 }
 
 /// Monte Carlo estimate of the solid's volume fraction in the parameter cube, and its standard
@@ -74,7 +78,10 @@ fn all_types_structures_thresholds_and_resolutions_are_closed() {
                     let tol = 60.0 / (n * n) + 5.0 * sigma;
                     let err = (v - mc).abs();
                     worst_scaled = worst_scaled.max((err - 5.0 * sigma).max(0.0) * n * n);
-                    assert!(err < tol, "{label}: volume {v} vs Monte Carlo {mc} (tolerance {tol})");
+                    assert!(
+                        err < tol,
+                        "{label}: volume {v} vs Monte Carlo {mc} (tolerance {tol})"
+                    );
                     cases += 1;
                 }
             }
@@ -97,7 +104,15 @@ fn thresholds_that_hit_node_values_stay_manifold() {
             'search: for i in 0..=n {
                 for j in 0..=n {
                     for k in 0..=n {
-                        let t = |x: usize, axis: usize| AxisTrig::new(periods.angles(x as f64 / n as f64, x as f64 / n as f64, x as f64 / n as f64)[axis]);
+                        let t = |x: usize, axis: usize| {
+                            AxisTrig::new(
+                                periods.angles(
+                                    x as f64 / n as f64,
+                                    x as f64 / n as f64,
+                                    x as f64 / n as f64,
+                                )[axis],
+                            )
+                        };
                         let v = kind.psi_trig(t(i, 0), t(j, 1), t(k, 2));
                         if v > lo + 0.1 && v < hi - 0.1 && (i + j + k) % 3 == 1 {
                             hit = Some(v);
@@ -118,7 +133,10 @@ fn thresholds_that_hit_node_values_stay_manifold() {
             assert!(zeros > 0, "{kind:?}: no exact zero");
             let m = extract(&field, [n; 3], &structure.levels(), &|_, _| {}).unwrap();
             let chk = m.check();
-            assert!(chk.ok, "{kind:?} {structure:?} C={c} ({zeros} exact zeros): {chk:?}");
+            assert!(
+                chk.ok,
+                "{kind:?} {structure:?} C={c} ({zeros} exact zeros): {chk:?}"
+            );
         }
     }
 }
@@ -149,12 +167,23 @@ fn curved_builtins_map_to_closed_outward_meshes() {
 #[test]
 fn mirrored_solid_gets_its_winding_flipped() {
     let t = builtin("box:2,3,4").unwrap();
-    let mirrored = porospline::tbss::Tbss::new(t.volume().map_control(|p| glam::DVec3::new(-p.x, p.y, p.z))).unwrap();
+    let mirrored =
+        porospline::tbss::Tbss::new(t.volume().map_control(|p| glam::DVec3::new(-p.x, p.y, p.z)))
+            .unwrap();
     let d = Design {
         tbss: mirrored,
         ..design(TpmsKind::P, Structure::Pore, 0.2)
     };
-    let s = generate(&d, &GenerateOptions { resolution: [20; 3], strict: true, jacobian_samples: 5 }, &|_, _| {}).unwrap();
+    let s = generate(
+        &d,
+        &GenerateOptions {
+            resolution: [20; 3],
+            strict: true,
+            jacobian_samples: 5,
+        },
+        &|_, _| {},
+    )
+    .unwrap();
     assert!(s.report.check.ok, "{:?}", s.report.check);
     assert!((s.report.porosity - s.report.porosity_parametric).abs() < 1e-9);
     assert_eq!(s.mesh.positions.len(), s.param_mesh.positions.len());

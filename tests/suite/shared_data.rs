@@ -13,17 +13,30 @@ const FILES: [&str; 2] = ["balljoint.tdf", "tooth.tdf"];
 #[test]
 fn both_files_load_left_handed_with_small_folds() {
     for name in FILES {
-        let Some(path) = shared_file(name) else { return };
+        let Some(path) = shared_file(name) else {
+            return;
+        };
         let f = TdfFile::read(&path).unwrap();
         let j = f.tbss.jacobian_report(101);
         assert_eq!(j.orientation, Orientation::Negative, "{name}");
-        assert!(j.folded_fraction > 0.0 && j.folded_fraction < 1e-3, "{name}: {}", j.folded_fraction);
+        assert!(
+            j.folded_fraction > 0.0 && j.folded_fraction < 1e-3,
+            "{name}: {}",
+            j.folded_fraction
+        );
         assert!(!j.folds.is_empty());
         // The folds sit near the faces of the parameter cube.
-        assert!(j.folds.iter().all(|r| r.near != "interior"), "{name}: {:?}", j.folds);
+        assert!(
+            j.folds.iter().all(|r| r.near != "interior"),
+            "{name}: {:?}",
+            j.folds
+        );
         let v = f.tbss.volume_report();
         assert!(v.signed < 0.0);
-        eprintln!("{name}: folded fraction {:.3e}, det J [{:.3e}, {:.3e}]", j.folded_fraction, j.min, j.max);
+        eprintln!(
+            "{name}: folded fraction {:.3e}, det J [{:.3e}, {:.3e}]",
+            j.folded_fraction, j.min, j.max
+        );
     }
 }
 
@@ -48,7 +61,9 @@ fn monte_carlo_porosity(d: &Design, n: usize) -> f64 {
 #[test]
 fn both_files_generate_closed_outward_meshes_with_trusted_porosity() {
     for name in FILES {
-        let Some(path) = shared_file(name) else { return };
+        let Some(path) = shared_file(name) else {
+            return;
+        };
         let d = Design::from_tdf_file(&TdfFile::read(&path).unwrap()).unwrap();
         let s = generate(&d, &GenerateOptions::default(), &|_, _| {}).unwrap();
         let c = &s.report.check;
@@ -58,7 +73,13 @@ fn both_files_generate_closed_outward_meshes_with_trusted_porosity() {
         assert!(c.volume > 0.0, "{name}: not outward");
         let mc = monte_carlo_porosity(&d, 400_000);
         let p = s.report.porosity;
-        eprintln!("{name}: porosity {p:.4} (mesh) vs {mc:.4} (Monte Carlo), parametric {:.4}", s.report.porosity_parametric);
-        assert!((p - mc).abs() < 0.01, "{name}: porosity {p} vs Monte Carlo {mc}");
+        eprintln!(
+            "{name}: porosity {p:.4} (mesh) vs {mc:.4} (Monte Carlo), parametric {:.4}",
+            s.report.porosity_parametric
+        );
+        assert!(
+            (p - mc).abs() < 0.01,
+            "{name}: porosity {p} vs Monte Carlo {mc}"
+        );
     }
 }

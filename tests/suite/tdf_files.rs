@@ -11,7 +11,9 @@ use super::common::shared_file;
 #[test]
 fn shared_files_resave_to_the_same_numbers() {
     for name in ["balljoint.tdf", "tooth.tdf"] {
-        let Some(path) = shared_file(name) else { return };
+        let Some(path) = shared_file(name) else {
+            return;
+        };
         let f = TdfFile::read(&path).unwrap();
         let text = f.to_text();
         let back = TdfFile::parse(std::path::Path::new("resaved.tdf"), &text).unwrap();
@@ -22,15 +24,30 @@ fn shared_files_resave_to_the_same_numbers() {
         assert!(!back.table1_conventions);
         let d = Design::from_tdf_file(&f).unwrap();
         let again = d.to_tdf_file().unwrap();
-        assert_eq!(again.to_text(), text, "{name}: design -> file changed the file");
+        assert_eq!(
+            again.to_text(),
+            text,
+            "{name}: design -> file changed the file"
+        );
     }
 }
 
 #[test]
 fn designs_of_every_type_round_trip_through_tdf_files() {
     let dir = tempfile::tempdir().unwrap();
-    for tpms in [TpmsKind::P, TpmsKind::D, TpmsKind::G, TpmsKind::Iwp, TpmsKind::GAuthors] {
-        for structure in [Structure::Pore, Structure::Rod, Structure::Sheet { thickness: 0.2 }, Structure::Sheet { thickness: 0.35 }] {
+    for tpms in [
+        TpmsKind::P,
+        TpmsKind::D,
+        TpmsKind::G,
+        TpmsKind::Iwp,
+        TpmsKind::GAuthors,
+    ] {
+        for structure in [
+            Structure::Pore,
+            Structure::Rod,
+            Structure::Sheet { thickness: 0.2 },
+            Structure::Sheet { thickness: 0.35 },
+        ] {
             let tbss = builtin("bent-beam").unwrap();
             let spec = TdfSpec {
                 function: Some("abs(u-v) + abs(v-w) + abs(u-w)".into()),
@@ -50,12 +67,20 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
             d.to_tdf_file().unwrap().write(&path).unwrap();
             let back = Design::from_tdf_file(&TdfFile::read(&path).unwrap()).unwrap();
             assert_eq!((back.tpms, back.structure), (tpms, structure));
-            let o = GenerateOptions { resolution: [16, 8, 8], strict: true, jacobian_samples: 5 };
+            let o = GenerateOptions {
+                resolution: [16, 8, 8],
+                strict: true,
+                jacobian_samples: 5,
+            };
             let a = generate(&d, &o, &|_, _| {}).unwrap();
             let b = generate(&back, &o, &|_, _| {}).unwrap();
             assert_eq!(a.mesh, b.mesh, "{tpms:?} {structure:?}");
             let text = std::fs::read_to_string(&path).unwrap();
-            assert_eq!(text, TdfFile::read(&path).unwrap().to_text(), "byte-for-byte re-save");
+            assert_eq!(
+                text,
+                TdfFile::read(&path).unwrap().to_text(),
+                "byte-for-byte re-save"
+            );
         }
     }
 }
@@ -82,7 +107,10 @@ fn fig17_and_tube_filling_generate_end_to_end() {
         let b = spec.build(&tbss, TpmsKind::P, Structure::Pore).unwrap();
         assert!(b.fit.rms_error < 0.05, "{name}: {:?}", b.fit);
         let (lo, hi) = b.threshold.range(0);
-        assert!(lo >= -0.8 && hi <= 0.8, "{name}: [{lo}, {hi}] leaves the valid range");
+        assert!(
+            lo >= -0.8 && hi <= 0.8,
+            "{name}: [{lo}, {hi}] leaves the valid range"
+        );
         let d = Design {
             tbss,
             tpms: TpmsKind::P,
@@ -90,7 +118,16 @@ fn fig17_and_tube_filling_generate_end_to_end() {
             periods: PeriodCoefficients([2.0, 6.0, 2.0]),
             threshold: b.threshold,
         };
-        let s = generate(&d, &GenerateOptions { resolution: [40, 120, 40], strict: true, jacobian_samples: 21 }, &|_, _| {}).unwrap();
+        let s = generate(
+            &d,
+            &GenerateOptions {
+                resolution: [40, 120, 40],
+                strict: true,
+                jacobian_samples: 21,
+            },
+            &|_, _| {},
+        )
+        .unwrap();
         assert!(s.report.check.ok, "{name}: {:?}", s.report.check);
         eprintln!("{name}: {} triangles, porosity {:.4}, fit rms {:.2e} max {:.2e} in {} iterations, {} clamped, {:.3} s", s.report.triangles, s.report.porosity, b.fit.rms_error, b.fit.max_error, b.fit.iterations, b.clamped, b.seconds);
     }
