@@ -349,6 +349,71 @@ impl BSplineVolume<DVec3> {
         let d = self.derivatives(u, v, w, 1);
         glam::DMat3::from_cols(d.d[1][0][0], d.d[0][1][0], d.d[0][0][1])
     }
+
+    /// `f(J)` for the Jacobian J at every point of the tensor grid `us x vs x ws` (w fastest),
+    /// computing the three partial derivatives in one separable pass per u parameter.
+    pub fn jacobian_grid_map<R: Send + Copy + Default>(
+        &self,
+        us: &[f64],
+        vs: &[f64],
+        ws: &[f64],
+        f: impl Fn(glam::DMat3) -> R + Sync,
+    ) -> Vec<R> {
+        let t = self.grid_tables(us, vs, ws, [1, 1, 1]);
+        let (nvs, nws) = (vs.len(), ws.len());
+        let [_, cv, cw] = self.dims();
+        let mut out = vec![R::default(); us.len() * nvs * nws];
+        if out.is_empty() {
+            return out;
+        }
+        let z = DVec3::ZERO;
+        out.par_chunks_mut(nvs * nws)
+            .enumerate()
+            .for_each(|(iu, chunk)| {
+                let mut p0 = vec![z; cv * cw];
+                let mut p1 = vec![z; cv * cw];
+                let fu = t.u.first[iu];
+                for (a, (&n0, &n1)) in t.u.values(0, iu).iter().zip(t.u.values(1, iu)).enumerate() {
+                    let src = &self.control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
+                    for ((x0, x1), &s) in p0.iter_mut().zip(p1.iter_mut()).zip(src) {
+                        *x0 += s * n0;
+                        *x1 += s * n1;
+                    }
+                }
+                let (mut l00, mut l01, mut l10) = (vec![z; cw], vec![z; cw], vec![z; cw]);
+                for iv in 0..nvs {
+                    l00.iter_mut()
+                        .chain(l01.iter_mut())
+                        .chain(l10.iter_mut())
+                        .for_each(|x| *x = z);
+                    let fv = t.v.first[iv];
+                    for (b, (&n0, &n1)) in
+                        t.v.values(0, iv).iter().zip(t.v.values(1, iv)).enumerate()
+                    {
+                        let r0 = &p0[(fv + b) * cw..(fv + b + 1) * cw];
+                        let r1 = &p1[(fv + b) * cw..(fv + b + 1) * cw];
+                        for k in 0..cw {
+                            l00[k] += r0[k] * n0;
+                            l01[k] += r0[k] * n1;
+                            l10[k] += r1[k] * n0;
+                        }
+                    }
+                    for (iw, o) in chunk[iv * nws..(iv + 1) * nws].iter_mut().enumerate() {
+                        let fw = t.w.first[iw];
+                        let (mut du, mut dv, mut dw) = (z, z, z);
+                        for (c, (&n0, &n1)) in
+                            t.w.values(0, iw).iter().zip(t.w.values(1, iw)).enumerate()
+                        {
+                            du += l10[fw + c] * n0;
+                            dv += l01[fw + c] * n0;
+                            dw += l00[fw + c] * n1;
+                        }
+                        *o = f(glam::DMat3::from_cols(du, dv, dw));
+                    }
+                }
+            });
+        out
+    }
 }
 
 #[cfg(test)]
@@ -438,6 +503,7 @@ mod test {
         let g = vol.eval_grid(&us, &vs, &ws, [0, 0, 0]);
         let gu = vol.eval_grid(&us, &vs, &ws, [1, 0, 0]);
         let gvw = vol.eval_grid(&us, &vs, &ws, [0, 1, 1]);
+        let det = vol.jacobian_grid_map(&us, &vs, &ws, |m| m.determinant());
         for (a, &u) in us.iter().enumerate() {
             for (b, &v) in vs.iter().enumerate() {
                 for (c, &w) in ws.iter().enumerate() {
@@ -446,6 +512,8 @@ mod test {
                     let d = vol.derivatives(u, v, w, 2);
                     assert!((gu[i] - d.d[1][0][0]).length() < 1e-12);
                     assert!((gvw[i] - d.d[0][1][1]).length() < 1e-11);
+                    let jd = vol.jacobian(u, v, w).determinant();
+                    assert!((det[i] - jd).abs() < 1e-12 * (1.0 + jd.abs()));
                 }
             }
         }

@@ -73,46 +73,128 @@ impl Tbss {
     pub fn boundary_curvature(&self, face: Face, s: f64, t: f64, kind: CurvatureKind) -> f64 {
         let [u, v, w] = face.point(s, t);
         let d = self.volume().derivatives(u, v, w, 2).d;
+        let at = |o: [usize; 3]| d[o[0]][o[1]][o[2]];
+        let o = FaceOrders::new(face);
+        curvature(
+            face,
+            at(o.s),
+            at(o.t),
+            at(o.ss),
+            at(o.st),
+            at(o.tt),
+            at(o.n),
+            kind,
+        )
+    }
+
+    /// The curvature of boundary surface `face` on the tensor grid `s x t` of its free
+    /// parameters (t fastest), by separable grid evaluation of the derivatives.
+    pub fn boundary_curvature_grid(
+        &self,
+        face: Face,
+        s: &[f64],
+        t: &[f64],
+        kind: CurvatureKind,
+    ) -> Vec<f64> {
+        let fixed = [if face.high { 1.0 } else { 0.0 }];
+        let o = FaceOrders::new(face);
+        let grid = |orders: [usize; 3]| -> Vec<DVec3> {
+            match face.axis {
+                0 => self.volume().eval_grid(&fixed, s, t, orders),
+                1 => {
+                    // (s, fixed, t): the grid's order is s, then t.
+                    self.volume().eval_grid(s, &fixed, t, orders)
+                }
+                _ => self.volume().eval_grid(s, t, &fixed, orders),
+            }
+        };
+        let (gs, gt, gss, gst, gtt, gn) = (
+            grid(o.s),
+            grid(o.t),
+            grid(o.ss),
+            grid(o.st),
+            grid(o.tt),
+            grid(o.n),
+        );
+        (0..gs.len())
+            .map(|i| curvature(face, gs[i], gt[i], gss[i], gst[i], gtt[i], gn[i], kind))
+            .collect()
+    }
+}
+
+/// Derivative orders of the face's parametrization (s, t, second derivatives) and of the
+/// direction across it.
+struct FaceOrders {
+    s: [usize; 3],
+    t: [usize; 3],
+    ss: [usize; 3],
+    st: [usize; 3],
+    tt: [usize; 3],
+    n: [usize; 3],
+}
+
+impl FaceOrders {
+    fn new(face: Face) -> Self {
         let (a, b) = match face.axis {
             0 => (1, 2),
             1 => (0, 2),
             _ => (0, 1),
         };
-        let first = |axis: usize| -> DVec3 {
-            let mut o = [0usize; 3];
-            o[axis] = 1;
-            d[o[0]][o[1]][o[2]]
+        let unit = |x: usize| {
+            let mut o = [0; 3];
+            o[x] = 1;
+            o
         };
-        let second = |x: usize, y: usize| -> DVec3 {
-            let mut o = [0usize; 3];
+        let two = |x: usize, y: usize| {
+            let mut o = [0; 3];
             o[x] += 1;
             o[y] += 1;
-            d[o[0]][o[1]][o[2]]
+            o
         };
-        let (ss, st) = (first(a), first(b));
-        let (sss, sst, stt) = (second(a, a), second(a, b), second(b, b));
-        let cross = ss.cross(st);
-        let len = cross.length();
-        if len < 1e-300 {
-            return 0.0;
+        FaceOrders {
+            s: unit(a),
+            t: unit(b),
+            ss: two(a, a),
+            st: two(a, b),
+            tt: two(b, b),
+            n: unit(face.axis),
         }
-        let mut n = cross / len;
-        // Outward: along +/- the fixed axis' tangent, times the solid's orientation.
-        let inward = first(face.axis);
-        if n.dot(inward) * if face.high { -1.0 } else { 1.0 } > 0.0 {
-            n = -n;
-        }
-        let (e, f, g) = (ss.dot(ss), ss.dot(st), st.dot(st));
-        // Second fundamental form with the inward normal, so that convex gives H > 0.
-        let (l, m, nn) = (-sss.dot(n), -sst.dot(n), -stt.dot(n));
-        let den = e * g - f * f;
-        if den <= 0.0 {
-            return 0.0;
-        }
-        match kind {
-            CurvatureKind::Gauss => (l * nn - m * m) / den,
-            CurvatureKind::Mean => (e * nn - 2.0 * f * m + g * l) / (2.0 * den),
-        }
+    }
+}
+
+/// Mean or Gaussian curvature from the surface derivatives and the cross derivative (which
+/// tells which side is inside).
+#[allow(clippy::too_many_arguments)]
+fn curvature(
+    face: Face,
+    ss: DVec3,
+    st: DVec3,
+    sss: DVec3,
+    sst: DVec3,
+    stt: DVec3,
+    across: DVec3,
+    kind: CurvatureKind,
+) -> f64 {
+    let cross = ss.cross(st);
+    let len = cross.length();
+    if len < 1e-300 {
+        return 0.0;
+    }
+    let mut n = cross / len;
+    // Outward: dP/d(axis) points inward on the low face and outward on the high face.
+    if n.dot(across) * if face.high { -1.0 } else { 1.0 } > 0.0 {
+        n = -n;
+    }
+    let (e, f, g) = (ss.dot(ss), ss.dot(st), st.dot(st));
+    // Second fundamental form with the inward normal, so that convex gives H > 0.
+    let (l, m, nn) = (-sss.dot(n), -sst.dot(n), -stt.dot(n));
+    let den = e * g - f * f;
+    if den <= 0.0 {
+        return 0.0;
+    }
+    match kind {
+        CurvatureKind::Gauss => (l * nn - m * m) / den,
+        CurvatureKind::Mean => (e * nn - 2.0 * f * m + g * l) / (2.0 * den),
     }
 }
 

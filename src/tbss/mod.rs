@@ -161,13 +161,8 @@ impl Tbss {
 
     /// det J on the tensor grid `us x vs x ws` (w fastest), by separable grid evaluation.
     pub fn det_j_grid(&self, us: &[f64], vs: &[f64], ws: &[f64]) -> Vec<f64> {
-        let du = self.volume.eval_grid(us, vs, ws, [1, 0, 0]);
-        let dv = self.volume.eval_grid(us, vs, ws, [0, 1, 0]);
-        let dw = self.volume.eval_grid(us, vs, ws, [0, 0, 1]);
-        du.par_iter()
-            .zip(dv.par_iter().zip(dw.par_iter()))
-            .map(|(a, (b, c))| a.dot(b.cross(*c)))
-            .collect()
+        self.volume
+            .jacobian_grid_map(us, vs, ws, |m| m.determinant())
     }
 
     /// The axis-aligned bounding box of the solid, from a 33^3 sample grid and the control

@@ -176,28 +176,29 @@ impl TdfSpec {
         let kind = self.fill.expect("one method");
         let mut g = fill_grid(n, |_, _, _, _, _, _| 0.0);
         // Boundary vertices: the mean curvature of the faces they lie on.
-        let [na, nb, nc] = n;
-        for a in 0..na {
-            for b in 0..nb {
-                for c in 0..nc {
-                    let idx = [a, b, c];
-                    let mut sum = 0.0;
-                    let mut count = 0;
-                    for face in Face::ALL {
-                        let at = if face.high { n[face.axis] - 1 } else { 0 };
-                        if idx[face.axis] != at {
-                            continue;
-                        }
-                        let others: Vec<usize> = (0..3).filter(|&x| x != face.axis).collect();
-                        let s = g.params[others[0]][idx[others[0]]];
-                        let t = g.params[others[1]][idx[others[1]]];
-                        sum += tbss.boundary_curvature(face, s, t, kind);
-                        count += 1;
-                    }
-                    if count > 0 {
-                        g.values[(a * nb + b) * nc + c] = sum / count as f64;
-                    }
+        let [_, nb, nc] = n;
+        let mut sum = vec![0.0; g.values.len()];
+        let mut count = vec![0u8; g.values.len()];
+        for face in Face::ALL {
+            let others: Vec<usize> = (0..3).filter(|&x| x != face.axis).collect();
+            let (ps, pt) = (&g.params[others[0]], &g.params[others[1]]);
+            let values = tbss.boundary_curvature_grid(face, ps, pt, kind);
+            let at = if face.high { n[face.axis] - 1 } else { 0 };
+            for (i, _) in ps.iter().enumerate() {
+                for (j, _) in pt.iter().enumerate() {
+                    let mut idx = [0usize; 3];
+                    idx[face.axis] = at;
+                    idx[others[0]] = i;
+                    idx[others[1]] = j;
+                    let flat = (idx[0] * nb + idx[1]) * nc + idx[2];
+                    sum[flat] += values[i * pt.len() + j];
+                    count[flat] += 1;
                 }
+            }
+        }
+        for ((v, s), c) in g.values.iter_mut().zip(&sum).zip(&count) {
+            if *c > 0 {
+                *v = s / *c as f64;
             }
         }
         let rep = laplace_fill(&mut g.values, n);
