@@ -85,12 +85,7 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     let start = Instant::now();
     let spec = args.spec()?;
     if args.print_design {
-        let effective = if spec.from.is_some() {
-            spec.clone()
-        } else {
-            porospline::io::design_file::default_spec().overlay(&spec)
-        };
-        print!("{}", effective.to_toml());
+        print!("{}", spec.effective().to_toml());
         return Ok(());
     }
     let t = Instant::now();

@@ -55,6 +55,13 @@ pub enum DesignError {
     },
 }
 
+fn missing(field: &'static str) -> DesignError {
+    DesignError::Value {
+        field,
+        message: "not set (give it, or start from a TDF file)".into(),
+    }
+}
+
 /// A number or an expression.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -213,6 +220,21 @@ impl DesignSpec {
         self
     }
 
+    /// The specification with the default design's fields filled in where `from` is not set
+    /// (a TDF method given here replaces the default threshold).
+    pub fn effective(&self) -> DesignSpec {
+        match &self.from {
+            Some(_) => self.clone(),
+            None => {
+                let mut s = default_spec().overlay(self);
+                if self.tdf.is_some() && self.threshold.is_none() {
+                    s.threshold = None;
+                }
+                s
+            }
+        }
+    }
+
     /// Builds the design, the generation options and the outputs. Fields not set here come
     /// from the TDF file `from`, and then from [`default_spec`] (when `from` is not set).
     pub fn build(&self) -> Result<(Design, GenerateOptions, Outputs), DesignError> {
@@ -222,10 +244,7 @@ impl DesignSpec {
                 message: "give either a threshold or a TDF method (tdf), not both".into(),
             });
         }
-        let spec = match &self.from {
-            Some(_) => self.clone(),
-            None => default_spec().overlay(self),
-        };
+        let spec = self.effective();
         let base: Option<Design> = match &spec.from {
             Some(p) => Some(Design::from_tdf_file(&TdfFile::read(p)?)?),
             None => None,
@@ -233,7 +252,7 @@ impl DesignSpec {
         let tbss = match (&spec.tbss, &base) {
             (Some(s), _) => load_tbss(s)?,
             (None, Some(b)) => b.tbss.clone(),
-            (None, None) => unreachable!("the default sets tbss"),
+            (None, None) => return Err(missing("tbss")),
         };
         let tpms = match (&spec.tpms, &base) {
             (Some(s), _) => TpmsKind::parse(s).map_err(|e| DesignError::Tpms {
@@ -241,7 +260,7 @@ impl DesignSpec {
                 source: e,
             })?,
             (None, Some(b)) => b.tpms,
-            (None, None) => unreachable!("the default sets tpms"),
+            (None, None) => return Err(missing("tpms")),
         };
         let thickness = spec
             .sheet_thickness
@@ -259,12 +278,12 @@ impl DesignSpec {
                 Structure::Sheet { .. } => Structure::Sheet { thickness },
                 s => s,
             },
-            (None, None) => unreachable!("the default sets structure"),
+            (None, None) => return Err(missing("structure")),
         };
         let periods = match (&spec.cells, &base) {
             (Some(c), _) => PeriodCoefficients(c.get()),
             (None, Some(b)) => b.periods,
-            (None, None) => unreachable!("the default sets cells"),
+            (None, None) => return Err(missing("cells")),
         };
         if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
             return Err(DesignError::Value {
@@ -272,17 +291,6 @@ impl DesignSpec {
                 message: format!("{:?} must be positive numbers", periods.0),
             });
         }
-        let mut threshold = match (&spec.threshold, &base) {
-            (Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
-            (Some(NumOrExpr::Expr(e)), _) => {
-                Threshold::parse(e).map_err(|e| DesignError::Expr {
-                    field: "threshold",
-                    source: e,
-                })?
-            }
-            (None, Some(b)) => b.threshold.clone(),
-            (None, None) => unreachable!("the default sets threshold"),
-        };
         let resolution = spec
             .resolution
             .as_ref()
@@ -294,9 +302,18 @@ impl DesignSpec {
                 message: format!("{resolution:?}: 1 to 4096 cells per axis"),
             });
         }
-        if let Some(t) = &spec.tdf {
-            threshold = t.build(&tbss, tpms, structure)?.threshold;
-        }
+        let threshold = match (&spec.tdf, &spec.threshold, &base) {
+            (Some(t), _, _) => t.build(&tbss, tpms, structure)?.threshold,
+            (None, Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
+            (None, Some(NumOrExpr::Expr(e)), _) => {
+                Threshold::parse(e).map_err(|e| DesignError::Expr {
+                    field: "threshold",
+                    source: e,
+                })?
+            }
+            (None, None, Some(b)) => b.threshold.clone(),
+            (None, None, None) => return Err(missing("threshold")),
+        };
         let design = Design {
             tbss,
             tpms,

@@ -296,3 +296,82 @@ fn tbss_list_export_and_info() {
     assert_eq!(v["jacobian"]["orientation"], "positive");
     assert_eq!(v["control_grid"], serde_json::json!([2, 16, 2]));
 }
+
+#[test]
+fn design_files_rerun_the_same_scaffold() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = [
+        "generate",
+        "--tbss",
+        "bent-beam",
+        "--tpms",
+        "d",
+        "--structure",
+        "rod",
+        "--cells",
+        "4,1,1",
+        "--resolution",
+        "48,16,16",
+        "--tdf-function",
+        "abs(u-v) + abs(v-w) + abs(u-w)",
+        "--out",
+        "a.stl",
+    ];
+    let out = run(dir.path(), &flags);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The same design as a file (what --print-design prints, with another output name).
+    let mut print = flags.to_vec();
+    print.push("--print-design");
+    let toml = run(dir.path(), &print);
+    let text = String::from_utf8_lossy(&toml.stdout).replace("a.stl", "b.stl");
+    assert!(
+        text.contains("tpms = \"d\"") && text.contains("[tdf]"),
+        "{text}"
+    );
+    std::fs::write(dir.path().join("design.toml"), text).unwrap();
+    let out = run(dir.path(), &["generate", "design.toml"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("a.stl")).unwrap(),
+        std::fs::read(dir.path().join("b.stl")).unwrap()
+    );
+    // A hand-written file with a layer TDF and a local modification.
+    std::fs::write(
+        dir.path().join("layers.toml"),
+        "tbss = \"box:10,10,5\"\ntpms = \"p\"\nstructure = \"pore\"\ncells = [2, 2, 1]\nresolution = 24\nout = \"c.ply\"\n\n[tdf]\ngrid = 20\ncontrol = 8\nlayers = { axis = \"w\", expr = \"i / n\" }\n\n[[tdf.modify]]\nbox = [0.0, 0.5, 0.0, 0.5, 0.0, 1.0]\nvalue = 0.5\n",
+    )
+    .unwrap();
+    let out = run(
+        dir.path(),
+        &["generate", "layers.toml", "--report", "r.json"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    assert!(r["closed"].as_bool().unwrap());
+    // A typo in a design file is named with its line.
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        "tpms = \"p\"\nstructur = \"pore\"\n",
+    )
+    .unwrap();
+    let out = run(dir.path(), &["generate", "bad.toml"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("bad.toml") && err.contains("line 2") && err.contains("structur"),
+        "{err}"
+    );
+}

@@ -1,5 +1,6 @@
 mod cli;
 mod common;
+mod least_squares;
 mod scaffold;
 mod shared_data;
 mod tdf_files;
