@@ -1,5 +1,7 @@
 //! G+Smo XML for trivariate B-splines (`<Geometry type="TensorBSpline3">`), the format G+Smo
-//! and splinepy exchange. Coefficients are listed with the u index fastest.
+//! and splinepy exchange. Coefficients are listed with the u index fastest. Knot vectors on
+//! another interval are rescaled to [0, 1] on reading (the solid is unchanged; det J scales by
+//! the product of the interval lengths).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -139,6 +141,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
             }
         }
     }
+    // The solid is the same on any parameter interval: bring each knot vector to [0, 1].
+    let bases: Vec<KnotVector> = bases.iter().map(|b| b.rescaled_to_unit()).collect();
     let bases: [KnotVector; 3] = bases.try_into().expect("three bases");
     Tbss::from_parts(bases, control).map_err(|e| err(geo, "Geometry", e.to_string()))
 }
@@ -207,6 +211,15 @@ mod test {
             let back = parse(Path::new("x.xml"), &to_xml(&t)).unwrap();
             assert_eq!(t, back, "{name}");
         }
+    }
+
+    #[test]
+    fn other_parameter_intervals_are_rescaled() {
+        let t = builtin("bent-beam").unwrap();
+        let xml = to_xml(&t).replace(">0 0 0 1 1 1<", ">0 0 0 4 4 4<");
+        assert!(xml.contains(">0 0 0 4 4 4<"));
+        let back = parse(Path::new("x.xml"), &xml).unwrap();
+        assert_eq!(t, back);
     }
 
     #[test]
