@@ -34,7 +34,9 @@ fn bench(c: &mut Criterion) {
         b.iter(|| fill.build(&tube, TpmsKind::P, Structure::Pore).unwrap())
     });
     // The fit alone on the Fig. 17 grid.
-    let (grid, _) = fig17.grid_values(&tube).unwrap();
+    let (grid, _) = fig17
+        .grid_values(&tube, TpmsKind::P, Structure::Pore)
+        .unwrap();
     let data = GridData {
         params: grid.params.clone(),
         values: grid.values.clone(),

@@ -118,8 +118,13 @@ impl KnotVector {
     /// The same basis on [0, 1]: knots mapped linearly from the domain onto the unit interval.
     pub fn rescaled_to_unit(&self) -> KnotVector {
         let (lo, hi) = self.domain();
-        let knots: Vec<f64> = self.knots.iter().map(|&k| ((k - lo) / (hi - lo)).clamp(0.0, 1.0)).collect();
-        KnotVector::new(self.degree, knots).expect("an affine image of a valid knot vector is valid")
+        let knots: Vec<f64> = self
+            .knots
+            .iter()
+            .map(|&k| ((k - lo) / (hi - lo)).clamp(0.0, 1.0))
+            .collect();
+        KnotVector::new(self.degree, knots)
+            .expect("an affine image of a valid knot vector is valid")
     }
 
     /// The polynomial degree.

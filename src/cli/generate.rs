@@ -25,6 +25,10 @@ pub struct GenerateArgs {
     /// The threshold C: a number or an expression in u, v, w (e.g. 0.3*u-0.2).
     #[arg(long, value_name = "EXPR", allow_hyphen_values = true)]
     pub threshold: Option<String>,
+    /// Or the unit-cell porosity wanted: a number, or an expression in u, v, w (graded; built
+    /// into a B-spline TDF from the type's porosity curve, see `porospline tpms curves`).
+    #[arg(long, value_name = "P|EXPR")]
+    pub porosity: Option<String>,
     #[command(flatten)]
     pub tdf: TdfArgs,
     /// Grid cells per axis: N or A,B,C (default 100).
@@ -65,6 +69,7 @@ impl GenerateArgs {
         };
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(threshold);
+        flags.porosity = self.porosity.as_deref().map(threshold);
         flags.resolution = self
             .resolution
             .as_deref()

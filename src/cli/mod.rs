@@ -5,6 +5,7 @@ mod check;
 mod generate;
 mod tbss_cmd;
 mod tdf_cmd;
+mod tpms_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -28,6 +29,11 @@ enum Command {
         #[command(subcommand)]
         command: Box<tdf_cmd::TdfCommand>,
     },
+    /// TPMS types, valid ranges and porosity curves.
+    Tpms {
+        #[command(subcommand)]
+        command: tpms_cmd::TpmsCommand,
+    },
     /// Inspect, evaluate and export trivariate B-spline solids.
     Tbss {
         #[command(subcommand)]
@@ -44,6 +50,7 @@ pub fn run() -> i32 {
         Command::Check(args) => check::run(args),
         Command::Tdf { command } => tdf_cmd::run(*command).map(|_| true),
         Command::Tbss { command } => tbss_cmd::run(command).map(|_| true),
+        Command::Tpms { command } => tpms_cmd::run(command).map(|_| true),
     };
     match result {
         Ok(true) => 0,

@@ -55,6 +55,16 @@ pub enum DesignError {
     },
 }
 
+/// For sheets, a hint that the thickness, not the threshold, sets the porosity.
+pub fn sheet_hint(structure: Structure) -> &'static str {
+    match structure {
+        Structure::Sheet { .. } => {
+            "; a sheet's porosity is set mostly by its thickness (--sheet-thickness)"
+        }
+        _ => "",
+    }
+}
+
 fn missing(field: &'static str) -> DesignError {
     DesignError::Value {
         field,
@@ -111,6 +121,9 @@ pub struct DesignSpec {
     pub cells: Option<PerAxis<f64>>,
     /// The threshold C: a number or an expression in u, v, w.
     pub threshold: Option<NumOrExpr>,
+    /// Or the unit-cell porosity wanted: a number (a constant threshold) or an expression in
+    /// u, v, w (a B-spline TDF by the prescribed-porosity method).
+    pub porosity: Option<NumOrExpr>,
     /// Grid cells per axis.
     pub resolution: Option<PerAxis<usize>>,
     /// Output mesh (.stl, .ply, .obj, .3mf).
@@ -197,8 +210,27 @@ impl DesignSpec {
 
     /// `self` with every field that `over` sets replaced by `over`'s.
     pub fn overlay(mut self, over: &DesignSpec) -> DesignSpec {
+        // Destructured in full, so that a new field cannot be forgotten here.
+        let DesignSpec {
+            from,
+            tbss,
+            tpms,
+            structure,
+            sheet_thickness,
+            cells,
+            threshold,
+            porosity,
+            resolution,
+            out,
+            ascii,
+            param_out,
+            report,
+            strict,
+            save_tdf,
+            tdf,
+        } = over.clone();
         macro_rules! take {
-            ($($f:ident),*) => { $( if over.$f.is_some() { self.$f = over.$f.clone(); } )* };
+            ($($f:ident),*) => { $( if $f.is_some() { self.$f = $f; } )* };
         }
         take!(
             from,
@@ -208,6 +240,7 @@ impl DesignSpec {
             sheet_thickness,
             cells,
             threshold,
+            porosity,
             resolution,
             out,
             ascii,
@@ -227,7 +260,7 @@ impl DesignSpec {
             Some(_) => self.clone(),
             None => {
                 let mut s = default_spec().overlay(self);
-                if self.tdf.is_some() && self.threshold.is_none() {
+                if (self.tdf.is_some() || self.porosity.is_some()) && self.threshold.is_none() {
                     s.threshold = None;
                 }
                 s
@@ -238,10 +271,15 @@ impl DesignSpec {
     /// Builds the design, the generation options and the outputs. Fields not set here come
     /// from the TDF file `from`, and then from [`default_spec`] (when `from` is not set).
     pub fn build(&self) -> Result<(Design, GenerateOptions, Outputs), DesignError> {
-        if self.threshold.is_some() && self.tdf.is_some() {
+        let given = [
+            self.threshold.is_some(),
+            self.tdf.is_some(),
+            self.porosity.is_some(),
+        ];
+        if given.iter().filter(|&&g| g).count() > 1 {
             return Err(DesignError::Value {
                 field: "threshold",
-                message: "give either a threshold or a TDF method (tdf), not both".into(),
+                message: "give one of a threshold, a porosity or a TDF method (tdf)".into(),
             });
         }
         let spec = self.effective();
@@ -302,17 +340,46 @@ impl DesignSpec {
                 message: format!("{resolution:?}: 1 to 4096 cells per axis"),
             });
         }
-        let threshold = match (&spec.tdf, &spec.threshold, &base) {
-            (Some(t), _, _) => t.build(&tbss, tpms, structure)?.threshold,
-            (None, Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
-            (None, Some(NumOrExpr::Expr(e)), _) => {
+        let porosity_tdf = match &spec.porosity {
+            Some(NumOrExpr::Expr(e)) => Some(crate::tdf::design::TdfSpec {
+                porosity: Some(e.clone()),
+                ..Default::default()
+            }),
+            _ => None,
+        };
+        let porosity_constant = match spec.porosity {
+            Some(NumOrExpr::Num(p)) => {
+                let curve = crate::tpms::PorosityCurve::new(tpms, crate::tpms::CURVE_SAMPLES);
+                match curve.threshold_for(structure, p) {
+                    Some(c) => Some(c),
+                    None => {
+                        let (a, b) = curve.reachable_porosity(structure);
+                        return Err(DesignError::Value {
+                            field: "porosity",
+                            message: format!("{p} is outside what {} {} reaches in its valid range ({a:.3} to {b:.3}){}", tpms.name(), structure.name(), sheet_hint(structure)),
+                        });
+                    }
+                }
+            }
+            _ => None,
+        };
+        let threshold = match (
+            spec.tdf.as_ref().or(porosity_tdf.as_ref()),
+            porosity_constant,
+            &spec.threshold,
+            &base,
+        ) {
+            (Some(t), _, _, _) => t.build(&tbss, tpms, structure)?.threshold,
+            (None, Some(c), _, _) => Threshold::Constant(c),
+            (None, None, Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
+            (None, None, Some(NumOrExpr::Expr(e)), _) => {
                 Threshold::parse(e).map_err(|e| DesignError::Expr {
                     field: "threshold",
                     source: e,
                 })?
             }
-            (None, None, Some(b)) => b.threshold.clone(),
-            (None, None, None) => return Err(missing("threshold")),
+            (None, None, None, Some(b)) => b.threshold.clone(),
+            (None, None, None, None) => return Err(missing("threshold")),
         };
         let design = Design {
             tbss,

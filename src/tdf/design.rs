@@ -16,7 +16,7 @@ use crate::expr::{Condition, Expr};
 use crate::io::design_file::{DesignError, NumOrExpr, PerAxis};
 use crate::tbss::curvature::{CurvatureKind, Face};
 use crate::tbss::{unit_grid, Tbss};
-use crate::tpms::{Structure, TpmsKind};
+use crate::tpms::{PorosityCurve, Structure, TpmsKind, CURVE_SAMPLES};
 
 /// Layers: by one parametric coordinate, or "onion" layers by grid distance from faces.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,6 +59,10 @@ pub struct TdfSpec {
     pub function: Option<String>,
     /// Layer method.
     pub layers: Option<LayerSpec>,
+    /// Prescribed porosity: an expression in u, v, w of the unit-cell porosity wanted there;
+    /// the grid values are the thresholds that give it (from the type's porosity curve), used
+    /// as they are (no range map).
+    pub porosity: Option<String>,
     /// Filling method: mean or gauss curvature of the TBSS's boundary surfaces.
     pub fill: Option<CurvatureKind>,
     /// Parametric grid vertices per axis (default 50).
@@ -146,6 +150,8 @@ impl TdfSpec {
     pub fn grid_values(
         &self,
         tbss: &Tbss,
+        tpms: TpmsKind,
+        structure: Structure,
     ) -> Result<(GridData<f64>, Option<LaplaceReport>), DesignError> {
         let n = self.grid_size();
         if n.iter().any(|&x| !(2..=1000).contains(&x)) {
@@ -158,12 +164,40 @@ impl TdfSpec {
             self.function.is_some(),
             self.layers.is_some(),
             self.fill.is_some(),
+            self.porosity.is_some(),
         ];
         if methods.iter().filter(|&&m| m).count() != 1 {
             return Err(value_err(
                 "tdf",
-                "give exactly one of function, layers, fill",
+                "give exactly one of function, layers, fill, porosity",
             ));
+        }
+        if let Some(f) = &self.porosity {
+            let e = Expr::parse(f, &["u", "v", "w"]).map_err(expr_err("tdf.porosity"))?;
+            let table = PorosityCurve::new(tpms, CURVE_SAMPLES).inverse_table(structure);
+            let g = fill_grid(n, |u, v, w, _, _, _| {
+                table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
+            });
+            if let Some(i) = g.values.iter().position(|x| x.is_nan()) {
+                let (a, b) = table.range();
+                let [_, nb, nc] = n;
+                let at = [
+                    g.params[0][i / (nb * nc)],
+                    g.params[1][i / nc % nb],
+                    g.params[2][i % nc],
+                ];
+                return Err(value_err(
+                    "tdf.porosity",
+                    format!(
+                        "porosity {} at u,v,w = {at:?} is outside what {} {} reaches in its valid range ({a:.3} to {b:.3}){}",
+                        e.eval(&at),
+                        tpms.name(),
+                        structure.name(),
+                        crate::io::design_file::sheet_hint(structure)
+                    ),
+                ));
+            }
+            return Ok((g, None));
         }
         if let Some(f) = &self.function {
             let e = Expr::parse(f, &["u", "v", "w"]).map_err(expr_err("tdf.function"))?;
@@ -216,7 +250,7 @@ impl TdfSpec {
         structure: Structure,
     ) -> Result<TdfBuild, DesignError> {
         let start = Instant::now();
-        let (mut grid, laplace) = self.grid_values(tbss)?;
+        let (mut grid, laplace) = self.grid_values(tbss, tpms, structure)?;
         if let Some(i) = grid.values.iter().position(|v| !v.is_finite()) {
             return Err(value_err(
                 "tdf",
@@ -537,7 +571,7 @@ mod test {
             ..TdfSpec::default()
         };
         let t = builtin("tube").unwrap();
-        let (g, rep) = spec.grid_values(&t).unwrap();
+        let (g, rep) = spec.grid_values(&t, TpmsKind::P, Structure::Pore).unwrap();
         assert!(rep.unwrap().relative_residual <= super::super::fill::LAPLACE_TOLERANCE);
         // Inner cylinder H = -1/20 at u=0 (away from edges), outer 1/40 at u=1.
         let at = |a: usize, b: usize, c: usize| g.values[(a * 20 + b) * 20 + c];
@@ -545,6 +579,28 @@ mod test {
         assert!((at(19, 10, 10) - 0.025).abs() < 1e-4);
         // Inside: between them.
         assert!(at(10, 10, 10) > -0.05 && at(10, 10, 10) < 0.025);
+    }
+
+    #[test]
+    fn prescribed_porosity_gives_the_thresholds_of_the_curve() {
+        let spec = TdfSpec {
+            porosity: Some("0.4 + 0.3*u".into()),
+            grid: Some(PerAxis::One(10)),
+            control: Some(PerAxis::One(6)),
+            ..TdfSpec::default()
+        };
+        let t = builtin("unit-cube").unwrap();
+        let (g, _) = spec.grid_values(&t, TpmsKind::G, Structure::Pore).unwrap();
+        let curve = PorosityCurve::new(TpmsKind::G, CURVE_SAMPLES);
+        for (a, &u) in g.params[0].iter().enumerate() {
+            let c = g.values[a * 100];
+            assert!((curve.porosity(Structure::Pore, c) - (0.4 + 0.3 * u)).abs() < 2e-3);
+        }
+        let bad = TdfSpec {
+            porosity: Some("0.99".into()),
+            ..spec
+        };
+        assert!(bad.build(&t, TpmsKind::G, Structure::Pore).is_err());
     }
 
     #[test]
