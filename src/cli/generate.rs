@@ -50,6 +50,9 @@ pub struct GenerateArgs {
     /// and that spline is what is generated, so the file regenerates the same mesh).
     #[arg(long, value_name = "FILE.tdf")]
     pub save_tdf: Option<PathBuf>,
+    /// Also write a PNG preview of the scaffold.
+    #[arg(long, value_name = "FILE.png")]
+    pub preview: Option<PathBuf>,
     /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
     #[arg(long)]
     pub strict: bool,
@@ -151,6 +154,9 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         let bytes = file.write(p)?;
         report.bytes.tdf = Some(bytes);
         report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
+    }
+    if let Some(p) = &args.preview {
+        super::render::preview(&scaffold.mesh, p, 800, "iso")?;
     }
     report.seconds.write = t.elapsed().as_secs_f64();
     report.seconds.total = start.elapsed().as_secs_f64();

@@ -3,6 +3,7 @@
 mod args;
 mod check;
 mod generate;
+mod render;
 mod tbss_cmd;
 mod tdf_cmd;
 mod tpms_cmd;
@@ -29,6 +30,8 @@ enum Command {
         #[command(subcommand)]
         command: Box<tdf_cmd::TdfCommand>,
     },
+    /// A PNG preview of a mesh (front faces blue-grey, back faces red).
+    Render(render::RenderArgs),
     /// TPMS types, valid ranges and porosity curves.
     Tpms {
         #[command(subcommand)]
@@ -48,6 +51,7 @@ pub fn run() -> i32 {
     let result = match cli.command {
         Command::Generate(args) => generate::run(*args).map(|_| true),
         Command::Check(args) => check::run(args),
+        Command::Render(args) => render::run(args).map(|_| true),
         Command::Tdf { command } => tdf_cmd::run(*command).map(|_| true),
         Command::Tbss { command } => tbss_cmd::run(command).map(|_| true),
         Command::Tpms { command } => tpms_cmd::run(command).map(|_| true),

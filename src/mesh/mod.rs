@@ -1,4 +1,7 @@
-//! Triangle meshes: mapping through the TBSS, checks (closed, manifold, oriented), volume.
+//! Triangle meshes: mapping through the TBSS, checks (closed, manifold, oriented), volume,
+//! and preview pictures.
+
+pub mod render;
 
 use glam::DVec3;
 use rayon::prelude::*;
