@@ -539,6 +539,21 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// Writes a rendered preview as PNG, atomically; returns the bytes written.
+pub fn write_png(image: &crate::mesh::render::Image, path: &Path) -> Result<u64> {
+    let mut buf = Vec::new();
+    let encoder = image::codecs::png::PngEncoder::new(&mut buf);
+    image::ImageEncoder::write_image(
+        encoder,
+        &image.rgb,
+        image.width as u32,
+        image.height as u32,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|e| IoError::io(path, std::io::Error::other(e.to_string())))?;
+    write_atomic(path, |w| w.write_all(&buf))
+}
+
 #[cfg(test)]
 mod test {
     use super::*;
@@ -593,19 +608,4 @@ mod test {
         ));
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
-}
-
-/// Writes a rendered preview as PNG, atomically; returns the bytes written.
-pub fn write_png(image: &crate::mesh::render::Image, path: &Path) -> Result<u64> {
-    let mut buf = Vec::new();
-    let encoder = image::codecs::png::PngEncoder::new(&mut buf);
-    image::ImageEncoder::write_image(
-        encoder,
-        &image.rgb,
-        image.width as u32,
-        image.height as u32,
-        image::ExtendedColorType::Rgb8,
-    )
-    .map_err(|e| IoError::io(path, std::io::Error::other(e.to_string())))?;
-    write_atomic(path, |w| w.write_all(&buf))
 }
