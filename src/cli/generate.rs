@@ -222,6 +222,9 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
         r.check.euler_characteristic,
         r.check.degenerate_triangles
     );
+    if r.triangles == 0 {
+        println!("  warning: the solid is empty: the threshold leaves no material (see porospline tpms curves)");
+    }
     println!(
         "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
         r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss

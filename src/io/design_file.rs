@@ -371,6 +371,12 @@ impl DesignSpec {
         ) {
             (Some(t), _, _, _) => t.build(&tbss, tpms, structure)?.threshold,
             (None, Some(c), _, _) => Threshold::Constant(c),
+            (None, None, Some(NumOrExpr::Num(c)), _) if !c.is_finite() => {
+                return Err(DesignError::Value {
+                    field: "threshold",
+                    message: format!("{c} is not a finite number"),
+                })
+            }
             (None, None, Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
             (None, None, Some(NumOrExpr::Expr(e)), _) => {
                 Threshold::parse(e).map_err(|e| DesignError::Expr {
