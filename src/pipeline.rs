@@ -247,6 +247,9 @@ pub struct Report {
     pub seconds: Seconds,
     /// File sizes.
     pub bytes: Bytes,
+    /// How the TDF was built, when it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<crate::tdf::design::TdfReport>,
     /// TDF file size as a fraction saved against the binary STL (when a TDF was written).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub storage_saving: Option<f64>,
@@ -399,6 +402,7 @@ pub fn generate(
             ..Bytes::default()
         },
         storage_saving: None,
+        tdf: None,
         check,
     };
     Ok(Scaffold {

@@ -97,7 +97,8 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         return Ok(());
     }
     let t = Instant::now();
-    let (mut design, options, outputs) = spec.build()?;
+    let built = spec.build()?;
+    let (mut design, options, outputs) = (built.design, built.options, built.outputs);
     let build_seconds = t.elapsed().as_secs_f64();
     let tdf_seconds = spec.tdf.is_some().then_some(build_seconds);
     let mut notes = Vec::new();
@@ -142,6 +143,7 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     bar.finish_and_clear();
     let mut report = scaffold.report.clone();
     report.seconds.tdf = tdf_seconds;
+    report.tdf = built.tdf;
     let t = Instant::now();
     report.bytes.mesh = write_mesh(&scaffold.mesh, &outputs.out, outputs.ascii)?;
     if let Some(p) = &outputs.param_out {
@@ -195,6 +197,9 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
         || r.threshold_range[1] > r.valid_range[1] + 1e-9
     {
         println!("  warning: the threshold leaves the valid range; some cells may be incomplete or pinched");
+    }
+    if let Some(t) = &r.tdf {
+        println!("tdf          {}", super::tdf_cmd::describe(t));
     }
     let d = design.tbss.volume().dims();
     println!(

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 
 use porospline::bspline::FitOptions;
@@ -69,8 +69,14 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
                 tdf: Some(tdf),
                 ..a.design.spec()?
             };
-            let (design, _, _) = spec.build()?;
-            let file = design.to_tdf_file().expect("a built TDF is a spline");
+            let built = spec.build()?;
+            if let Some(t) = &built.tdf {
+                println!("built          {}", describe(t));
+            }
+            let file = built
+                .design
+                .to_tdf_file()
+                .context("the TDF is not a spline")?;
             let bytes = file.write(&a.out)?;
             eprintln!("wrote {} ({bytes} bytes)", a.out.display());
             info(&a.out, &file)
@@ -120,6 +126,32 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             info(&file, &f)
         }
     }
+}
+
+/// One line on how a TDF was built.
+pub fn describe(t: &porospline::tdf::design::TdfReport) -> String {
+    let g = t.grid;
+    let c = t.control;
+    let mut s = format!(
+        "{} on a {}x{}x{} grid -> {}x{}x{} degree-{} spline by {}: {} iterations, rms {:.3e}, max {:.3e}",
+        t.method, g[0], g[1], g[2], c[0], c[1], c[2], t.degree, t.fit_method, t.fit.iterations, t.fit.rms_error, t.fit.max_error
+    );
+    if t.clamped > 0 {
+        s += &format!(
+            ", {} control values clamped into the valid range",
+            t.clamped
+        );
+    }
+    if let Some(l) = t.laplace {
+        s += &format!(", Laplace residual {:.1e}", l.relative_residual);
+    }
+    for (n, f) in &t.modifications {
+        s += &format!(
+            "; modified {n} vertices (local LSPIA {} iterations, max {:.2e})",
+            f.iterations, f.max_error
+        );
+    }
+    s + &format!(" in {:.3} s", t.seconds)
 }
 
 fn info(path: &std::path::Path, f: &TdfFile) -> Result<()> {

@@ -142,6 +142,19 @@ pub struct DesignSpec {
     pub tdf: Option<crate::tdf::design::TdfSpec>,
 }
 
+/// A design ready to generate, with its options, outputs and how its TDF was built.
+#[derive(Debug, Clone)]
+pub struct Built {
+    /// The design.
+    pub design: Design,
+    /// Generation options.
+    pub options: GenerateOptions,
+    /// Output files.
+    pub outputs: Outputs,
+    /// The TDF construction, when one was built.
+    pub tdf: Option<crate::tdf::design::TdfReport>,
+}
+
 /// Where `generate` writes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
@@ -270,7 +283,7 @@ impl DesignSpec {
 
     /// Builds the design, the generation options and the outputs. Fields not set here come
     /// from the TDF file `from`, and then from [`default_spec`] (when `from` is not set).
-    pub fn build(&self) -> Result<(Design, GenerateOptions, Outputs), DesignError> {
+    pub fn build(&self) -> Result<Built, DesignError> {
         let given = [
             self.threshold.is_some(),
             self.tdf.is_some(),
@@ -363,13 +376,18 @@ impl DesignSpec {
             }
             _ => None,
         };
+        let mut tdf_report = None;
         let threshold = match (
             spec.tdf.as_ref().or(porosity_tdf.as_ref()),
             porosity_constant,
             &spec.threshold,
             &base,
         ) {
-            (Some(t), _, _, _) => t.build(&tbss, tpms, structure)?.threshold,
+            (Some(t), _, _, _) => {
+                let b = t.build(&tbss, tpms, structure)?;
+                tdf_report = Some(b.report);
+                b.threshold
+            }
             (None, Some(c), _, _) => Threshold::Constant(c),
             (None, None, Some(NumOrExpr::Num(c)), _) if !c.is_finite() => {
                 return Err(DesignError::Value {
@@ -406,6 +424,11 @@ impl DesignSpec {
             report: spec.report.clone(),
             save_tdf: spec.save_tdf.clone(),
         };
-        Ok((design, options, outputs))
+        Ok(Built {
+            design,
+            options,
+            outputs,
+            tdf: tdf_report,
+        })
     }
 }

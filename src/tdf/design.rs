@@ -106,6 +106,34 @@ pub struct TdfBuild {
     pub modifications: Vec<(usize, FitReport)>,
     /// Wall-clock seconds for the whole construction.
     pub seconds: f64,
+    /// The summary for reports.
+    pub report: TdfReport,
+}
+
+/// What a TDF construction did, for reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TdfReport {
+    /// function, layers, fill or porosity.
+    pub method: String,
+    /// Parametric grid vertices per axis.
+    pub grid: [usize; 3],
+    /// Control values per axis.
+    pub control: [usize; 3],
+    /// Degree of the spline.
+    pub degree: usize,
+    /// lspia-cg, lspia or direct.
+    pub fit_method: String,
+    /// Iterations and errors of the fit (of the clamped spline, when clamped).
+    pub fit: FitReport,
+    /// Control values clamped into the valid range.
+    pub clamped: usize,
+    /// The Laplace solve of the filling method.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub laplace: Option<LaplaceReport>,
+    /// Each local modification: grid vertices chosen and the local fit.
+    pub modifications: Vec<(usize, FitReport)>,
+    /// Seconds.
+    pub seconds: f64,
 }
 
 fn value_err(field: &'static str, message: impl Into<String>) -> DesignError {
@@ -330,6 +358,32 @@ impl TdfSpec {
         for m in &self.modify {
             modifications.push(modify(&mut spline, &grid.params, m, options)?);
         }
+        let method = if self.function.is_some() {
+            "function"
+        } else if self.layers.is_some() {
+            "layers"
+        } else if self.fill.is_some() {
+            "fill"
+        } else {
+            "porosity"
+        };
+        let seconds = start.elapsed().as_secs_f64();
+        let report = TdfReport {
+            method: method.into(),
+            grid: [
+                grid.params[0].len(),
+                grid.params[1].len(),
+                grid.params[2].len(),
+            ],
+            control: spline.dims(),
+            degree,
+            fit_method: self.fit.clone().unwrap_or_else(|| DEFAULT_FIT.into()),
+            fit,
+            clamped,
+            laplace,
+            modifications: modifications.clone(),
+            seconds,
+        };
         Ok(TdfBuild {
             threshold: Threshold::Spline(spline),
             grid,
@@ -337,7 +391,8 @@ impl TdfSpec {
             laplace,
             clamped,
             modifications,
-            seconds: start.elapsed().as_secs_f64(),
+            seconds,
+            report,
         })
     }
 }
