@@ -74,6 +74,21 @@ pub struct Derivatives<T> {
 ///
 /// Control values are stored with the u index outermost and the w index innermost:
 /// `index(i, j, k) = (i * nv + j) * nw + k`, the order of the authors' TDF files.
+///
+/// # Examples
+///
+/// A trilinear scalar field that is the identity in u:
+///
+/// ```
+/// use porospline::bspline::{BSplineVolume, KnotVector};
+///
+/// let k = KnotVector::clamped_uniform(1, 2).unwrap();
+/// let c = vec![0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0];
+/// let f = BSplineVolume::new([k.clone(), k.clone(), k], c).unwrap();
+/// assert_eq!(f.eval(0.25, 0.5, 1.0), 0.25);
+/// let grid = f.eval_grid(&[0.0, 0.5, 1.0], &[0.3], &[0.7], [0, 0, 0]);
+/// assert_eq!(grid, vec![0.0, 0.5, 1.0]);
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct BSplineVolume<T> {
     bases: [KnotVector; 3],

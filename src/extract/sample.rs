@@ -6,7 +6,7 @@ use super::FieldSource;
 
 /// A threshold field C(u, v, w) that can fill a plane u = const of a grid at once.
 pub trait ThresholdSource: Sync {
-    /// Fills `out[j * ws.len() + k]` with C(u, vs[j], ws[k]).
+    /// Fills `out[j * ws.len() + k]` with `C(u, vs[j], ws[k])`.
     fn plane(&self, u: f64, vs: &[f64], ws: &[f64], out: &mut [f64]);
     /// C at one point.
     fn at(&self, u: f64, v: f64, w: f64) -> f64;

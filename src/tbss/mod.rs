@@ -20,7 +20,7 @@ pub enum TbssError {
     /// The underlying B-spline is invalid: see the inner error.
     #[error(transparent)]
     Spline(#[from] BSplineError),
-    /// The parameter domain must be the unit cube [0,1]^3: rescale the knot vectors.
+    /// The parameter domain must be the unit cube `[0,1]^3`: rescale the knot vectors.
     #[error("the knot vector in {axis}-direction spans [{lo}, {hi}], not [0, 1]: rescale it")]
     NotUnitDomain {
         /// The direction: u, v or w.
