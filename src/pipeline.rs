@@ -71,7 +71,11 @@ impl Design {
             (1, true) => TpmsKind::G,
             (2, _) => TpmsKind::D,
             (3, _) => TpmsKind::Iwp,
-            (4, true) => TpmsKind::GAuthors,
+            (4, true) => TpmsKind::Neovius,
+            (5, true) => TpmsKind::FischerKochS,
+            (6, true) => TpmsKind::Frd,
+            (7, true) => TpmsKind::Lidinoid,
+            (8, true) => TpmsKind::SplitP,
             (m, _) => {
                 return Err(PipelineError::BadCode(format!(
                     "TPMS type {m} is not 0 (P), 1 (G), 2 (D) or 3 (I-WP)"
@@ -107,12 +111,21 @@ impl Design {
             Threshold::Spline(s) => s.clone(),
             _ => return None,
         };
-        let table1 = self.tpms == TpmsKind::G;
+        // The authors' conventions where they hold the type faithfully; Table 1's otherwise.
+        let table1 = !matches!(
+            self.tpms,
+            TpmsKind::P | TpmsKind::D | TpmsKind::Iwp | TpmsKind::GAuthors
+        );
         let tpms_code = match self.tpms {
             TpmsKind::P => 0,
             TpmsKind::G | TpmsKind::GAuthors => 1,
             TpmsKind::D => 2,
             TpmsKind::Iwp => 3,
+            TpmsKind::Neovius => 4,
+            TpmsKind::FischerKochS => 5,
+            TpmsKind::Frd => 6,
+            TpmsKind::Lidinoid => 7,
+            TpmsKind::SplitP => 8,
         };
         let mut structure_code = match self.structure {
             Structure::Rod => 0,

@@ -188,3 +188,29 @@ fn mirrored_solid_gets_its_winding_flipped() {
     assert!((s.report.porosity - s.report.porosity_parametric).abs() < 1e-9);
     assert_eq!(s.mesh.positions.len(), s.param_mesh.positions.len());
 }
+
+#[test]
+fn extra_types_are_closed_across_their_derived_ranges() {
+    for kind in [
+        TpmsKind::Neovius,
+        TpmsKind::FischerKochS,
+        TpmsKind::Frd,
+        TpmsKind::Lidinoid,
+        TpmsKind::SplitP,
+        TpmsKind::GAuthors,
+    ] {
+        for structure in structures() {
+            let (lo, hi) = kind.valid_range(structure);
+            for c in [lo, 0.5 * (lo + hi), hi] {
+                let options = GenerateOptions {
+                    resolution: [24, 30, 27],
+                    strict: true,
+                    jacobian_samples: 3,
+                };
+                let s = generate(&design(kind, structure, c), &options, &|_, _| {}).unwrap();
+                let chk = s.param_mesh.check();
+                assert!(chk.ok, "{kind:?} {structure:?} C={c}: {chk:?}");
+            }
+        }
+    }
+}
