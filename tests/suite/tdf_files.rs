@@ -35,13 +35,7 @@ fn shared_files_resave_to_the_same_numbers() {
 #[test]
 fn designs_of_every_type_round_trip_through_tdf_files() {
     let dir = tempfile::tempdir().unwrap();
-    for tpms in [
-        TpmsKind::P,
-        TpmsKind::D,
-        TpmsKind::G,
-        TpmsKind::Iwp,
-        TpmsKind::GAuthors,
-    ] {
+    for tpms in TpmsKind::ALL {
         for structure in [
             Structure::Pore,
             Structure::Rod,
