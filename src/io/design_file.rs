@@ -223,27 +223,12 @@ impl DesignSpec {
 
     /// `self` with every field that `over` sets replaced by `over`'s.
     pub fn overlay(mut self, over: &DesignSpec) -> DesignSpec {
-        // Destructured in full, so that a new field cannot be forgotten here.
-        let DesignSpec {
-            from,
-            tbss,
-            tpms,
-            structure,
-            sheet_thickness,
-            cells,
-            threshold,
-            porosity,
-            resolution,
-            out,
-            ascii,
-            param_out,
-            report,
-            strict,
-            save_tdf,
-            tdf,
-        } = over.clone();
+        // Destructured in full (no `..`), so that a new field cannot be forgotten here.
         macro_rules! take {
-            ($($f:ident),*) => { $( if $f.is_some() { self.$f = $f; } )* };
+            ($($f:ident),*) => {
+                let DesignSpec { $($f),* } = over.clone();
+                $( if $f.is_some() { self.$f = $f; } )*
+            };
         }
         take!(
             from,

@@ -267,22 +267,8 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     "expected 3 coordinates",
                 ));
             }
-            let mut c = [0.0; 3];
-            for (o, t) in c.iter_mut().zip(&toks[1..]) {
-                *o = t
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| {
-                        IoError::parse(
-                            path,
-                            ln + 1,
-                            "vertex",
-                            format!("'{t}' is not a finite number"),
-                        )
-                    })?;
-            }
-            current.push(DVec3::from_array(c));
+            let c = parse_point(path, ln + 1, "vertex", &toks[1..])?;
+            current.push(c);
         } else if toks.first() == Some(&"endloop") {
             if current.len() != 3 {
                 return Err(IoError::parse(
@@ -299,6 +285,21 @@ fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     Ok(merge_soup(soup))
 }
 
+/// Three finite coordinates from text tokens.
+fn parse_point(path: &Path, line: usize, field: &str, toks: &[&str]) -> Result<DVec3> {
+    let mut c = [0.0; 3];
+    for (o, t) in c.iter_mut().zip(toks) {
+        *o = t
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| {
+                IoError::parse(path, line, field, format!("'{t}' is not a finite number"))
+            })?;
+    }
+    Ok(DVec3::from_array(c))
+}
+
 fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let text =
         std::str::from_utf8(bytes).map_err(|_| IoError::parse(path, 0, "OBJ", "not UTF-8 text"))?;
@@ -311,22 +312,8 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 if toks.len() < 4 {
                     return Err(IoError::parse(path, ln + 1, "v", "expected 3 coordinates"));
                 }
-                let mut c = [0.0; 3];
-                for (o, t) in c.iter_mut().zip(&toks[1..4]) {
-                    *o = t
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite())
-                        .ok_or_else(|| {
-                            IoError::parse(
-                                path,
-                                ln + 1,
-                                "v",
-                                format!("'{t}' is not a finite number"),
-                            )
-                        })?;
-                }
-                mesh.positions.push(DVec3::from_array(c));
+                let c = parse_point(path, ln + 1, "v", &toks[1..4])?;
+                mesh.positions.push(c);
             }
             Some(&"f") => {
                 let mut idx = Vec::new();

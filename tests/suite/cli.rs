@@ -375,3 +375,65 @@ fn design_files_rerun_the_same_scaffold() {
         "{err}"
     );
 }
+
+#[test]
+fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
+    let Some(path) = super::common::shared_file("balljoint.tdf") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let p = path.to_string_lossy().to_string();
+    let out = run(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "20",
+            "--strict",
+            "--out",
+            "s.stl",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("the TBSS folds"), "{err}");
+    assert!(!dir.path().join("s.stl").exists());
+    // Without --strict: the folds are reported, and the parameter-cube mesh has the same
+    // vertices in the same order.
+    let out = run(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "20",
+            "--out",
+            "s.ply",
+            "--param-out",
+            "p.ply",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("folds:"));
+    let s = porospline::io::mesh_files::read_mesh(&dir.path().join("s.ply")).unwrap();
+    let q = porospline::io::mesh_files::read_mesh(&dir.path().join("p.ply")).unwrap();
+    assert_eq!(s.positions.len(), q.positions.len());
+    assert!(q
+        .positions
+        .iter()
+        .all(|p| p.min_element() >= 0.0 && p.max_element() <= 1.0));
+    // Left-handed solid: the physical winding is the parameter winding flipped.
+    assert!(s
+        .triangles
+        .iter()
+        .zip(&q.triangles)
+        .all(|(a, b)| a[0] == b[0] && a[1] == b[2] && a[2] == b[1]));
+    assert!(s.check().ok && q.check().ok);
+}
