@@ -116,45 +116,79 @@ impl Mesh {
         m
     }
 
+    /// Counts (undirected edges, boundary, non-manifold, misoriented) from the directed edges,
+    /// grouped by their source vertex (a compressed adjacency list): each undirected edge is
+    /// classified by how often it is used in each direction.
+    fn edge_stats(&self) -> (usize, usize, usize, usize) {
+        let n = self.positions.len();
+        let mut start = vec![0u32; n + 1];
+        for t in &self.triangles {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut targets = vec![0u32; 3 * self.triangles.len()];
+        for t in &self.triangles {
+            for e in 0..3 {
+                let (a, b) = (t[e] as usize, t[(e + 1) % 3]);
+                targets[fill[a] as usize] = b;
+                fill[a] += 1;
+            }
+        }
+        // Sort each vertex's targets (a few each), in parallel over disjoint slices.
+        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut targets;
+        for v in 0..n {
+            let (head, tail) = rest.split_at_mut((start[v + 1] - start[v]) as usize);
+            slices.push(head);
+            rest = tail;
+        }
+        slices.par_iter_mut().for_each(|s| s.sort_unstable());
+        let targets = &targets;
+        let out = |v: usize| &targets[start[v] as usize..start[v + 1] as usize];
+        let count = |list: &[u32], x: u32| {
+            let lo = list.partition_point(|&y| y < x);
+            list[lo..].iter().take_while(|&&y| y == x).count()
+        };
+        (0..n)
+            .into_par_iter()
+            .map(|a| {
+                let list = out(a);
+                let mut stats = (0usize, 0usize, 0usize, 0usize);
+                let mut i = 0;
+                while i < list.len() {
+                    let b = list[i];
+                    let f = list[i..].iter().take_while(|&&y| y == b).count();
+                    i += f;
+                    let r = count(out(b as usize), a as u32);
+                    // Each undirected edge once: at its smaller end, or at the larger end when
+                    // the smaller end never leads to it.
+                    if (b as usize) > a || r == 0 {
+                        stats.0 += 1;
+                        match f + r {
+                            1 => stats.1 += 1,
+                            2 if f == 1 => {}
+                            2 => stats.3 += 1,
+                            _ => stats.2 += 1,
+                        }
+                    }
+                }
+                stats
+            })
+            .reduce(
+                || (0, 0, 0, 0),
+                |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2, x.3 + y.3),
+            )
+    }
+
     /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
     pub fn check(&self) -> MeshCheck {
         let n = self.positions.len();
-        // Directed edges keyed by the undirected pair, with the direction in the low bit.
-        let mut keys: Vec<u64> = self
-            .triangles
-            .par_iter()
-            .flat_map_iter(|t| {
-                (0..3).map(move |e| {
-                    let (a, b) = (t[e] as u64, t[(e + 1) % 3] as u64);
-                    let (lo, hi, dir) = if a < b { (a, b, 0) } else { (b, a, 1) };
-                    ((lo << 32 | hi) << 1) | dir
-                })
-            })
-            .collect();
-        keys.par_sort_unstable();
-        let (mut edges, mut boundary, mut nonmanifold, mut misoriented) = (0, 0, 0, 0);
-        let mut i = 0;
-        while i < keys.len() {
-            let k = keys[i] >> 1;
-            let mut j = i;
-            let (mut f, mut b) = (0, 0);
-            while j < keys.len() && keys[j] >> 1 == k {
-                if keys[j] & 1 == 0 {
-                    f += 1;
-                } else {
-                    b += 1;
-                }
-                j += 1;
-            }
-            edges += 1;
-            match f + b {
-                1 => boundary += 1,
-                2 if f == 1 => {}
-                2 => misoriented += 1,
-                _ => nonmanifold += 1,
-            }
-            i = j;
-        }
+        let (edges, boundary, nonmanifold, misoriented) = self.edge_stats();
         let p = &self.positions;
         let scale = {
             let (lo, hi) = self.bounding_box();
@@ -280,5 +314,25 @@ mod test {
         m.triangles[1] = [0, 4, 3];
         let c = m.check();
         assert_eq!(c.duplicate_vertices, 1);
+        // Two tetrahedra glued along one edge only: that edge has four triangles.
+        let mut m = tetra();
+        let off = m.positions.len() as u32;
+        m.positions.extend([
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.0, -1.0, 0.0),
+            DVec3::new(0.0, 0.0, -1.0),
+        ]);
+        let second = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        for t in second {
+            m.triangles.push(t.map(|i| if i < 2 { i } else { i + off }));
+        }
+        let c = m.check();
+        assert_eq!(
+            (c.nonmanifold_edges, c.boundary_edges, c.misoriented_edges),
+            (1, 0, 0),
+            "{c:?}"
+        );
+        assert!(!c.closed);
     }
 }
