@@ -193,6 +193,9 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
         "threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])",
         r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]
     );
+    if r.cells.iter().any(|c| (c - c.round()).abs() > 1e-9) {
+        println!("  warning: cells {:?} are not whole numbers: the cells at the faces u, v, w = 1 are cut", r.cells);
+    }
     if r.threshold_range[0] < r.valid_range[0] - 1e-9
         || r.threshold_range[1] > r.valid_range[1] + 1e-9
     {

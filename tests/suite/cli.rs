@@ -170,7 +170,15 @@ fn default_generate_writes_a_closed_mesh_and_report() {
     let dir = tempfile::tempdir().unwrap();
     let out = run(
         dir.path(),
-        &["generate", "--report", "r.json", "--save-tdf", "d.tdf"],
+        &[
+            "generate",
+            "--report",
+            "r.json",
+            "--save-tdf",
+            "d.tdf",
+            "--preview",
+            "p.png",
+        ],
     );
     assert!(
         out.status.success(),
@@ -207,6 +215,8 @@ fn default_generate_writes_a_closed_mesh_and_report() {
         .len();
     assert_eq!(r["bytes"]["mesh"].as_u64().unwrap(), size);
     assert_eq!(size, 84 + 50 * r["triangles"].as_u64().unwrap());
+    let png = std::fs::read(dir.path().join("p.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let check = run(dir.path(), &["check", "scaffold.stl"]);
     assert!(
         check.status.success(),
