@@ -387,6 +387,10 @@ fn design_files_rerun_the_same_scaffold() {
 }
 
 #[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
 fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
     let Some(path) = super::common::shared_file("balljoint.tdf") else {
         return;

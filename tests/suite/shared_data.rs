@@ -11,6 +11,10 @@ use super::common::{shared_file, Rng};
 const FILES: [&str; 2] = ["balljoint.tdf", "tooth.tdf"];
 
 #[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
 fn both_files_load_left_handed_with_small_folds() {
     for name in FILES {
         let Some(path) = shared_file(name) else {
@@ -59,6 +63,10 @@ fn monte_carlo_porosity(d: &Design, n: usize) -> f64 {
 }
 
 #[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
 fn both_files_generate_closed_outward_meshes_with_trusted_porosity() {
     for name in FILES {
         let Some(path) = shared_file(name) else {

@@ -9,6 +9,10 @@ use porospline::tpms::{PeriodCoefficients, Structure, TpmsKind};
 use super::common::shared_file;
 
 #[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
 fn shared_files_resave_to_the_same_numbers() {
     for name in ["balljoint.tdf", "tooth.tdf"] {
         let Some(path) = shared_file(name) else {
