@@ -383,8 +383,26 @@ fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 elements.push((t[1].to_string(), n, Vec::new()));
             }
             Some(&"property") => {
-                if let Some(e) = elements.last_mut() {
-                    e.2.push(t[1..].iter().map(|s| s.to_string()).collect());
+                let scalar = t.len() == 3 && t[1] != "list";
+                let list = t.len() == 5 && t[1] == "list";
+                if !(scalar || list) {
+                    return Err(IoError::parse(
+                        path,
+                        ln + 1,
+                        "property",
+                        "expected 'property TYPE NAME' or 'property list COUNT_TYPE TYPE NAME'",
+                    ));
+                }
+                match elements.last_mut() {
+                    Some(e) => e.2.push(t[1..].iter().map(|s| s.to_string()).collect()),
+                    None => {
+                        return Err(IoError::parse(
+                            path,
+                            ln + 1,
+                            "property",
+                            "a property before any element",
+                        ))
+                    }
                 }
             }
             _ => {}

@@ -211,7 +211,7 @@ impl TdfFile {
         }
         let dims = r.resolution("resolution of the control grid of TDF")?;
         let count: usize = dims.iter().product();
-        let mut tdf_ctrl = Vec::with_capacity(count);
+        let mut tdf_ctrl = Vec::with_capacity(count.min(r.lines.len()));
         for i in 0..count {
             let (_, v) = r.numbers(&format!("TDF control point {}", i + 1), Some(1))?;
             tdf_ctrl.push(v[0]);
@@ -225,7 +225,7 @@ impl TdfFile {
             BSplineVolume::new(tdf_knots, tdf_ctrl).map_err(|e| r.err(0, "TDF", e.to_string()))?;
         let dims = r.resolution("resolution of the control grid of TBSS")?;
         let count: usize = dims.iter().product();
-        let mut ctrl = Vec::with_capacity(count);
+        let mut ctrl = Vec::with_capacity(count.min(r.lines.len()));
         for i in 0..count {
             let (_, v) = r.numbers(&format!("TBSS control point {}", i + 1), Some(3))?;
             ctrl.push(DVec3::new(v[0], v[1], v[2]));

@@ -1,5 +1,6 @@
 mod cli;
 mod common;
+mod fuzz;
 mod least_squares;
 mod scaffold;
 mod shared_data;
