@@ -63,6 +63,19 @@ pub struct TdfArgs {
     pub tdf_fit: Option<String>,
 }
 
+/// Parses exactly `count` comma-separated numbers for flag `--flag` (`form` shows the shape).
+pub fn numbers(flag: &str, s: &str, count: usize, form: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("--{flag}: '{s}' is not {form}"))?;
+    if v.len() != count {
+        bail!("--{flag}: '{s}' is not {form}");
+    }
+    Ok(v)
+}
+
 /// Parses `N` or `A,B,C`.
 pub fn per_axis<T: std::str::FromStr + Copy>(field: &str, s: &str) -> Result<PerAxis<T>> {
     let parts: Vec<&str> = s.split(',').map(|p| p.trim()).collect();
@@ -123,14 +136,7 @@ impl TdfArgs {
         let range = match self.tdf_range.as_deref() {
             None => None,
             Some(r) => {
-                let v: Vec<f64> = r
-                    .split(',')
-                    .map(|x| x.trim().parse::<f64>())
-                    .collect::<std::result::Result<_, _>>()
-                    .map_err(|_| anyhow::anyhow!("--tdf-range: '{r}' is not LO,HI"))?;
-                if v.len() != 2 {
-                    bail!("--tdf-range: '{r}' is not LO,HI");
-                }
+                let v = numbers("tdf-range", r, 2, "LO,HI")?;
                 Some([v[0], v[1]])
             }
         };

@@ -12,7 +12,7 @@ use porospline::pipeline::Design;
 use porospline::tdf::design::{modify, Modification};
 use porospline::tdf::Threshold;
 
-use super::args::{threshold, DesignArgs, TdfArgs};
+use super::args::{numbers, threshold, DesignArgs, TdfArgs};
 
 #[derive(Debug, Subcommand)]
 pub enum TdfCommand {
@@ -86,14 +86,7 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             let region_box = match &a.region_box {
                 None => None,
                 Some(b) => {
-                    let v: Vec<f64> = b
-                        .split(',')
-                        .map(|x| x.trim().parse::<f64>())
-                        .collect::<std::result::Result<_, _>>()
-                        .map_err(|_| anyhow::anyhow!("--box: '{b}' is not six numbers"))?;
-                    if v.len() != 6 {
-                        bail!("--box: '{b}' is not six numbers u0,u1,v0,v1,w0,w1");
-                    }
+                    let v = numbers("box", b, 6, "six numbers u0,u1,v0,v1,w0,w1")?;
                     Some([v[0], v[1], v[2], v[3], v[4], v[5]])
                 }
             };
