@@ -226,6 +226,9 @@ pub fn lspia_cg<T: ControlValue>(
         ((s / d.len() as f64).sqrt(), m)
     };
     let (mut rms, mut max) = stats(&d);
+    // Conjugate gradients can drive an exactly representable fit towards rounding: stop once
+    // the residual is 1e-10 of the data.
+    let floor = 1e-10 * (data.values.iter().map(|v| v.norm()).fold(0.0, f64::max)).max(1e-300);
     let mut iterations = 0;
     let mut converged = rms <= 1e-15;
     let mut dir = vol.clone();
@@ -240,12 +243,20 @@ pub fn lspia_cg<T: ControlValue>(
             break;
         }
         let alpha = rz / pq;
+        // The residual only falls in exact arithmetic; if rounding makes it rise, stop.
+        let trial: Vec<T> = d
+            .par_iter()
+            .zip(ap.par_iter())
+            .map(|(&x, &a)| x - a * alpha)
+            .collect();
+        if stats(&trial).0 > rms {
+            converged = true;
+            break;
+        }
+        d = trial;
         for (x, &pi) in vol.control_mut().iter_mut().zip(&p) {
             *x += pi * alpha;
         }
-        d.par_iter_mut()
-            .zip(ap.par_iter())
-            .for_each(|(x, &a)| *x = *x - a * alpha);
         for (ri, &qi) in r.iter_mut().zip(&q) {
             *ri = *ri - qi * alpha;
         }
@@ -261,7 +272,7 @@ pub fn lspia_cg<T: ControlValue>(
         iterations += 1;
         let previous = rms;
         (rms, max) = stats(&d);
-        converged = rms <= 1e-15 || (previous - rms).abs() <= options.tolerance * previous;
+        converged = rms <= floor || (previous - rms).abs() <= options.tolerance * previous;
     }
     // Report the residual of the returned spline itself (the running one drifts by rounding).
     let (rms, max) = {
@@ -406,6 +417,27 @@ pub fn lspia_local<T: ControlValue>(
     targets: &[T],
     options: FitOptions,
 ) -> Result<FitReport> {
+    local_fit(vol, points, targets, options, false)
+}
+
+/// Local LSPIA accelerated by conjugate gradients (as [`lspia_cg`]): the same support, the same
+/// limit, the same guarantee that every other control value keeps its bits, fewer iterations.
+pub fn lspia_local_cg<T: ControlValue>(
+    vol: &mut BSplineVolume<T>,
+    points: &[[f64; 3]],
+    targets: &[T],
+    options: FitOptions,
+) -> Result<FitReport> {
+    local_fit(vol, points, targets, options, true)
+}
+
+fn local_fit<T: ControlValue>(
+    vol: &mut BSplineVolume<T>,
+    points: &[[f64; 3]],
+    targets: &[T],
+    options: FitOptions,
+    accelerate: bool,
+) -> Result<FitReport> {
     if points.len() != targets.len() || points.is_empty() {
         return Err(BSplineError::DataCount {
             expected: points.len(),
@@ -455,6 +487,97 @@ pub fn lspia_local<T: ControlValue>(
     };
     for l in &locals {
         for_support(l, &mut |i, w| den[i] += w);
+    }
+    if accelerate {
+        let support: Vec<usize> = (0..n_ctrl).filter(|&i| den[i] > 0.0).collect();
+        let apply = |x: &[T], out: &mut [T]| {
+            for (o, l) in out.iter_mut().zip(&locals) {
+                let mut value = T::default();
+                for_support(l, &mut |i, w| value += x[i] * w);
+                *o = value;
+            }
+        };
+        let adjoint = |d: &[T], out: &mut [T]| {
+            out.iter_mut().for_each(|x| *x = T::default());
+            for (l, &r) in locals.iter().zip(d) {
+                for_support(l, &mut |i, w| out[i] += r * w);
+            }
+        };
+        let stats = |d: &[T]| {
+            let (s, m) = d.iter().fold((0.0f64, 0.0f64), |(s, m), x| {
+                let e = x.norm();
+                (s + e * e, m.max(e))
+            });
+            ((s / d.len() as f64).sqrt(), m)
+        };
+        let mut fitted = vec![T::default(); points.len()];
+        apply(vol.control(), &mut fitted);
+        let mut d: Vec<T> = targets.iter().zip(&fitted).map(|(&t, &f)| t - f).collect();
+        let mut r = vec![T::default(); n_ctrl];
+        adjoint(&d, &mut r);
+        let mut z = vec![T::default(); n_ctrl];
+        for &i in &support {
+            z[i] = r[i] * (1.0 / den[i]);
+        }
+        let mut p = z.clone();
+        let mut rz: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
+        let rz0 = rz;
+        let (mut rms, _) = stats(&d);
+        // Edits usually interpolate exactly: 1e-7 of the targets is as close as a threshold needs.
+        let floor = 1e-7 * (targets.iter().map(|v| v.norm()).fold(0.0, f64::max)).max(1e-300);
+        let mut converged = rms <= 1e-15;
+        let mut iterations = 0;
+        let mut ap = vec![T::default(); points.len()];
+        let mut q = vec![T::default(); n_ctrl];
+        while !converged && iterations < options.max_iterations {
+            apply(&p, &mut ap);
+            adjoint(&ap, &mut q);
+            let pq: f64 = support.iter().map(|&i| p[i].dot(q[i])).sum();
+            if pq <= 0.0 || !pq.is_finite() {
+                converged = true;
+                break;
+            }
+            let alpha = rz / pq;
+            // The residual of conjugate gradients on the normal equations only falls; if
+            // rounding makes it rise (an underdetermined edit, near-zero residual), stop.
+            let trial: Vec<T> = d.iter().zip(&ap).map(|(&x, &a)| x - a * alpha).collect();
+            if stats(&trial).0 > rms {
+                converged = true;
+                break;
+            }
+            d = trial;
+            let control = vol.control_mut();
+            for &i in &support {
+                control[i] += p[i] * alpha;
+                r[i] = r[i] - q[i] * alpha;
+                z[i] = r[i] * (1.0 / den[i]);
+            }
+            let rz_new: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
+            if rz_new <= 1e-30 * rz0 {
+                iterations += 1;
+                converged = true;
+                break;
+            }
+            let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
+            rz = rz_new;
+            for &i in &support {
+                p[i] = z[i] + p[i] * beta;
+            }
+            iterations += 1;
+            let previous = rms;
+            rms = stats(&d).0;
+            converged = rms <= floor || (previous - rms).abs() <= options.tolerance * previous;
+        }
+        // The residual of the returned spline itself.
+        apply(vol.control(), &mut fitted);
+        let final_d: Vec<T> = targets.iter().zip(&fitted).map(|(&t, &f)| t - f).collect();
+        let (rms, max) = stats(&final_d);
+        return Ok(FitReport {
+            iterations,
+            rms_error: rms,
+            max_error: max,
+            converged,
+        });
     }
     let mut num = vec![T::default(); n_ctrl];
     let mut residual = vec![T::default(); points.len()];
@@ -728,6 +851,33 @@ mod test {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(diff < 1e-6, "{diff}");
+    }
+
+    #[test]
+    fn accelerated_local_lspia_moves_only_the_support() {
+        let d = data(15, |u, v, w| u + v * w);
+        let (mut vol, _) = lspia(cubic(8), &d, FitOptions::default()).unwrap();
+        let before = vol.clone();
+        let pts: Vec<[f64; 3]> = (0..20)
+            .map(|i| [0.02 + 0.008 * i as f64, 0.1, 0.05 + 0.005 * i as f64])
+            .collect();
+        let targets = vec![1.5; pts.len()];
+        let options = FitOptions {
+            tolerance: 1e-12,
+            max_iterations: 2000,
+        };
+        let mut plain = vol.clone();
+        let rp = lspia_local(&mut plain, &pts, &targets, options).unwrap();
+        let rc = lspia_local_cg(&mut vol, &pts, &targets, options).unwrap();
+        assert!(rc.iterations < rp.iterations, "{rc:?} vs {rp:?}");
+        assert!(rc.max_error <= rp.max_error + 1e-9, "{rc:?} vs {rp:?}");
+        let [_, nv, nw] = vol.dims();
+        for (idx, (a, b)) in before.control().iter().zip(vol.control()).enumerate() {
+            let (i, j, k) = (idx / (nv * nw), idx / nw % nv, idx % nw);
+            if i > 3 || j > 3 || k > 3 {
+                assert_eq!(a.to_bits(), b.to_bits());
+            }
+        }
     }
 
     #[test]

@@ -6,7 +6,8 @@ pub mod knots;
 pub mod volume;
 
 pub use fit::{
-    least_squares, lspia, lspia_cg, lspia_local, lspia_refine, FitOptions, FitReport, GridData,
+    least_squares, lspia, lspia_cg, lspia_local, lspia_local_cg, lspia_refine, FitOptions,
+    FitReport, GridData,
 };
 pub use knots::{BasisTable, KnotVector, MAX_DEGREE};
 pub use volume::{BSplineVolume, ControlValue, Derivatives, GridTables};

@@ -54,6 +54,9 @@ pub struct ModifyArgs {
     /// TDF grid vertices per axis whose values are edited (default 50).
     #[arg(long, default_value_t = 50)]
     grid: usize,
+    /// Use plain local LSPIA (the paper's) instead of its conjugate-gradient acceleration.
+    #[arg(long)]
+    plain: bool,
     /// The output .tdf file.
     #[arg(long, short)]
     out: PathBuf,
@@ -106,6 +109,7 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
                     tolerance: 1e-8,
                     max_iterations: 500,
                 },
+                !a.plain,
             )?;
             let bytes = file.write(&a.out)?;
             eprintln!(

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 use super::fill::{laplace_fill, LaplaceReport};
 use super::Threshold;
 use crate::bspline::{
-    least_squares, lspia, lspia_cg, lspia_local, BSplineVolume, FitOptions, FitReport, GridData,
-    KnotVector,
+    least_squares, lspia, lspia_cg, lspia_local, lspia_local_cg, BSplineVolume, FitOptions,
+    FitReport, GridData, KnotVector,
 };
 use crate::expr::{Condition, Expr};
 use crate::io::design_file::{DesignError, NumOrExpr, PerAxis};
@@ -356,7 +356,8 @@ impl TdfSpec {
         };
         let mut modifications = Vec::new();
         for m in &self.modify {
-            modifications.push(modify(&mut spline, &grid.params, m, options)?);
+            let accelerate = self.fit.as_deref().unwrap_or(DEFAULT_FIT) != "lspia";
+            modifications.push(modify(&mut spline, &grid.params, m, options, accelerate)?);
         }
         let method = if self.function.is_some() {
             "function"
@@ -512,11 +513,13 @@ fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>, DesignError> {
 }
 
 /// Applies one local modification to a fitted spline; returns (vertices chosen, fit report).
+/// With `accelerate`, local LSPIA runs with conjugate-gradient acceleration (the default fit).
 pub fn modify(
     spline: &mut BSplineVolume<f64>,
     params: &[Vec<f64>; 3],
     m: &Modification,
     options: FitOptions,
+    accelerate: bool,
 ) -> Result<(usize, FitReport), DesignError> {
     let inside: Box<dyn Fn(f64, f64, f64) -> bool> = match (&m.region_box, &m.region) {
         (Some(b), None) => {
@@ -556,7 +559,12 @@ pub fn modify(
     if points.is_empty() {
         return Err(value_err("tdf.modify", "the region holds no grid vertex"));
     }
-    let rep = lspia_local(spline, &points, &targets, options)
+    let fit = if accelerate {
+        lspia_local_cg
+    } else {
+        lspia_local
+    };
+    let rep = fit(spline, &points, &targets, options)
         .map_err(|e| value_err("tdf.modify", e.to_string()))?;
     Ok((points.len(), rep))
 }
@@ -683,6 +691,7 @@ mod test {
                 tolerance: 1e-10,
                 max_iterations: 2000,
             },
+            true,
         )
         .unwrap();
         assert_eq!(count, 10 * 10 * 10); // i/49 <= 0.2 for i = 0..=9
