@@ -281,6 +281,38 @@ pub struct Scaffold {
     pub jacobian: JacobianReport,
 }
 
+impl Scaffold {
+    /// Removes the connected components with fewer than `fraction` of the largest one's
+    /// triangles (loose fragments where a sheet or rod is cut by the cube's faces), from both
+    /// meshes alike, and updates the report. Returns the number of components removed.
+    pub fn drop_fragments(&mut self, fraction: f64) -> usize {
+        let (labels, sizes) = self.mesh.triangle_components();
+        let largest = sizes.iter().copied().max().unwrap_or(0);
+        let small: Vec<bool> = sizes
+            .iter()
+            .map(|&s| (s as f64) < fraction * largest as f64)
+            .collect();
+        let removed = small.iter().filter(|&&x| x).count();
+        if removed == 0 {
+            return 0;
+        }
+        let keep: Vec<bool> = labels.iter().map(|&l| !small[l as usize]).collect();
+        self.mesh.retain_triangles(&keep);
+        self.param_mesh.retain_triangles(&keep);
+        let check = self.mesh.check();
+        let r = &mut self.report;
+        r.triangles = self.mesh.triangles.len();
+        r.vertices = self.mesh.positions.len();
+        r.closed = check.closed;
+        r.volume_solid = check.volume;
+        r.porosity = 1.0 - check.volume / r.volume_tbss;
+        r.porosity_parametric = 1.0 - self.param_mesh.signed_volume();
+        r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
+        r.check = check;
+        removed
+    }
+}
+
 struct Timed<'a> {
     inner: TpmsField<'a>,
     nanos: AtomicU64,

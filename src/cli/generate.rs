@@ -50,6 +50,10 @@ pub struct GenerateArgs {
     /// and that spline is what is generated, so the file regenerates the same mesh).
     #[arg(long, value_name = "FILE.tdf")]
     pub save_tdf: Option<PathBuf>,
+    /// Remove loose fragments: components with fewer than FRACTION (default 0.01) of the
+    /// largest component's triangles.
+    #[arg(long, value_name = "FRACTION", num_args = 0..=1, default_missing_value = "0.01")]
+    pub drop_fragments: Option<f64>,
     /// Also write a PNG preview of the scaffold.
     #[arg(long, value_name = "FILE.png")]
     pub preview: Option<PathBuf>,
@@ -84,6 +88,7 @@ impl GenerateArgs {
         flags.report = self.report.clone();
         flags.save_tdf = self.save_tdf.clone();
         flags.strict = self.strict.then_some(true);
+        flags.drop_fragments = self.drop_fragments;
         flags.tdf = self.tdf.spec()?;
         Ok(file.overlay(&flags))
     }
@@ -139,7 +144,16 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         ProgressBar::hidden()
     };
     let progress = |done: usize, _total: usize| bar.set_position(done as u64);
-    let scaffold = generate(&design, &options, &progress)?;
+    let mut scaffold = generate(&design, &options, &progress)?;
+    if let Some(f) = outputs.drop_fragments {
+        if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+            anyhow::bail!("--drop-fragments: {f} is not a fraction between 0 and 1");
+        }
+        let removed = scaffold.drop_fragments(f);
+        notes.push(format!(
+            "removed {removed} loose fragments (components under {f} of the largest)"
+        ));
+    }
     bar.finish_and_clear();
     let mut report = scaffold.report.clone();
     report.seconds.tdf = tdf_seconds;
@@ -232,6 +246,12 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
     );
     if r.triangles == 0 {
         println!("  warning: the solid is empty: the threshold leaves no material (see porospline tpms curves)");
+    }
+    if r.check.components > 1 {
+        println!(
+            "  note: {} connected components; --drop-fragments removes the loose small ones",
+            r.check.components
+        );
     }
     println!(
         "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",

@@ -138,6 +138,8 @@ pub struct DesignSpec {
     pub strict: Option<bool>,
     /// Save the design as a TDF file.
     pub save_tdf: Option<PathBuf>,
+    /// Remove components with fewer than this fraction of the largest one's triangles.
+    pub drop_fragments: Option<f64>,
     /// How to build a B-spline TDF (the paper's methods).
     pub tdf: Option<crate::tdf::design::TdfSpec>,
 }
@@ -168,6 +170,8 @@ pub struct Outputs {
     pub report: Option<PathBuf>,
     /// The TDF file.
     pub save_tdf: Option<PathBuf>,
+    /// Drop components smaller than this fraction of the largest.
+    pub drop_fragments: Option<f64>,
 }
 
 /// The embedded default design: a half ring (`tube`) holding a gyroid sheet whose threshold
@@ -246,6 +250,7 @@ impl DesignSpec {
             report,
             strict,
             save_tdf,
+            drop_fragments,
             tdf
         );
         self
@@ -408,6 +413,7 @@ impl DesignSpec {
             param_out: spec.param_out.clone(),
             report: spec.report.clone(),
             save_tdf: spec.save_tdf.clone(),
+            drop_fragments: spec.drop_fragments,
         };
         Ok(Built {
             design,

@@ -185,6 +185,75 @@ impl Mesh {
             )
     }
 
+    /// The connected component (through shared vertices) of every triangle, numbered from 0,
+    /// and the number of triangles in each component.
+    pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
+        let n = self.positions.len();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                parent[x as usize] = parent[parent[x as usize] as usize];
+                x = parent[x as usize];
+            }
+            x
+        }
+        for t in &self.triangles {
+            let a = find(&mut parent, t[0]);
+            for &v in &t[1..] {
+                let b = find(&mut parent, v);
+                if a != b {
+                    parent[b as usize] = a;
+                }
+            }
+        }
+        let mut label = vec![u32::MAX; n];
+        let mut sizes = Vec::new();
+        let labels = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let r = find(&mut parent, t[0]) as usize;
+                if label[r] == u32::MAX {
+                    label[r] = sizes.len() as u32;
+                    sizes.push(0);
+                }
+                sizes[label[r] as usize] += 1;
+                label[r]
+            })
+            .collect();
+        (labels, sizes)
+    }
+
+    /// Keeps the triangles with `keep[i]` and the vertices they use, in their order; returns
+    /// the new index of every old vertex (`u32::MAX` for a dropped one).
+    pub fn retain_triangles(&mut self, keep: &[bool]) -> Vec<u32> {
+        let mut map = vec![u32::MAX; self.positions.len()];
+        let mut used = vec![false; self.positions.len()];
+        for (t, &k) in self.triangles.iter().zip(keep) {
+            if k {
+                for &v in t {
+                    used[v as usize] = true;
+                }
+            }
+        }
+        let mut positions = Vec::new();
+        for (i, &u) in used.iter().enumerate() {
+            if u {
+                map[i] = positions.len() as u32;
+                positions.push(self.positions[i]);
+            }
+        }
+        self.triangles = self
+            .triangles
+            .iter()
+            .zip(keep)
+            .filter(|(_, &k)| k)
+            .map(|(t, _)| t.map(|v| map[v as usize]))
+            .collect();
+        self.positions = positions;
+        map
+    }
+
     /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
     pub fn check(&self) -> MeshCheck {
         let n = self.positions.len();
@@ -293,6 +362,29 @@ mod test {
             (4, 6, 4, 2, 1)
         );
         assert!((c.volume - 1.0 / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn components_and_retain() {
+        let mut m = tetra();
+        let mut far = tetra();
+        for p in far.positions.iter_mut() {
+            *p += DVec3::splat(5.0);
+        }
+        let off = m.positions.len() as u32;
+        m.positions.extend(far.positions);
+        m.triangles
+            .extend(far.triangles.iter().map(|t| t.map(|v| v + off)));
+        m.triangles.truncate(7); // the second tetrahedron loses a face: 3 triangles
+        let (labels, sizes) = m.triangle_components();
+        assert_eq!(sizes, vec![4, 3]);
+        assert_eq!(labels, vec![0, 0, 0, 0, 1, 1, 1]);
+        let keep: Vec<bool> = labels.iter().map(|&l| l == 0).collect();
+        let map = m.retain_triangles(&keep);
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(&map[..4], &[0, 1, 2, 3]);
+        assert!(map[4..].iter().all(|&x| x == u32::MAX));
+        assert!(m.check().ok);
     }
 
     #[test]

@@ -451,3 +451,49 @@ fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
         .all(|(a, b)| a[0] == b[0] && a[1] == b[2] && a[2] == b[1]));
     assert!(s.check().ok && q.check().ok);
 }
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
+fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
+    let Some(path) = super::common::shared_file("tooth.tdf") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let p = path.to_string_lossy().to_string();
+    let out = run(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "60",
+            "--drop-fragments",
+            "--out",
+            "t.ply",
+            "--param-out",
+            "q.ply",
+            "--report",
+            "r.json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(r["check"]["components"], 1);
+    assert!(r["check"]["ok"].as_bool().unwrap());
+    let t = porospline::io::mesh_files::read_mesh(&dir.path().join("t.ply")).unwrap();
+    let q = porospline::io::mesh_files::read_mesh(&dir.path().join("q.ply")).unwrap();
+    assert_eq!(
+        (t.positions.len(), t.triangles.len()),
+        (q.positions.len(), q.triangles.len())
+    );
+    assert!(q.check().ok);
+}
