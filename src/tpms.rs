@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 /// What can go wrong choosing a TPMS or a structure.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TpmsError {
-    /// The name is not a TPMS type: use one of p, d, g, iwp, g-authors.
-    #[error("unknown TPMS type '{0}' (use p, d, g, iwp or g-authors)")]
+    /// The name is not a TPMS type: `porospline tpms list` shows them.
+    #[error("unknown TPMS type '{0}' (use p, d, g, iwp, g-authors, neovius, fks, frd, lidinoid or split-p)")]
     UnknownKind(String),
     /// The name is not a structure type: use pore, rod or sheet.
     #[error("unknown structure '{0}' (use pore, rod or sheet)")]

@@ -19,20 +19,20 @@ pub enum DesignError {
     #[error(transparent)]
     Io(#[from] IoError),
     /// A TPMS or structure name is wrong.
-    #[error("{field}: {source}")]
+    #[error("{field}: {error}")]
     Tpms {
         /// The field.
         field: &'static str,
-        /// The error.
-        source: TpmsError,
+        /// The error (in the message, not chained).
+        error: TpmsError,
     },
     /// An expression is wrong.
-    #[error("{field}: {source}")]
+    #[error("{field}: {error}")]
     Expr {
         /// The field.
         field: &'static str,
-        /// The error.
-        source: crate::expr::ExprError,
+        /// The error (in the message, not chained).
+        error: crate::expr::ExprError,
     },
     /// A TDF file's codes are wrong.
     #[error(transparent)]
@@ -298,7 +298,7 @@ impl DesignSpec {
         let tpms = match (&spec.tpms, &base) {
             (Some(s), _) => TpmsKind::parse(s).map_err(|e| DesignError::Tpms {
                 field: "tpms",
-                source: e,
+                error: e,
             })?,
             (None, Some(b)) => b.tpms,
             (None, None) => return Err(missing("tpms")),
@@ -313,7 +313,7 @@ impl DesignSpec {
         let structure = match (&spec.structure, &base) {
             (Some(s), _) => Structure::parse(s, thickness).map_err(|e| DesignError::Tpms {
                 field: "structure",
-                source: e,
+                error: e,
             })?,
             (None, Some(b)) => match b.structure {
                 Structure::Sheet { .. } => Structure::Sheet { thickness },
@@ -389,7 +389,7 @@ impl DesignSpec {
             (None, None, Some(NumOrExpr::Expr(e)), _) => {
                 Threshold::parse(e).map_err(|e| DesignError::Expr {
                     field: "threshold",
-                    source: e,
+                    error: e,
                 })?
             }
             (None, None, None, Some(b)) => b.threshold.clone(),

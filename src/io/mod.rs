@@ -13,12 +13,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// The file could not be read or written: check the path and permissions.
-    #[error("{}: {source}", file.display())]
+    #[error("{}: {cause}", file.display())]
     Io {
         /// The file.
         file: PathBuf,
-        /// The operating system's error.
-        source: std::io::Error,
+        /// The operating system's error (shown in the message, so not chained again).
+        cause: std::io::Error,
     },
     /// The file's content is malformed at `line` (1-based; 0 when the file as a whole is at
     /// fault): fix the named field.
@@ -69,7 +69,7 @@ impl IoError {
     pub fn io(file: &Path, source: std::io::Error) -> Self {
         IoError::Io {
             file: file.to_path_buf(),
-            source,
+            cause: source,
         }
     }
 }

@@ -144,7 +144,7 @@ fn value_err(field: &'static str, message: impl Into<String>) -> DesignError {
 }
 
 fn expr_err(field: &'static str) -> impl Fn(crate::expr::ExprError) -> DesignError {
-    move |e| DesignError::Expr { field, source: e }
+    move |e| DesignError::Expr { field, error: e }
 }
 
 /// The grid data of `n` vertices per axis filled by `f(u, v, w, a, b, c)`.

@@ -156,6 +156,13 @@ fn bad_xml_and_bad_flags_exit_2() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.starts_with("error: "), "{args:?}: {err}");
+        // The cause is said once, not repeated by the error chain.
+        let parts: Vec<&str> = err.trim().split(": ").filter(|p| p.len() > 12).collect();
+        let mut seen = std::collections::HashSet::new();
+        assert!(
+            parts.iter().all(|p| seen.insert(*p)),
+            "{args:?}: repeated cause in '{err}'"
+        );
         assert!(!err.contains("panicked"));
     }
     let names: Vec<_> = std::fs::read_dir(dir.path())
