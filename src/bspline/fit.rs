@@ -225,7 +225,7 @@ pub fn lspia_cg<T: ControlValue>(
         });
         ((s / d.len() as f64).sqrt(), m)
     };
-    let (mut rms, mut max) = stats(&d);
+    let mut rms = stats(&d).0;
     // Conjugate gradients can drive an exactly representable fit towards rounding: stop once
     // the residual is 1e-10 of the data.
     let floor = 1e-10 * (data.values.iter().map(|v| v.norm()).fold(0.0, f64::max)).max(1e-300);
@@ -271,14 +271,11 @@ pub fn lspia_cg<T: ControlValue>(
         }
         iterations += 1;
         let previous = rms;
-        (rms, max) = stats(&d);
+        rms = stats(&d).0;
         converged = rms <= floor || (previous - rms).abs() <= options.tolerance * previous;
     }
     // Report the residual of the returned spline itself (the running one drifts by rounding).
-    let (rms, max) = {
-        let _ = (rms, max);
-        grid_residual(&vol, data)
-    };
+    let (rms, max) = grid_residual(&vol, data);
     Ok((
         vol,
         FitReport {
