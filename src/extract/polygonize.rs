@@ -39,51 +39,28 @@ pub(super) struct Slab {
     pub positions: Vec<DVec3>,
 }
 
-trait Ids {
-    fn ids_mut(&mut self) -> Vec<&mut Vec<u32>>;
-    fn count(&self) -> usize;
-    /// Turns local ids into global ones starting at `offset`; returns the vertex count.
-    fn finish_ids(&mut self, offset: u64) -> usize {
-        let n = self.count();
-        let off = offset as u32;
-        for v in self.ids_mut() {
-            for id in v.iter_mut() {
-                if *id != NONE {
-                    *id = id.wrapping_add(off);
-                }
-            }
-        }
-        n
-    }
-}
-
-impl Ids for Plane {
-    fn ids_mut(&mut self) -> Vec<&mut Vec<u32>> {
-        vec![&mut self.node_ids, &mut self.edge_ids]
-    }
-    fn count(&self) -> usize {
-        self.positions.len()
-    }
-}
-
-impl Ids for Slab {
-    fn ids_mut(&mut self) -> Vec<&mut Vec<u32>> {
-        vec![&mut self.cross_ids]
-    }
-    fn count(&self) -> usize {
-        self.positions.len()
+/// Turns local ids into global ones starting at `offset`.
+fn offset_ids(ids: &mut [u32], offset: u64) {
+    let off = offset as u32;
+    for id in ids.iter_mut().filter(|id| **id != NONE) {
+        *id = id.wrapping_add(off);
     }
 }
 
 impl Plane {
+    /// Makes the ids global, starting at `offset`; returns the vertex count.
     pub(super) fn finish_ids(&mut self, offset: u64) -> usize {
-        Ids::finish_ids(self, offset)
+        offset_ids(&mut self.node_ids, offset);
+        offset_ids(&mut self.edge_ids, offset);
+        self.positions.len()
     }
 }
 
 impl Slab {
+    /// Makes the ids global, starting at `offset`; returns the vertex count.
     pub(super) fn finish_ids(&mut self, offset: u64) -> usize {
-        Ids::finish_ids(self, offset)
+        offset_ids(&mut self.cross_ids, offset);
+        self.positions.len()
     }
 }
 
@@ -145,6 +122,25 @@ impl Grid {
         (0..self.nl()).all(|l| self.level(l, g) >= 0.0)
     }
 
+    /// Creates a vertex for every level that changes sign on the edge from node a (g, param)
+    /// to node b, and writes its local id into `ids[level]`.
+    #[inline]
+    fn cut_edge(
+        &self,
+        (ga, pa): (f64, DVec3),
+        (gb, pb): (f64, DVec3),
+        ids: &mut [u32],
+        positions: &mut Vec<DVec3>,
+    ) {
+        for (l, id) in ids.iter_mut().enumerate() {
+            let (va, vb) = (self.level(l, ga), self.level(l, gb));
+            if (va >= 0.0) != (vb >= 0.0) {
+                *id = positions.len() as u32;
+                positions.push(pa + (pb - pa) * cut_t(va, vb));
+            }
+        }
+    }
+
     /// Samples plane `i` and creates its node and in-plane edge vertices (local ids).
     pub(super) fn plane(&self, field: &dyn FieldSource, i: usize) -> Plane {
         let (ny, nz, nl) = (self.ny, self.nz, self.nl());
@@ -169,16 +165,15 @@ impl Grid {
                     if j + dj > ny || k + dk > nz {
                         continue;
                     }
-                    let b = self.node_index(j + dj, k + dk);
-                    let gb = values[b];
+                    let gb = values[self.node_index(j + dj, k + dk)];
                     let pb = self.param(i, j + dj, k + dk);
-                    for l in 0..nl {
-                        let (va, vb) = (self.level(l, ga), self.level(l, gb));
-                        if (va >= 0.0) != (vb >= 0.0) {
-                            edge_ids[(a * 3 + slot) * nl + l] = positions.len() as u32;
-                            positions.push(pa + (pb - pa) * cut_t(va, vb));
-                        }
-                    }
+                    let at = (a * 3 + slot) * nl;
+                    self.cut_edge(
+                        (ga, pa),
+                        (gb, pb),
+                        &mut edge_ids[at..at + nl],
+                        &mut positions,
+                    );
                 }
             }
         }
@@ -209,13 +204,13 @@ impl Grid {
                     }
                     let gb = p1.values[self.node_index(j + dj, k + dk)];
                     let pb = self.param(i + 1, j + dj, k + dk);
-                    for l in 0..nl {
-                        let (va, vb) = (self.level(l, ga), self.level(l, gb));
-                        if (va >= 0.0) != (vb >= 0.0) {
-                            cross_ids[(a * 4 + slot) * nl + l] = positions.len() as u32;
-                            positions.push(pa + (pb - pa) * cut_t(va, vb));
-                        }
-                    }
+                    let at = (a * 4 + slot) * nl;
+                    self.cut_edge(
+                        (ga, pa),
+                        (gb, pb),
+                        &mut cross_ids[at..at + nl],
+                        &mut positions,
+                    );
                 }
             }
         }

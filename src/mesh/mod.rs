@@ -289,27 +289,7 @@ impl Mesh {
             .collect();
         pos.par_sort_unstable();
         let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
-        // Components by union-find over vertices.
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(parent: &mut [u32], mut x: u32) -> u32 {
-            while parent[x as usize] != x {
-                parent[x as usize] = parent[parent[x as usize] as usize];
-                x = parent[x as usize];
-            }
-            x
-        }
-        for t in &self.triangles {
-            let a = find(&mut parent, t[0]);
-            for &v in &t[1..] {
-                let b = find(&mut parent, v);
-                if a != b {
-                    parent[b as usize] = a;
-                }
-            }
-        }
-        let components = (0..n as u32)
-            .filter(|&v| used[v as usize] && find(&mut parent, v) == v)
-            .count();
+        let components = self.triangle_components().1.len();
         let vertices = used.iter().filter(|&&u| u).count();
         let volume = self.signed_volume();
         let closed = boundary == 0 && nonmanifold == 0 && misoriented == 0;

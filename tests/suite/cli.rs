@@ -15,6 +15,17 @@ fn run(dir: &Path, args: &[&str]) -> Output {
         .expect("run porospline")
 }
 
+/// Runs porospline and asserts that it succeeded, showing its stderr if not.
+fn run_ok(dir: &Path, args: &[&str]) -> Output {
+    let out = run(dir, args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn small_tdf() -> String {
     let tbss = porospline::tbss::builtin("box:2,3,4").unwrap();
     let b = porospline::bspline::KnotVector::clamped_uniform(3, 5).unwrap();
@@ -125,12 +136,7 @@ fn bad_tdf_files_exit_2_naming_file_line_and_field() {
     }
     // The untouched file is fine.
     std::fs::write(dir.path().join("good.tdf"), &good).unwrap();
-    let out = run(dir.path(), &["tbss", "info", "good.tdf"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(dir.path(), &["tbss", "info", "good.tdf"]);
 }
 
 #[test]
@@ -175,7 +181,7 @@ fn bad_xml_and_bad_flags_exit_2() {
 #[test]
 fn default_generate_writes_a_closed_mesh_and_report() {
     let dir = tempfile::tempdir().unwrap();
-    let out = run(
+    let out = run_ok(
         dir.path(),
         &[
             "generate",
@@ -186,11 +192,6 @@ fn default_generate_writes_a_closed_mesh_and_report() {
             "--preview",
             "p.png",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("porosity"), "{stdout}");
@@ -231,7 +232,7 @@ fn default_generate_writes_a_closed_mesh_and_report() {
         String::from_utf8_lossy(&check.stdout)
     );
     // The saved design regenerates the same mesh.
-    let again = run(
+    run_ok(
         dir.path(),
         &[
             "generate",
@@ -242,11 +243,6 @@ fn default_generate_writes_a_closed_mesh_and_report() {
             "--out",
             "again.stl",
         ],
-    );
-    assert!(
-        again.status.success(),
-        "{}",
-        String::from_utf8_lossy(&again.stderr)
     );
     assert_eq!(
         std::fs::read(dir.path().join("scaffold.stl")).unwrap(),
@@ -334,12 +330,7 @@ fn design_files_rerun_the_same_scaffold() {
         "--out",
         "a.stl",
     ];
-    let out = run(dir.path(), &flags);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(dir.path(), &flags);
     // The same design as a file (what --print-design prints, with another output name).
     let mut print = flags.to_vec();
     print.push("--print-design");
@@ -350,12 +341,7 @@ fn design_files_rerun_the_same_scaffold() {
         "{text}"
     );
     std::fs::write(dir.path().join("design.toml"), text).unwrap();
-    let out = run(dir.path(), &["generate", "design.toml"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(dir.path(), &["generate", "design.toml"]);
     assert_eq!(
         std::fs::read(dir.path().join("a.stl")).unwrap(),
         std::fs::read(dir.path().join("b.stl")).unwrap()
@@ -366,14 +352,9 @@ fn design_files_rerun_the_same_scaffold() {
         "tbss = \"box:10,10,5\"\ntpms = \"p\"\nstructure = \"pore\"\ncells = [2, 2, 1]\nresolution = 24\nout = \"c.ply\"\n\n[tdf]\ngrid = 20\ncontrol = 8\nlayers = { axis = \"w\", expr = \"i / n\" }\n\n[[tdf.modify]]\nbox = [0.0, 0.5, 0.0, 0.5, 0.0, 1.0]\nvalue = 0.5\n",
     )
     .unwrap();
-    let out = run(
+    run_ok(
         dir.path(),
         &["generate", "layers.toml", "--report", "r.json"],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let r: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
@@ -423,7 +404,7 @@ fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
     assert!(!dir.path().join("s.stl").exists());
     // Without --strict: the folds are reported, and the parameter-cube mesh has the same
     // vertices in the same order.
-    let out = run(
+    let out = run_ok(
         dir.path(),
         &[
             "generate",
@@ -436,11 +417,6 @@ fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
             "--param-out",
             "p.ply",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("folds:"));
     let s = porospline::io::mesh_files::read_mesh(&dir.path().join("s.ply")).unwrap();
@@ -470,7 +446,7 @@ fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
     };
     let dir = tempfile::tempdir().unwrap();
     let p = path.to_string_lossy().to_string();
-    let out = run(
+    run_ok(
         dir.path(),
         &[
             "generate",
@@ -486,11 +462,6 @@ fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
             "--report",
             "r.json",
         ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let r: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
