@@ -205,76 +205,23 @@ pub fn lspia_cg<T: ControlValue>(
         }
     };
     let weights: Vec<f64> = (0..nu * nv * nw).map(weight).collect();
-    let mut fitted = vec![T::default(); data.values.len()];
-    vol.eval_grid_into(&tables, [0, 0, 0], &mut fitted);
-    // Data residual d = b - A x, gradient r = A^T d, preconditioned z = W r.
-    let mut d: Vec<T> = data
-        .values
-        .iter()
-        .zip(&fitted)
-        .map(|(&b, &f)| b - f)
-        .collect();
-    let mut r = adjoint(&tables, dims, data.dims(), &d);
-    let mut z: Vec<T> = r.iter().zip(&weights).map(|(&x, &w)| x * w).collect();
-    let mut p = z.clone();
-    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a.dot(*b)).sum();
-    let stats = |d: &[T]| {
-        let (s, m) = d.iter().fold((0.0f64, 0.0f64), |(s, m), x| {
-            let e = x.norm();
-            (s + e * e, m.max(e))
-        });
-        ((s / d.len() as f64).sqrt(), m)
-    };
-    let mut rms = stats(&d).0;
-    // Conjugate gradients can drive an exactly representable fit towards rounding: stop once
-    // the residual is 1e-10 of the data.
-    let floor = 1e-10 * (data.values.iter().map(|v| v.norm()).fold(0.0, f64::max)).max(1e-300);
-    let mut iterations = 0;
-    let mut converged = rms <= 1e-15;
     let mut dir = vol.clone();
-    let mut ap = vec![T::default(); data.values.len()];
-    while !converged && iterations < options.max_iterations {
-        dir.control_mut().copy_from_slice(&p);
-        dir.eval_grid_into(&tables, [0, 0, 0], &mut ap);
-        let q = adjoint(&tables, dims, data.dims(), &ap);
-        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a.dot(*b)).sum();
-        if pq <= 0.0 || !pq.is_finite() {
-            converged = true;
-            break;
-        }
-        let alpha = rz / pq;
-        // The residual only falls in exact arithmetic; if rounding makes it rise, stop.
-        let trial: Vec<T> = d
-            .par_iter()
-            .zip(ap.par_iter())
-            .map(|(&x, &a)| x - a * alpha)
-            .collect();
-        if stats(&trial).0 > rms {
-            converged = true;
-            break;
-        }
-        d = trial;
-        for (x, &pi) in vol.control_mut().iter_mut().zip(&p) {
-            *x += pi * alpha;
-        }
-        for (ri, &qi) in r.iter_mut().zip(&q) {
-            *ri = *ri - qi * alpha;
-        }
-        for ((zi, &ri), &w) in z.iter_mut().zip(&r).zip(&weights) {
-            *zi = ri * w;
-        }
-        let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a.dot(*b)).sum();
-        let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
-        rz = rz_new;
-        for (pi, &zi) in p.iter_mut().zip(&z) {
-            *pi = zi + *pi * beta;
-        }
-        iterations += 1;
-        let previous = rms;
-        rms = stats(&d).0;
-        converged = rms <= floor || (previous - rms).abs() <= options.tolerance * previous;
-    }
-    // Report the residual of the returned spline itself (the running one drifts by rounding).
+    let mut apply = |x: &[T], out: &mut [T]| {
+        dir.control_mut().copy_from_slice(x);
+        dir.eval_grid_into(&tables, [0, 0, 0], out);
+    };
+    let adjoint =
+        |d: &[T], out: &mut [T]| out.copy_from_slice(&self::adjoint(&tables, dims, data.dims(), d));
+    let (iterations, converged) = preconditioned_cg(
+        vol.control_mut(),
+        &data.values,
+        &weights,
+        &mut apply,
+        &adjoint,
+        options,
+        1e-10,
+    );
+    // Report the residual of the returned spline itself.
     let (rms, max) = grid_residual(&vol, data);
     Ok((
         vol,
@@ -285,6 +232,86 @@ pub fn lspia_cg<T: ControlValue>(
             converged,
         },
     ))
+}
+
+/// Conjugate gradients on the normal equations A^T A x = A^T b, preconditioned by the diagonal
+/// `inv_den` (LSPIA's weights; 0 marks a control value that must not move, and keeps its bits).
+/// `apply` computes A x at the data points, `adjoint` computes A^T d. Starts from `x` as given.
+/// Stops when the RMS residual changes by less than the tolerance, falls below `floor` times
+/// the largest target, would rise (rounding, on an underdetermined system), or at the cap.
+/// Returns (iterations, converged).
+fn preconditioned_cg<T: ControlValue>(
+    x: &mut [T],
+    targets: &[T],
+    inv_den: &[f64],
+    apply: &mut dyn FnMut(&[T], &mut [T]),
+    adjoint: &dyn Fn(&[T], &mut [T]),
+    options: FitOptions,
+    floor: f64,
+) -> (usize, bool) {
+    let support: Vec<usize> = (0..x.len()).filter(|&i| inv_den[i] > 0.0).collect();
+    let rms_of = |d: &[T]| {
+        (d.iter().map(|v| v.norm() * v.norm()).sum::<f64>() / d.len().max(1) as f64).sqrt()
+    };
+    let floor = floor
+        * targets
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max)
+            .max(1e-300);
+    let mut ap = vec![T::default(); targets.len()];
+    apply(x, &mut ap);
+    // Data residual d = b - A x, gradient r = A^T d, preconditioned z = W r.
+    let mut d: Vec<T> = targets.iter().zip(&ap).map(|(&t, &f)| t - f).collect();
+    let mut r = vec![T::default(); x.len()];
+    adjoint(&d, &mut r);
+    let mut z = vec![T::default(); x.len()];
+    for &i in &support {
+        z[i] = r[i] * inv_den[i];
+    }
+    let mut p = z.clone();
+    let mut rz: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
+    let rz0 = rz;
+    let mut rms = rms_of(&d);
+    let mut q = vec![T::default(); x.len()];
+    let mut iterations = 0;
+    let mut converged = rms <= floor;
+    while !converged && iterations < options.max_iterations {
+        apply(&p, &mut ap);
+        adjoint(&ap, &mut q);
+        let pq: f64 = support.iter().map(|&i| p[i].dot(q[i])).sum();
+        if pq <= 0.0 || !pq.is_finite() {
+            converged = true;
+            break;
+        }
+        let alpha = rz / pq;
+        // The residual only falls in exact arithmetic; if rounding makes it rise, stop.
+        let trial: Vec<T> = d.iter().zip(&ap).map(|(&v, &a)| v - a * alpha).collect();
+        let trial_rms = rms_of(&trial);
+        if trial_rms > rms {
+            converged = true;
+            break;
+        }
+        d = trial;
+        for &i in &support {
+            x[i] += p[i] * alpha;
+            r[i] = r[i] - q[i] * alpha;
+            z[i] = r[i] * inv_den[i];
+        }
+        iterations += 1;
+        let rz_new: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
+        let previous = rms;
+        rms = trial_rms;
+        converged = rms <= floor
+            || (previous - rms).abs() <= options.tolerance * previous
+            || rz_new <= 1e-30 * rz0;
+        let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
+        rz = rz_new;
+        for &i in &support {
+            p[i] = z[i] + p[i] * beta;
+        }
+    }
+    (iterations, converged)
 }
 
 /// Runs LSPIA iterations on an existing spline (all control values move).
@@ -486,8 +513,11 @@ fn local_fit<T: ControlValue>(
         for_support(l, &mut |i, w| den[i] += w);
     }
     if accelerate {
-        let support: Vec<usize> = (0..n_ctrl).filter(|&i| den[i] > 0.0).collect();
-        let apply = |x: &[T], out: &mut [T]| {
+        let inv_den: Vec<f64> = den
+            .iter()
+            .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
+            .collect();
+        let mut apply = |x: &[T], out: &mut [T]| {
             for (o, l) in out.iter_mut().zip(&locals) {
                 let mut value = T::default();
                 for_support(l, &mut |i, w| value += x[i] * w);
@@ -500,78 +530,28 @@ fn local_fit<T: ControlValue>(
                 for_support(l, &mut |i, w| out[i] += r * w);
             }
         };
-        let stats = |d: &[T]| {
-            let (s, m) = d.iter().fold((0.0f64, 0.0f64), |(s, m), x| {
-                let e = x.norm();
-                (s + e * e, m.max(e))
-            });
-            ((s / d.len() as f64).sqrt(), m)
-        };
+        // Edits usually interpolate exactly: 1e-7 of the targets is as close as a threshold needs.
+        let (iterations, converged) = preconditioned_cg(
+            vol.control_mut(),
+            targets,
+            &inv_den,
+            &mut apply,
+            &adjoint,
+            options,
+            1e-7,
+        );
+        // The residual of the returned spline itself.
         let mut fitted = vec![T::default(); points.len()];
         apply(vol.control(), &mut fitted);
-        let mut d: Vec<T> = targets.iter().zip(&fitted).map(|(&t, &f)| t - f).collect();
-        let mut r = vec![T::default(); n_ctrl];
-        adjoint(&d, &mut r);
-        let mut z = vec![T::default(); n_ctrl];
-        for &i in &support {
-            z[i] = r[i] * (1.0 / den[i]);
+        let (mut sum, mut max) = (0.0f64, 0.0f64);
+        for (&t, &f) in targets.iter().zip(&fitted) {
+            let e = (t - f).norm();
+            sum += e * e;
+            max = max.max(e);
         }
-        let mut p = z.clone();
-        let mut rz: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
-        let rz0 = rz;
-        let (mut rms, _) = stats(&d);
-        // Edits usually interpolate exactly: 1e-7 of the targets is as close as a threshold needs.
-        let floor = 1e-7 * (targets.iter().map(|v| v.norm()).fold(0.0, f64::max)).max(1e-300);
-        let mut converged = rms <= 1e-15;
-        let mut iterations = 0;
-        let mut ap = vec![T::default(); points.len()];
-        let mut q = vec![T::default(); n_ctrl];
-        while !converged && iterations < options.max_iterations {
-            apply(&p, &mut ap);
-            adjoint(&ap, &mut q);
-            let pq: f64 = support.iter().map(|&i| p[i].dot(q[i])).sum();
-            if pq <= 0.0 || !pq.is_finite() {
-                converged = true;
-                break;
-            }
-            let alpha = rz / pq;
-            // The residual of conjugate gradients on the normal equations only falls; if
-            // rounding makes it rise (an underdetermined edit, near-zero residual), stop.
-            let trial: Vec<T> = d.iter().zip(&ap).map(|(&x, &a)| x - a * alpha).collect();
-            if stats(&trial).0 > rms {
-                converged = true;
-                break;
-            }
-            d = trial;
-            let control = vol.control_mut();
-            for &i in &support {
-                control[i] += p[i] * alpha;
-                r[i] = r[i] - q[i] * alpha;
-                z[i] = r[i] * (1.0 / den[i]);
-            }
-            let rz_new: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
-            if rz_new <= 1e-30 * rz0 {
-                iterations += 1;
-                converged = true;
-                break;
-            }
-            let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
-            rz = rz_new;
-            for &i in &support {
-                p[i] = z[i] + p[i] * beta;
-            }
-            iterations += 1;
-            let previous = rms;
-            rms = stats(&d).0;
-            converged = rms <= floor || (previous - rms).abs() <= options.tolerance * previous;
-        }
-        // The residual of the returned spline itself.
-        apply(vol.control(), &mut fitted);
-        let final_d: Vec<T> = targets.iter().zip(&fitted).map(|(&t, &f)| t - f).collect();
-        let (rms, max) = stats(&final_d);
         return Ok(FitReport {
             iterations,
-            rms_error: rms,
+            rms_error: (sum / points.len() as f64).sqrt(),
             max_error: max,
             converged,
         });
