@@ -1,0 +1,209 @@
+//! `porospline generate`: flags and a design file -> the library's job; progress and report.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use porospline::io::design_file::DesignSpec;
+use porospline::job::{effective, Job};
+use porospline::pipeline::{Design, Report, Stage};
+use porospline::tdf::NumOrExpr;
+
+use super::args::{per_axis, DesignArgs, TdfArgs};
+
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// A design file (TOML) with any of the options below; flags override it.
+    pub design: Option<PathBuf>,
+    #[command(flatten)]
+    pub design_args: DesignArgs,
+    /// The threshold C: a number or an expression in u, v, w (e.g. 0.3*u-0.2).
+    #[arg(long, value_name = "EXPR", allow_hyphen_values = true)]
+    pub threshold: Option<String>,
+    /// Or the unit-cell porosity wanted: a number, or an expression in u, v, w (graded; built
+    /// into a B-spline TDF from the type's porosity curve, see `porospline tpms curves`).
+    #[arg(long, value_name = "P|EXPR")]
+    pub porosity: Option<String>,
+    #[command(flatten)]
+    pub tdf: TdfArgs,
+    /// Grid cells per axis: N or A,B,C (default 100).
+    #[arg(long, value_name = "N")]
+    pub resolution: Option<String>,
+    /// Output mesh: .stl (binary), .ply, .obj or .3mf (default scaffold.stl).
+    #[arg(long, short, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write ASCII STL instead of binary.
+    #[arg(long)]
+    pub ascii: bool,
+    /// Also write the solid in the parameter cube (same vertices, same order).
+    #[arg(long, value_name = "FILE")]
+    pub param_out: Option<PathBuf>,
+    /// Write the report as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+    /// Save the design as a TDF file (an expression threshold is fitted to a B-spline first,
+    /// and that spline is what is generated, so the file regenerates the same mesh).
+    #[arg(long, value_name = "FILE.tdf")]
+    pub save_tdf: Option<PathBuf>,
+    /// Remove loose fragments: components with fewer than FRACTION (default 0.01) of the
+    /// largest component's triangles.
+    #[arg(long, value_name = "FRACTION", num_args = 0..=1, default_missing_value = "0.01")]
+    pub drop_fragments: Option<f64>,
+    /// Also write a PNG preview of the scaffold.
+    #[arg(long, value_name = "FILE.png")]
+    pub preview: Option<PathBuf>,
+    /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
+    #[arg(long)]
+    pub strict: bool,
+    /// Print the design file (TOML) these options amount to, and stop.
+    #[arg(long)]
+    pub print_design: bool,
+    /// No progress bar and no report on screen.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl GenerateArgs {
+    fn spec(&self) -> Result<DesignSpec> {
+        let file = match &self.design {
+            Some(p) => DesignSpec::read(p)?,
+            None => DesignSpec::default(),
+        };
+        let mut flags = self.design_args.spec()?;
+        flags.threshold = self.threshold.as_deref().map(NumOrExpr::parse);
+        flags.porosity = self.porosity.as_deref().map(NumOrExpr::parse);
+        flags.resolution = self
+            .resolution
+            .as_deref()
+            .map(|r| per_axis("resolution", r))
+            .transpose()?;
+        flags.out = self.out.clone();
+        flags.ascii = self.ascii.then_some(true);
+        flags.param_out = self.param_out.clone();
+        flags.report = self.report.clone();
+        flags.save_tdf = self.save_tdf.clone();
+        flags.strict = self.strict.then_some(true);
+        flags.drop_fragments = self.drop_fragments;
+        flags.preview = self.preview.clone();
+        flags.tdf = self.tdf.spec()?;
+        Ok(file.overlay(&flags))
+    }
+}
+
+pub fn run(args: GenerateArgs) -> Result<()> {
+    let spec = args.spec()?;
+    if args.print_design {
+        print!("{}", effective(&spec).to_toml());
+        return Ok(());
+    }
+    let job = Job::new(&spec)?;
+    let design = job.design.clone();
+    let out = job.outputs.out.clone();
+    let show = !args.quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let b = ProgressBar::new(job.options.resolution[0] as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {prefix} {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let progress = |stage: Stage, done: usize, total: usize| {
+        bar.set_prefix(stage.name());
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let outcome = job.run(&progress);
+    bar.finish_and_clear();
+    let outcome = outcome?;
+    if !args.quiet {
+        print_report(&design, &outcome.report, &out, &outcome.notes);
+    }
+    Ok(())
+}
+
+fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[String]) {
+    let thick = r
+        .sheet_thickness
+        .map(|t| format!(" (thickness {t})"))
+        .unwrap_or_default();
+    println!(
+        "design       {} {}{thick}, cells {:?}, grid {:?}",
+        r.tpms, r.structure, r.cells, r.resolution
+    );
+    println!(
+        "threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])",
+        r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]
+    );
+    if let Some(t) = &r.tdf {
+        println!("tdf          {}", super::tdf_cmd::describe(t));
+    }
+    let d = design.tbss.volume().dims();
+    println!(
+        "tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}",
+        d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation
+    );
+    if r.folded_fraction > 0.0 {
+        println!(
+            "  folds: {:.3e} of det J samples have the wrong sign, near {}",
+            r.folded_fraction,
+            r.folds
+                .iter()
+                .take(4)
+                .map(|f| f.near.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+    }
+    println!(
+        "mesh         {} triangles, {} vertices, closed {}, components {}, Euler {}, degenerate {}",
+        r.triangles,
+        r.vertices,
+        r.closed,
+        r.check.components,
+        r.check.euler_characteristic,
+        r.check.degenerate_triangles
+    );
+    for w in r.warnings() {
+        println!("  warning: {w}");
+    }
+    for n in r.notes() {
+        println!("  note: {n}");
+    }
+    println!(
+        "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
+        r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss
+    );
+    let s = &r.seconds;
+    let tdf = s.tdf.map(|t| format!("tdf {t:.3}, ")).unwrap_or_default();
+    println!(
+        "seconds      {tdf}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, write {:.3}, total {:.3}",
+        s.sample, s.extract, s.map, s.jacobian, s.write, s.total
+    );
+    let tdf = r
+        .bytes
+        .tdf
+        .map(|b| {
+            format!(
+                ", TDF {b} ({:.2}% saved against binary STL)",
+                100.0 * r.storage_saving.unwrap_or(0.0)
+            )
+        })
+        .unwrap_or_default();
+    println!(
+        "wrote        {} ({} bytes){tdf}",
+        out.display(),
+        r.bytes.mesh
+    );
+    for n in notes {
+        println!("note         {n}");
+    }
+}

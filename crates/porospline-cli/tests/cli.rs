@@ -1,0 +1,483 @@
+//! The command line: the default run, bad input (exit status 2, file:line: field, no panic,
+//! no partial file), and the subcommands' output.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+use porospline::io::tdf_file::TdfFile;
+
+/// A file of the shared data folder (`../shared/data` beside the repository); the tests that
+/// need it are listed as ignored when build.rs does not find it, so here it must exist.
+fn shared_file(name: &str) -> std::path::PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(name);
+    assert!(p.exists(), "{} not found", p.display());
+    p
+}
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_porospline"))
+        .current_dir(dir)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run porospline")
+}
+
+/// Runs porospline and asserts that it succeeded, showing its stderr if not.
+fn run_ok(dir: &Path, args: &[&str]) -> Output {
+    let out = run(dir, args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn small_tdf() -> String {
+    let tbss = porospline::tbss::builtin("box:2,3,4").unwrap();
+    let b = porospline::bspline::KnotVector::clamped_uniform(3, 5).unwrap();
+    let tdf = porospline::bspline::BSplineVolume::new(
+        [b.clone(), b.clone(), b],
+        (0..125).map(|i| (i as f64 / 124.0) - 0.5).collect(),
+    )
+    .unwrap();
+    TdfFile {
+        tpms_code: 0,
+        structure_code: 1,
+        periods: [2.0, 2.0, 2.0],
+        tdf,
+        tbss,
+        table1_conventions: false,
+        sheet_thickness: None,
+    }
+    .to_text()
+}
+
+/// Replaces the first data line after the comment `comment` by `new`.
+fn replace_after(text: &str, comment: &str, new: &str) -> (String, usize) {
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with(comment))
+        .expect("comment present")
+        + 1;
+    lines[at] = new.to_string();
+    (lines.join("\n") + "\n", at + 1)
+}
+
+#[test]
+fn bad_tdf_files_exit_2_naming_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = small_tdf();
+    let lines: Vec<&str> = good.lines().collect();
+    let truncated = lines[..lines.len() - 3].join("\n") + "\n";
+    let (non_numeric, l1) = replace_after(&good, "#control points of TDF", "0.1abc");
+    let (nan, l2) = replace_after(&good, "#control points of TBSS", "0 nan 0");
+    let (counts, l3) = replace_after(&good, "#resolution of the control grid of TBSS", "2 2");
+    let (decreasing, l4) =
+        replace_after(&good, "#knot vector in v-direction of TBSS", "0 0.7 0.2 1");
+    let (degree, l5) = replace_after(
+        &good,
+        "#knot vector in u-direction of TDF",
+        "0 0 0 0 0 0 0 0 0 0 0.5 1 1 1 1 1 1 1 1 1 1",
+    );
+    let (wrong_count, l6) = replace_after(&good, "#period coefficients", "2 2");
+    let cases: Vec<(&str, String, String)> = vec![
+        (
+            "truncated",
+            truncated,
+            format!(
+                "truncated.tdf:{}: knot vector in v-direction of TBSS: unexpected end of file",
+                lines.len() - 3
+            ),
+        ),
+        (
+            "non_numeric",
+            non_numeric,
+            format!("non_numeric.tdf:{l1}: TDF control point 1: '0.1abc' is not a number"),
+        ),
+        (
+            "nan",
+            nan,
+            format!("nan.tdf:{l2}: TBSS control point 1: 'nan' is not a finite number"),
+        ),
+        (
+            "counts",
+            counts,
+            format!("counts.tdf:{l3}: resolution of the control grid of TBSS: expected 3 values"),
+        ),
+        (
+            "decreasing",
+            decreasing,
+            format!("decreasing.tdf:{l4}: knot vector in v-direction of TBSS: knots decrease"),
+        ),
+        (
+            "degree",
+            degree,
+            format!("degree.tdf:{l5}: knot vector in u-direction of TDF: unsupported degree 15"),
+        ),
+        (
+            "wrong_count",
+            wrong_count,
+            format!("wrong_count.tdf:{l6}: period coefficients: expected 3 values, found 2"),
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let file = format!("{name}.tdf");
+        std::fs::write(dir.path().join(&file), text).unwrap();
+        for args in [
+            vec!["tbss", "info", file.as_str()],
+            vec!["generate", "--from", file.as_str(), "--out", "x.stl"],
+            vec!["tdf", "info", file.as_str()],
+        ] {
+            let out = run(dir.path(), &args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{name} {args:?}: {err}");
+            assert!(
+                err.contains(&expected),
+                "{name} {args:?}: expected '{expected}' in '{err}'"
+            );
+            assert!(!err.contains("panicked"), "{name}: {err}");
+            assert!(!dir.path().join("x.stl").exists(), "{name}: partial output");
+        }
+    }
+    // The untouched file is fine.
+    std::fs::write(dir.path().join("good.tdf"), &good).unwrap();
+    run_ok(dir.path(), &["tbss", "info", "good.tdf"]);
+}
+
+#[test]
+fn bad_xml_and_bad_flags_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.xml"), "<xml><Geometry type=\"TensorBSpline3\">\n<Basis type=\"TensorBSplineBasis3\"></Basis></Geometry></xml>").unwrap();
+    let out = run(dir.path(), &["tbss", "info", "bad.xml"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("bad.xml:2: Basis: missing the basis with index 0"),
+        "{err}"
+    );
+    for args in [
+        vec!["generate", "--threshold", "0.3*x", "--resolution", "8"],
+        vec!["generate", "--tpms", "q", "--resolution", "8"],
+        vec!["generate", "--cells", "1,2", "--resolution", "8"],
+        vec!["generate", "--resolution", "0"],
+        vec!["generate", "--out", "scaffold.xyz", "--resolution", "8"],
+        vec!["tbss", "info", "no-such-solid"],
+    ] {
+        let out = run(dir.path(), &args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{args:?}: {err}");
+        // The cause is said once, not repeated by the error chain.
+        let parts: Vec<&str> = err.trim().split(": ").filter(|p| p.len() > 12).collect();
+        let mut seen = std::collections::HashSet::new();
+        assert!(
+            parts.iter().all(|p| seen.insert(*p)),
+            "{args:?}: repeated cause in '{err}'"
+        );
+        assert!(!err.contains("panicked"));
+    }
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "only bad.xml should be there: {names:?}");
+}
+
+#[test]
+fn default_generate_writes_a_closed_mesh_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--report",
+            "r.json",
+            "--save-tdf",
+            "d.tdf",
+            "--preview",
+            "p.png",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("porosity"), "{stdout}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    for key in [
+        "triangles",
+        "vertices",
+        "closed",
+        "porosity",
+        "porosity_parametric",
+        "volume_solid",
+        "volume_tbss",
+        "jacobian_min",
+        "jacobian_max",
+        "folded_fraction",
+    ] {
+        assert!(r.get(key).is_some(), "report lacks {key}");
+    }
+    for key in ["sample", "extract", "map", "write", "total"] {
+        assert!(
+            r["seconds"].get(key).is_some(),
+            "report lacks seconds.{key}"
+        );
+    }
+    assert!(r["closed"].as_bool().unwrap());
+    let size = std::fs::metadata(dir.path().join("scaffold.stl"))
+        .unwrap()
+        .len();
+    assert_eq!(r["bytes"]["mesh"].as_u64().unwrap(), size);
+    assert_eq!(size, 84 + 50 * r["triangles"].as_u64().unwrap());
+    let png = std::fs::read(dir.path().join("p.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let check = run(dir.path(), &["check", "scaffold.stl"]);
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
+    // The saved design regenerates the same mesh.
+    run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            "d.tdf",
+            "--resolution",
+            "40,160,40",
+            "--out",
+            "again.stl",
+        ],
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("scaffold.stl")).unwrap(),
+        std::fs::read(dir.path().join("again.stl")).unwrap()
+    );
+}
+
+#[test]
+fn check_reports_a_hole_with_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("open.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n",
+    )
+    .unwrap();
+    let out = run(dir.path(), &["check", "open.obj"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("boundary edges     3"));
+}
+
+#[test]
+fn tbss_eval_prints_points_and_jacobians() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_porospline"))
+        .args(["tbss", "eval", "box:2,3,4"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0 0 0\n1 1 1\n0.5 0.25 1\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(
+        rows,
+        vec![
+            vec![0.0, 0.0, 0.0, 24.0],
+            vec![2.0, 3.0, 4.0, 24.0],
+            vec![1.0, 0.75, 4.0, 24.0]
+        ]
+    );
+}
+
+#[test]
+fn tbss_list_export_and_info() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(dir.path(), &["tbss", "list"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in ["unit-cube", "box", "bent-beam", "tube", "ball"] {
+        assert!(text.contains(name));
+    }
+    let out = run(dir.path(), &["tbss", "export", "tube", "t.xml"]);
+    assert!(out.status.success());
+    let out = run(dir.path(), &["tbss", "info", "t.xml", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["jacobian"]["orientation"], "positive");
+    assert_eq!(v["control_grid"], serde_json::json!([2, 16, 2]));
+}
+
+#[test]
+fn design_files_rerun_the_same_scaffold() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = [
+        "generate",
+        "--tbss",
+        "bent-beam",
+        "--tpms",
+        "d",
+        "--structure",
+        "rod",
+        "--cells",
+        "4,1,1",
+        "--resolution",
+        "48,16,16",
+        "--tdf-function",
+        "abs(u-v) + abs(v-w) + abs(u-w)",
+        "--out",
+        "a.stl",
+    ];
+    run_ok(dir.path(), &flags);
+    // The same design as a file (what --print-design prints, with another output name).
+    let mut print = flags.to_vec();
+    print.push("--print-design");
+    let toml = run(dir.path(), &print);
+    let text = String::from_utf8_lossy(&toml.stdout).replace("a.stl", "b.stl");
+    assert!(
+        text.contains("tpms = \"d\"") && text.contains("[tdf]"),
+        "{text}"
+    );
+    std::fs::write(dir.path().join("design.toml"), text).unwrap();
+    run_ok(dir.path(), &["generate", "design.toml"]);
+    assert_eq!(
+        std::fs::read(dir.path().join("a.stl")).unwrap(),
+        std::fs::read(dir.path().join("b.stl")).unwrap()
+    );
+    // A hand-written file with a layer TDF and a local modification.
+    std::fs::write(
+        dir.path().join("layers.toml"),
+        "tbss = \"box:10,10,5\"\ntpms = \"p\"\nstructure = \"pore\"\ncells = [2, 2, 1]\nresolution = 24\nout = \"c.ply\"\n\n[tdf]\ngrid = 20\ncontrol = 8\nlayers = { axis = \"w\", expr = \"i / n\" }\n\n[[tdf.modify]]\nbox = [0.0, 0.5, 0.0, 0.5, 0.0, 1.0]\nvalue = 0.5\n",
+    )
+    .unwrap();
+    run_ok(
+        dir.path(),
+        &["generate", "layers.toml", "--report", "r.json"],
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    assert!(r["closed"].as_bool().unwrap());
+    // A typo in a design file is named with its line.
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        "tpms = \"p\"\nstructur = \"pore\"\n",
+    )
+    .unwrap();
+    let out = run(dir.path(), &["generate", "bad.toml"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        err.contains("bad.toml") && err.contains("line 2") && err.contains("structur"),
+        "{err}"
+    );
+}
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
+fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
+    let path = shared_file("balljoint.tdf");
+    let dir = tempfile::tempdir().unwrap();
+    let p = path.to_string_lossy().to_string();
+    let out = run(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "20",
+            "--strict",
+            "--out",
+            "s.stl",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("the TBSS folds"), "{err}");
+    assert!(!dir.path().join("s.stl").exists());
+    // Without --strict: the folds are reported, and the parameter-cube mesh has the same
+    // vertices in the same order.
+    let out = run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "20",
+            "--out",
+            "s.ply",
+            "--param-out",
+            "p.ply",
+        ],
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("folds:"));
+    let s = porospline::io::mesh_format::read_mesh(&dir.path().join("s.ply")).unwrap();
+    let q = porospline::io::mesh_format::read_mesh(&dir.path().join("p.ply")).unwrap();
+    assert_eq!(s.positions.len(), q.positions.len());
+    assert!(q
+        .positions
+        .iter()
+        .all(|p| p.min_element() >= 0.0 && p.max_element() <= 1.0));
+    // Left-handed solid: the physical winding is the parameter winding flipped.
+    assert!(s
+        .triangles
+        .iter()
+        .zip(&q.triangles)
+        .all(|(a, b)| a[0] == b[0] && a[1] == b[2] && a[2] == b[1]));
+    assert!(s.check().ok && q.check().ok);
+}
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf and tooth.tdf, absent here"
+)]
+fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
+    let path = shared_file("tooth.tdf");
+    let dir = tempfile::tempdir().unwrap();
+    let p = path.to_string_lossy().to_string();
+    run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--from",
+            &p,
+            "--resolution",
+            "60",
+            "--drop-fragments",
+            "--out",
+            "t.ply",
+            "--param-out",
+            "q.ply",
+            "--report",
+            "r.json",
+        ],
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(r["check"]["components"], 1);
+    assert!(r["check"]["ok"].as_bool().unwrap());
+    let t = porospline::io::mesh_format::read_mesh(&dir.path().join("t.ply")).unwrap();
+    let q = porospline::io::mesh_format::read_mesh(&dir.path().join("q.ply")).unwrap();
+    assert_eq!(
+        (t.positions.len(), t.triangles.len()),
+        (q.positions.len(), q.triangles.len())
+    );
+    assert!(q.check().ok);
+}

@@ -1,0 +1,247 @@
+//! From a sampled field to a closed solid in the parameter cube: marching tetrahedra on a
+//! regular grid, with the six faces of the cube capped, sharing every cut vertex.
+//!
+//! The material is the set where every *level* `sign * g + offset` is non-negative, with
+//! g = psi - C sampled at the grid nodes (one level for pore and rod, two for a sheet, whose
+//! surfaces never meet because the two levels sum to the thickness). Each cube of the grid is
+//! cut into the six Kuhn tetrahedra around its main diagonal, the same way in every cube, so
+//! neighbours share faces. Every grid edge crossed by a level gets one vertex, shared by all the
+//! triangles that use it; on the six faces of the cube the tetrahedra's boundary triangles are
+//! clipped to the material and triangulated with the same vertices. The result is closed and
+//! oriented by construction (normals point out of the material).
+//!
+//! Work goes slab by slab along u (the planes I and I+1 of the grid), in batches of slabs run in
+//! parallel; memory holds one batch of planes, so it grows with the square of the resolution.
+//!
+//! Layer: above [`crate::tpms`] and [`crate::tdf`] (the sampled field); below [`crate::mesh`],
+//! which takes the [`ExtractBuffer`] over as a mesh.
+
+mod polygonize;
+mod sample;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// How close a cut may come to a grid node.
+pub use polygonize::CUT_CLAMP;
+/// Sampling psi - C on the grid nodes.
+pub use sample::{axis_params, TpmsField};
+
+/// What can go wrong extracting a solid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExtractError {
+    /// The grid needs at least one cell per axis and at most 4096: choose another resolution.
+    #[error("resolution {0:?} is not 1 to 4096 cells per axis")]
+    BadResolution([usize; 3]),
+    /// The mesh would have more than 4 billion vertices: lower the resolution.
+    #[error("the mesh would exceed 2^32 vertices: lower the resolution")]
+    TooLarge,
+}
+
+/// Result alias for this module.
+pub type Result<T> = std::result::Result<T, ExtractError>;
+
+/// The solid [`extract`] writes: vertices in the parameter cube and triangles, counter-clockwise
+/// seen from outside the material. The caller owns it and can reuse it ([`ExtractBuffer::reset`]
+/// keeps the capacity).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExtractBuffer {
+    /// Vertex positions (u, v, w).
+    pub positions: Vec<DVec3>,
+    /// Triangles as indices into `positions`.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl ExtractBuffer {
+    /// Empties the buffer, keeping its capacity.
+    pub fn reset(&mut self) {
+        self.positions.clear();
+        self.triangles.clear();
+    }
+}
+
+/// The values of g on one plane I = const of the grid, `(ny+1) * (nz+1)` nodes, K fastest.
+pub trait FieldSource: Sync {
+    /// Fills `out` with g at the nodes of plane `i`.
+    fn sample_plane(&self, i: usize, out: &mut [f64]);
+}
+
+/// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis.
+///
+/// `levels` are `(sign, offset)` pairs applied to the sampled g. `progress` is called after
+/// each batch of slabs with (slabs done, slabs in all). The solid replaces what `out` held.
+pub fn extract(
+    field: &dyn FieldSource,
+    cells: [usize; 3],
+    levels: &[(f64, f64)],
+    progress: &(dyn Fn(usize, usize) + Sync),
+    out: &mut ExtractBuffer,
+) -> Result<()> {
+    assert!(
+        (1..=2).contains(&levels.len()),
+        "extract takes one or two levels"
+    );
+    if cells.iter().any(|&c| c == 0 || c > 4096) {
+        return Err(ExtractError::BadResolution(cells));
+    }
+    let grid = polygonize::Grid::new(cells, levels);
+    let nx = cells[0];
+    let batch = (4 * rayon::current_num_threads()).max(8);
+    out.reset();
+    let mesh = out;
+    let mut offset: u64 = 0;
+    // Plane 0 starts the first batch.
+    let mut first = grid.plane(field, 0);
+    offset += first.finish_ids(offset) as u64;
+    mesh.positions.append(&mut first.positions);
+    let mut i0 = 0;
+    while i0 < nx {
+        let i1 = (i0 + batch).min(nx);
+        // Planes i0+1 ..= i1, in parallel, then their ids in order.
+        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
+            .into_par_iter()
+            .map(|i| grid.plane(field, i))
+            .collect();
+        for p in planes.iter_mut() {
+            offset += p.finish_ids(offset) as u64;
+            mesh.positions.append(&mut p.positions);
+        }
+        planes.insert(0, first);
+        // Crossing vertices of slabs i0 .. i1, then their ids in order.
+        let mut slabs: Vec<polygonize::Slab> = (i0..i1)
+            .into_par_iter()
+            .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
+            .collect();
+        for s in slabs.iter_mut() {
+            offset += s.finish_ids(offset) as u64;
+            mesh.positions.append(&mut s.positions);
+        }
+        if offset > u32::MAX as u64 {
+            return Err(ExtractError::TooLarge);
+        }
+        let tris: Vec<Vec<[u32; 3]>> = (i0..i1)
+            .into_par_iter()
+            .map(|i| {
+                grid.slab_triangles(
+                    i,
+                    &planes[i - i0],
+                    &planes[i - i0 + 1],
+                    &slabs[i - i0],
+                    &mesh.positions,
+                )
+            })
+            .collect();
+        for mut t in tris {
+            mesh.triangles.append(&mut t);
+        }
+        first = planes.pop().expect("last plane");
+        i0 = i1;
+        progress(i0, nx);
+    }
+    Ok(())
+}
+
+/// A field given by a closure over the node parameters (u, v, w): simple, and used by tests.
+pub struct FnField<F: Fn(f64, f64, f64) -> f64 + Sync> {
+    /// Cells per axis.
+    pub cells: [usize; 3],
+    /// g at (u, v, w).
+    pub f: F,
+}
+
+impl<F: Fn(f64, f64, f64) -> f64 + Sync> FieldSource for FnField<F> {
+    fn sample_plane(&self, i: usize, out: &mut [f64]) {
+        let [nx, ny, nz] = self.cells;
+        let u = i as f64 / nx as f64;
+        for j in 0..=ny {
+            for k in 0..=nz {
+                out[j * (nz + 1) + k] = (self.f)(u, j as f64 / ny as f64, k as f64 / nz as f64);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::mesh::Mesh;
+
+    fn solid(
+        cells: [usize; 3],
+        levels: &[(f64, f64)],
+        f: impl Fn(f64, f64, f64) -> f64 + Sync,
+    ) -> Mesh {
+        let mut out = ExtractBuffer::default();
+        extract(&FnField { cells, f }, cells, levels, &|_, _| {}, &mut out).unwrap();
+        Mesh::from(out)
+    }
+
+    #[test]
+    fn whole_cube_is_a_closed_box() {
+        let m = solid([3, 4, 5], &[(1.0, 0.0)], |_, _, _| 1.0);
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+        assert!((c.volume - 1.0).abs() < 1e-12);
+        assert_eq!(c.euler_characteristic, 2);
+    }
+
+    #[test]
+    fn ball_in_cube_and_cut_ball() {
+        // Inside a ball of radius 0.3 around the centre: a closed sphere.
+        let m = solid([20, 20, 20], &[(1.0, 0.0)], |u, v, w| {
+            0.09 - ((u - 0.5).powi(2) + (v - 0.5).powi(2) + (w - 0.5).powi(2))
+        });
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+        assert_eq!(c.euler_characteristic, 2);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.027;
+        assert!(
+            (c.volume - exact).abs() / exact < 0.03,
+            "{} vs {exact}",
+            c.volume
+        );
+        // Ball centred on a corner: capped by three faces.
+        let m = solid([16, 17, 18], &[(1.0, 0.0)], |u, v, w| {
+            0.25 - (u * u + v * v + w * w)
+        });
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.125 / 8.0;
+        assert!(
+            (c.volume - exact).abs() / exact < 0.02,
+            "{} vs {exact}",
+            c.volume
+        );
+    }
+
+    #[test]
+    fn sheet_band_is_closed() {
+        // A slab between two planes crossing the cube obliquely.
+        let m = solid([10, 11, 12], &[(1.0, 0.2), (-1.0, 0.0)], |u, v, w| {
+            0.5 - (u + 0.5 * v + 0.25 * w) / 1.75
+        });
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+        assert_eq!(c.euler_characteristic, 2);
+    }
+
+    #[test]
+    fn exact_zeros_stay_manifold() {
+        // g is exactly zero on many nodes.
+        let m = solid([8, 8, 8], &[(1.0, 0.0)], |u, v, _| {
+            ((u * 8.0).round() - 4.0) * ((v * 8.0).round() - 4.0).signum()
+        });
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+        let m = solid([6, 6, 6], &[(1.0, 0.2), (-1.0, 0.0)], |u, _, _| {
+            if u < 0.5 {
+                0.0
+            } else {
+                -0.2
+            }
+        });
+        let c = m.check();
+        assert!(c.ok, "{c:?}");
+    }
+}

@@ -1,0 +1,75 @@
+//! Sampling f = psi - C on the grid nodes, one plane at a time.
+
+use crate::tdf::Threshold;
+use crate::tpms::{AxisTrig, PeriodCoefficients, TpmsKind};
+
+use super::FieldSource;
+
+/// g = psi(2 pi wu u, 2 pi wv v, 2 pi ww w) - C(u, v, w) on a grid of `cells` cells.
+pub struct TpmsField<'a> {
+    kind: TpmsKind,
+    threshold: &'a Threshold,
+    cells: [usize; 3],
+    periods: PeriodCoefficients,
+    vs: Vec<f64>,
+    ws: Vec<f64>,
+    ty: Vec<AxisTrig>,
+    tz: Vec<AxisTrig>,
+}
+
+/// The node parameters of an axis with `n` cells.
+pub fn axis_params(n: usize) -> Vec<f64> {
+    (0..=n).map(|i| i as f64 / n as f64).collect()
+}
+
+impl<'a> TpmsField<'a> {
+    /// The field of `kind` with period coefficients `periods`, threshold `threshold`.
+    pub fn new(
+        kind: TpmsKind,
+        periods: PeriodCoefficients,
+        threshold: &'a Threshold,
+        cells: [usize; 3],
+    ) -> Self {
+        let vs = axis_params(cells[1]);
+        let ws = axis_params(cells[2]);
+        let ty = vs
+            .iter()
+            .map(|&v| AxisTrig::new(periods.angles(0.0, v, 0.0)[1]))
+            .collect();
+        let tz = ws
+            .iter()
+            .map(|&w| AxisTrig::new(periods.angles(0.0, 0.0, w)[2]))
+            .collect();
+        TpmsField {
+            kind,
+            threshold,
+            cells,
+            periods,
+            vs,
+            ws,
+            ty,
+            tz,
+        }
+    }
+
+    /// g at one point (not necessarily a node).
+    pub fn at(&self, u: f64, v: f64, w: f64) -> f64 {
+        let [x, y, z] = self.periods.angles(u, v, w);
+        self.kind.psi(x, y, z) - self.threshold.at(u, v, w)
+    }
+}
+
+impl FieldSource for TpmsField<'_> {
+    fn sample_plane(&self, i: usize, out: &mut [f64]) {
+        let u = i as f64 / self.cells[0] as f64;
+        self.threshold.plane(u, &self.vs, &self.ws, out);
+        let tx = AxisTrig::new(self.periods.angles(u, 0.0, 0.0)[0]);
+        let nz = self.ws.len();
+        for (j, ty) in self.ty.iter().enumerate() {
+            let row = &mut out[j * nz..(j + 1) * nz];
+            for (o, tz) in row.iter_mut().zip(&self.tz) {
+                *o = self.kind.psi_trig(tx, *ty, *tz) - *o;
+            }
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! Design files (TOML): everything `porospline generate` takes, so that a design can be kept in
+//! version control and rerun with `porospline generate design.toml`. Command-line flags use the
+//! same [`DesignSpec`], laid over the file's. Turning a specification into a design is
+//! [`crate::job`]'s work.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::{read_text, IoError, Result};
+use crate::tdf::{NumOrExpr, PerAxis, TdfSpec};
+
+/// Everything `generate` takes; unset fields fall back to the TDF file (`from`) and then to
+/// the embedded default design.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignSpec {
+    /// A design in the authors' TDF format to start from.
+    pub from: Option<PathBuf>,
+    /// The solid: a built-in name, a .tdf or a G+Smo .xml file.
+    pub tbss: Option<String>,
+    /// TPMS type: p, d, g, iwp, g-authors.
+    pub tpms: Option<String>,
+    /// pore, rod or sheet.
+    pub structure: Option<String>,
+    /// Sheet thickness eps.
+    pub sheet_thickness: Option<f64>,
+    /// Unit cells along u, v, w (period coefficients).
+    pub cells: Option<PerAxis<f64>>,
+    /// The threshold C: a number or an expression in u, v, w.
+    pub threshold: Option<NumOrExpr>,
+    /// Or the unit-cell porosity wanted: a number (a constant threshold) or an expression in
+    /// u, v, w (a B-spline TDF by the prescribed-porosity method).
+    pub porosity: Option<NumOrExpr>,
+    /// Grid cells per axis.
+    pub resolution: Option<PerAxis<usize>>,
+    /// Output mesh (.stl, .ply, .obj, .3mf).
+    pub out: Option<PathBuf>,
+    /// ASCII STL.
+    pub ascii: Option<bool>,
+    /// The solid in the parameter cube.
+    pub param_out: Option<PathBuf>,
+    /// JSON report.
+    pub report: Option<PathBuf>,
+    /// Refuse a folded TBSS.
+    pub strict: Option<bool>,
+    /// Save the design as a TDF file.
+    pub save_tdf: Option<PathBuf>,
+    /// Remove components with fewer than this fraction of the largest one's triangles.
+    pub drop_fragments: Option<f64>,
+    /// Also write a PNG preview of the scaffold.
+    pub preview: Option<PathBuf>,
+    /// How to build a B-spline TDF (the paper's methods).
+    pub tdf: Option<TdfSpec>,
+}
+
+impl DesignSpec {
+    /// Reads a TOML design file; relative paths in it are taken relative to its folder.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = read_text(path)?;
+        let mut spec: DesignSpec = toml::from_str(&text).map_err(|source| IoError::Toml {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let fix = |p: &mut Option<PathBuf>| {
+            if let Some(x) = p {
+                if x.is_relative() {
+                    *x = base.join(&*x);
+                }
+            }
+        };
+        fix(&mut spec.from);
+        fix(&mut spec.out);
+        fix(&mut spec.param_out);
+        fix(&mut spec.report);
+        fix(&mut spec.save_tdf);
+        fix(&mut spec.preview);
+        if let Some(t) = &spec.tbss {
+            let p = base.join(t);
+            if Path::new(t).is_relative() && p.exists() {
+                spec.tbss = Some(p.to_string_lossy().into_owned());
+            }
+        }
+        Ok(spec)
+    }
+
+    /// The TOML text of this specification.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// `self` with every field that `over` sets replaced by `over`'s.
+    pub fn overlay(mut self, over: &DesignSpec) -> DesignSpec {
+        // Destructured in full (no `..`), so that a new field cannot be forgotten here.
+        macro_rules! take {
+            ($($f:ident),*) => {
+                let DesignSpec { $($f),* } = over.clone();
+                $( if $f.is_some() { self.$f = $f; } )*
+            };
+        }
+        take!(
+            from,
+            tbss,
+            tpms,
+            structure,
+            sheet_thickness,
+            cells,
+            threshold,
+            porosity,
+            resolution,
+            out,
+            ascii,
+            param_out,
+            report,
+            strict,
+            save_tdf,
+            drop_fragments,
+            preview,
+            tdf
+        );
+        self
+    }
+}

@@ -1,0 +1,158 @@
+//! Mesh files by extension: writers (binary and ASCII STL, binary PLY, OBJ, 3MF) and readers
+//! (STL, PLY, OBJ); each format is a file of its own.
+
+use std::io::Read;
+use std::path::Path;
+
+use glam::DVec3;
+
+use super::obj::{read_obj, write_obj};
+use super::ply::{read_ply, write_ply};
+use super::stl::{read_stl, write_stl_ascii, write_stl_binary};
+use super::threemf::write_3mf;
+use super::{write_atomic, IoError, Result};
+use crate::mesh::Mesh;
+
+/// The mesh formats porospline writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum MeshFormat {
+    /// Binary STL (32-bit floats, one normal per triangle).
+    StlBinary,
+    /// ASCII STL.
+    StlAscii,
+    /// Binary little-endian PLY with shared vertices (32-bit floats).
+    Ply,
+    /// Wavefront OBJ with shared vertices.
+    Obj,
+    /// 3D Manufacturing Format (zip), units millimetres.
+    ThreeMf,
+}
+
+impl MeshFormat {
+    /// The format for a file name: .stl (binary unless `ascii`), .ply, .obj, .3mf.
+    pub fn from_path(path: &Path, ascii: bool) -> Result<Self> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("stl") if ascii => Ok(MeshFormat::StlAscii),
+            Some("stl") => Ok(MeshFormat::StlBinary),
+            Some("ply") => Ok(MeshFormat::Ply),
+            Some("obj") => Ok(MeshFormat::Obj),
+            Some("3mf") => Ok(MeshFormat::ThreeMf),
+            _ => Err(IoError::UnknownFormat {
+                file: path.to_path_buf(),
+                expected: ".stl, .ply, .obj or .3mf",
+            }),
+        }
+    }
+}
+
+/// Writes `mesh` to `path` in the format of its extension, atomically; returns the bytes written.
+pub fn write_mesh(mesh: &Mesh, path: &Path, ascii: bool) -> Result<u64> {
+    let format = MeshFormat::from_path(path, ascii)?;
+    write_atomic(path, |w| match format {
+        MeshFormat::StlBinary => write_stl_binary(mesh, w),
+        MeshFormat::StlAscii => write_stl_ascii(mesh, w),
+        MeshFormat::Ply => write_ply(mesh, w),
+        MeshFormat::Obj => write_obj(mesh, w),
+        MeshFormat::ThreeMf => write_3mf(mesh, w),
+    })
+}
+
+/// Reads a mesh from an STL (binary or ASCII), PLY (ASCII or binary little-endian) or OBJ
+/// file. STL vertices with identical coordinates are merged.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|e| IoError::io(path, e))?;
+    match ext.as_deref() {
+        Some("stl") => read_stl(path, &bytes),
+        Some("ply") => read_ply(path, &bytes),
+        Some("obj") => read_obj(path, &bytes),
+        _ => Err(IoError::UnknownFormat {
+            file: path.to_path_buf(),
+            expected: ".stl, .ply or .obj",
+        }),
+    }
+}
+
+/// Three finite coordinates from text tokens.
+pub(super) fn parse_point(path: &Path, line: usize, field: &str, toks: &[&str]) -> Result<DVec3> {
+    let mut c = [0.0; 3];
+    for (o, t) in c.iter_mut().zip(toks) {
+        *o = t
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| {
+                IoError::parse(path, line, field, format!("'{t}' is not a finite number"))
+            })?;
+    }
+    Ok(DVec3::from_array(c))
+}
+
+#[cfg(test)]
+mod test {
+    use std::io::Read;
+
+    use super::*;
+
+    fn tetra() -> Mesh {
+        Mesh {
+            positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.0, 0.0, 1.5)],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn every_format_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = tetra();
+        for (name, ascii) in [
+            ("a.stl", false),
+            ("b.stl", true),
+            ("c.ply", false),
+            ("d.obj", false),
+        ] {
+            let p = dir.path().join(name);
+            let bytes = write_mesh(&m, &p, ascii).unwrap();
+            assert_eq!(bytes, std::fs::metadata(&p).unwrap().len());
+            let back = read_mesh(&p).unwrap();
+            let c = back.check();
+            assert!(c.ok, "{name}: {c:?}");
+            assert!((c.volume - 0.25).abs() < 1e-7, "{name}");
+        }
+        let p = dir.path().join("e.3mf");
+        write_mesh(&m, &p, false).unwrap();
+        let f = std::fs::File::open(&p).unwrap();
+        let mut z = zip::ZipArchive::new(f).unwrap();
+        let mut model = String::new();
+        z.by_name("3D/3dmodel.model")
+            .unwrap()
+            .read_to_string(&mut model)
+            .unwrap();
+        assert!(
+            model.contains("unit=\"millimeter\"")
+                && model.contains("<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>")
+        );
+    }
+
+    #[test]
+    fn unknown_extension_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.xyz");
+        assert!(matches!(
+            write_mesh(&tetra(), &p, false),
+            Err(IoError::UnknownFormat { .. })
+        ));
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+}

@@ -1,0 +1,230 @@
+//! PLY: binary little-endian with shared vertices (written), ASCII or binary little-endian
+//! (read).
+
+use std::io::Write;
+use std::path::Path;
+
+use glam::DVec3;
+
+use super::{IoError, Result};
+use crate::mesh::Mesh;
+
+pub(super) fn write_ply(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\ncomment porospline\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+        mesh.positions.len(),
+        mesh.triangles.len()
+    )?;
+    let mut buf = Vec::with_capacity(mesh.positions.len() * 12);
+    for p in &mesh.positions {
+        for c in [p.x, p.y, p.z] {
+            buf.extend_from_slice(&(c as f32).to_le_bytes());
+        }
+    }
+    w.write_all(&buf)?;
+    buf.clear();
+    for t in &mesh.triangles {
+        buf.push(3u8);
+        for &i in t {
+            buf.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    w.write_all(&buf)
+}
+
+pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .ok_or_else(|| IoError::parse(path, 0, "PLY header", "no end_header line"))?;
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| IoError::parse(path, 0, "PLY header", "not text"))?;
+    let body = &bytes[end + 11..];
+    let mut format = "";
+    let mut elements: Vec<(String, usize, Vec<Vec<String>>)> = Vec::new();
+    for (ln, line) in header.lines().enumerate() {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        match t.first() {
+            Some(&"format") => format = if t.len() > 1 { t[1] } else { "" },
+            Some(&"element") if t.len() == 3 => {
+                let n = t[2].parse().map_err(|_| {
+                    IoError::parse(
+                        path,
+                        ln + 1,
+                        "element",
+                        format!("'{}' is not a count", t[2]),
+                    )
+                })?;
+                elements.push((t[1].to_string(), n, Vec::new()));
+            }
+            Some(&"property") => {
+                let scalar = t.len() == 3 && t[1] != "list";
+                let list = t.len() == 5 && t[1] == "list";
+                if !(scalar || list) {
+                    return Err(IoError::parse(
+                        path,
+                        ln + 1,
+                        "property",
+                        "expected 'property TYPE NAME' or 'property list COUNT_TYPE TYPE NAME'",
+                    ));
+                }
+                match elements.last_mut() {
+                    Some(e) => e.2.push(t[1..].iter().map(|s| s.to_string()).collect()),
+                    None => {
+                        return Err(IoError::parse(
+                            path,
+                            ln + 1,
+                            "property",
+                            "a property before any element",
+                        ))
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let size = |ty: &str| -> Option<usize> {
+        Some(match ty {
+            "char" | "uchar" | "int8" | "uint8" => 1,
+            "short" | "ushort" | "int16" | "uint16" => 2,
+            "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+            "double" | "float64" => 8,
+            _ => return None,
+        })
+    };
+    let mut mesh = Mesh::default();
+    match format {
+        "ascii" => {
+            let text = std::str::from_utf8(body)
+                .map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?;
+            let mut lines = text.lines();
+            for (name, n, props) in &elements {
+                for i in 0..*n {
+                    let line = lines.next().ok_or_else(|| {
+                        IoError::parse(
+                            path,
+                            0,
+                            name.clone(),
+                            format!("truncated at element {}", i + 1),
+                        )
+                    })?;
+                    let vals: Vec<f64> = line
+                        .split_whitespace()
+                        .filter_map(|s| s.parse().ok())
+                        .collect();
+                    if name == "vertex" {
+                        if vals.len() < 3 {
+                            return Err(IoError::parse(
+                                path,
+                                0,
+                                "vertex",
+                                format!("vertex {} has fewer than 3 values", i + 1),
+                            ));
+                        }
+                        mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
+                    } else if name == "face" && !props.is_empty() {
+                        // A face line is its vertex count and exactly that many indices.
+                        let k = vals.first().copied().unwrap_or(0.0);
+                        if vals.len() < 4 || k != (vals.len() - 1) as f64 {
+                            return Err(IoError::parse(
+                                path,
+                                0,
+                                format!("face {}", i + 1),
+                                format!(
+                                    "expected a count of at least 3 and that many indices, found {} values",
+                                    vals.len()
+                                ),
+                            ));
+                        }
+                        let idx: Vec<u32> = vals[1..].iter().map(|&x| x as u32).collect();
+                        for m in 1..idx.len().saturating_sub(1) {
+                            mesh.triangles.push([idx[0], idx[m], idx[m + 1]]);
+                        }
+                    }
+                }
+            }
+        }
+        "binary_little_endian" => {
+            let mut off = 0usize;
+            let take = |off: &mut usize, ty: &str| -> Option<f64> {
+                let s = size(ty)?;
+                let b = body.get(*off..*off + s)?;
+                *off += s;
+                Some(match ty {
+                    "char" | "int8" => b[0] as i8 as f64,
+                    "uchar" | "uint8" => b[0] as f64,
+                    "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
+                    "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
+                    "int" | "int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    "uint" | "uint32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    "float" | "float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+                })
+            };
+            let truncated = |name: &str| {
+                IoError::parse(
+                    path,
+                    0,
+                    name.to_string(),
+                    "binary data truncated or bad property type",
+                )
+            };
+            for (name, n, props) in &elements {
+                for _ in 0..*n {
+                    let mut vals = Vec::new();
+                    let mut list = Vec::new();
+                    for p in props {
+                        if p[0] == "list" && p.len() >= 4 {
+                            let k = take(&mut off, &p[1]).ok_or_else(|| truncated(name))? as usize;
+                            for _ in 0..k {
+                                list.push(
+                                    take(&mut off, &p[2]).ok_or_else(|| truncated(name))? as u32
+                                );
+                            }
+                        } else {
+                            vals.push(take(&mut off, &p[0]).ok_or_else(|| truncated(name))?);
+                        }
+                    }
+                    if name == "vertex" {
+                        if vals.len() < 3 {
+                            return Err(IoError::parse(
+                                path,
+                                0,
+                                "vertex",
+                                "fewer than 3 properties",
+                            ));
+                        }
+                        mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
+                    } else if name == "face" {
+                        for m in 1..list.len().saturating_sub(1) {
+                            mesh.triangles.push([list[0], list[m], list[m + 1]]);
+                        }
+                    }
+                }
+            }
+        }
+        other => {
+            return Err(IoError::parse(
+                path,
+                2,
+                "format",
+                format!("'{other}' is not supported (ascii or binary_little_endian)"),
+            ));
+        }
+    }
+    let n = mesh.positions.len() as u32;
+    if let Some(t) = mesh
+        .triangles
+        .iter()
+        .position(|t| t.iter().any(|&i| i >= n))
+    {
+        return Err(IoError::parse(
+            path,
+            0,
+            format!("face {}", t + 1),
+            "vertex index out of range",
+        ));
+    }
+    Ok(mesh)
+}

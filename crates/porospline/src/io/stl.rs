@@ -1,0 +1,146 @@
+//! STL: binary (32-bit floats, one normal per triangle) and ASCII, written from a mesh and read
+//! back with identical vertices merged.
+
+use std::io::Write;
+use std::path::Path;
+
+use glam::DVec3;
+
+use super::mesh_format::parse_point;
+use super::{IoError, Result};
+use crate::mesh::Mesh;
+
+fn normal(mesh: &Mesh, t: &[u32; 3]) -> DVec3 {
+    let p = |i: u32| mesh.positions[i as usize];
+    (p(t[1]) - p(t[0]))
+        .cross(p(t[2]) - p(t[0]))
+        .normalize_or_zero()
+}
+
+pub(super) fn write_stl_binary(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+    let mut header = [0u8; 80];
+    let text = b"porospline binary STL";
+    header[..text.len()].copy_from_slice(text);
+    w.write_all(&header)?;
+    w.write_all(&(mesh.triangles.len() as u32).to_le_bytes())?;
+    let mut rec = [0u8; 50];
+    for t in &mesh.triangles {
+        let n = normal(mesh, t);
+        let mut off = 0;
+        for v in std::iter::once(n).chain(t.iter().map(|&i| mesh.positions[i as usize])) {
+            for c in [v.x, v.y, v.z] {
+                rec[off..off + 4].copy_from_slice(&(c as f32).to_le_bytes());
+                off += 4;
+            }
+        }
+        w.write_all(&rec)?;
+    }
+    Ok(())
+}
+
+pub(super) fn write_stl_ascii(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+    writeln!(w, "solid porospline")?;
+    for t in &mesh.triangles {
+        let n = normal(mesh, t);
+        writeln!(
+            w,
+            "facet normal {:e} {:e} {:e}\nouter loop",
+            n.x as f32, n.y as f32, n.z as f32
+        )?;
+        for &i in t {
+            let p = mesh.positions[i as usize];
+            writeln!(
+                w,
+                "vertex {:e} {:e} {:e}",
+                p.x as f32, p.y as f32, p.z as f32
+            )?;
+        }
+        writeln!(w, "endloop\nendfacet")?;
+    }
+    writeln!(w, "endsolid porospline")
+}
+
+fn merge_soup(soup: Vec<[DVec3; 3]>) -> Mesh {
+    use std::collections::HashMap;
+    let mut index: HashMap<[u64; 3], u32> = HashMap::with_capacity(soup.len() / 2 + 8);
+    let mut mesh = Mesh::default();
+    for tri in soup {
+        let mut t = [0u32; 3];
+        for (o, p) in t.iter_mut().zip(tri) {
+            let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+            *o = *index.entry(key).or_insert_with(|| {
+                mesh.positions.push(p);
+                (mesh.positions.len() - 1) as u32
+            });
+        }
+        mesh.triangles.push(t);
+    }
+    mesh
+}
+
+pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
+    let binary_size = |n: usize| 84 + 50 * n;
+    if bytes.len() >= 84 {
+        let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
+        if bytes.len() == binary_size(n) {
+            let f = |o: usize| {
+                f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64
+            };
+            let mut soup = Vec::with_capacity(n);
+            for t in 0..n {
+                let base = 84 + 50 * t + 12;
+                let v = |k: usize| {
+                    DVec3::new(f(base + 12 * k), f(base + 12 * k + 4), f(base + 12 * k + 8))
+                };
+                let tri = [v(0), v(1), v(2)];
+                if tri.iter().any(|p| !p.is_finite()) {
+                    return Err(IoError::parse(
+                        path,
+                        0,
+                        format!("triangle {}", t + 1),
+                        "non-finite coordinate",
+                    ));
+                }
+                soup.push(tri);
+            }
+            return Ok(merge_soup(soup));
+        }
+    }
+    let text = std::str::from_utf8(bytes).map_err(|_| {
+        IoError::parse(
+            path,
+            0,
+            "STL",
+            "neither a binary STL of consistent size nor ASCII text",
+        )
+    })?;
+    let mut soup = Vec::new();
+    let mut current = Vec::with_capacity(3);
+    for (ln, line) in text.lines().enumerate() {
+        let toks: Vec<&str> = line.split_whitespace().collect();
+        if toks.first() == Some(&"vertex") {
+            if toks.len() != 4 {
+                return Err(IoError::parse(
+                    path,
+                    ln + 1,
+                    "vertex",
+                    "expected 3 coordinates",
+                ));
+            }
+            let c = parse_point(path, ln + 1, "vertex", &toks[1..])?;
+            current.push(c);
+        } else if toks.first() == Some(&"endloop") {
+            if current.len() != 3 {
+                return Err(IoError::parse(
+                    path,
+                    ln + 1,
+                    "facet",
+                    format!("{} vertices, expected 3", current.len()),
+                ));
+            }
+            soup.push([current[0], current[1], current[2]]);
+            current.clear();
+        }
+    }
+    Ok(merge_soup(soup))
+}

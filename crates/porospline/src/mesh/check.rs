@@ -1,0 +1,306 @@
+//! The mesh check: is a mesh a closed, consistently oriented 2-manifold, and what does it
+//! measure (volume, area, components, Euler characteristic)?
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::Mesh;
+
+/// What [`Mesh::check`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MeshCheck {
+    /// Number of triangles.
+    pub triangles: usize,
+    /// Number of vertices used by triangles.
+    pub vertices: usize,
+    /// Number of distinct (undirected) edges.
+    pub edges: usize,
+    /// Edges used by only one triangle (holes).
+    pub boundary_edges: usize,
+    /// Edges used by more than two triangles.
+    pub nonmanifold_edges: usize,
+    /// Edges used twice in the same direction (inconsistent winding).
+    pub misoriented_edges: usize,
+    /// Triangles with a repeated vertex or zero area.
+    pub degenerate_triangles: usize,
+    /// Distinct vertices at exactly the same position.
+    pub duplicate_vertices: usize,
+    /// Connected components (through shared vertices).
+    pub components: usize,
+    /// V - E + F.
+    pub euler_characteristic: i64,
+    /// Enclosed volume by the divergence theorem (positive for outward normals).
+    pub volume: f64,
+    /// Surface area.
+    pub area: f64,
+    /// Every edge is shared by exactly two triangles in opposite directions.
+    pub closed: bool,
+    /// Closed, no degenerate triangles, no duplicate vertices, and positive volume.
+    pub ok: bool,
+}
+
+impl Mesh {
+    /// Counts (undirected edges, boundary, non-manifold, misoriented) from the directed edges,
+    /// grouped by their source vertex (a compressed adjacency list): each undirected edge is
+    /// classified by how often it is used in each direction.
+    fn edge_stats(&self) -> (usize, usize, usize, usize) {
+        let n = self.positions.len();
+        let mut start = vec![0u32; n + 1];
+        for t in &self.triangles {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut targets = vec![0u32; 3 * self.triangles.len()];
+        for t in &self.triangles {
+            for e in 0..3 {
+                let (a, b) = (t[e] as usize, t[(e + 1) % 3]);
+                targets[fill[a] as usize] = b;
+                fill[a] += 1;
+            }
+        }
+        // Sort each vertex's targets (a few each), in parallel over disjoint slices.
+        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut targets;
+        for v in 0..n {
+            let (head, tail) = rest.split_at_mut((start[v + 1] - start[v]) as usize);
+            slices.push(head);
+            rest = tail;
+        }
+        slices.par_iter_mut().for_each(|s| s.sort_unstable());
+        let targets = &targets;
+        let out = |v: usize| &targets[start[v] as usize..start[v + 1] as usize];
+        let count = |list: &[u32], x: u32| {
+            let lo = list.partition_point(|&y| y < x);
+            list[lo..].iter().take_while(|&&y| y == x).count()
+        };
+        (0..n)
+            .into_par_iter()
+            .map(|a| {
+                let list = out(a);
+                let mut stats = (0usize, 0usize, 0usize, 0usize);
+                let mut i = 0;
+                while i < list.len() {
+                    let b = list[i];
+                    let f = list[i..].iter().take_while(|&&y| y == b).count();
+                    i += f;
+                    let r = count(out(b as usize), a as u32);
+                    // Each undirected edge once: at its smaller end, or at the larger end when
+                    // the smaller end never leads to it.
+                    if (b as usize) > a || r == 0 {
+                        stats.0 += 1;
+                        match f + r {
+                            1 => stats.1 += 1,
+                            2 if f == 1 => {}
+                            2 => stats.3 += 1,
+                            _ => stats.2 += 1,
+                        }
+                    }
+                }
+                stats
+            })
+            .reduce(
+                || (0, 0, 0, 0),
+                |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2, x.3 + y.3),
+            )
+    }
+
+    /// The connected component (through shared vertices) of every triangle, numbered from 0,
+    /// and the number of triangles in each component.
+    pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
+        let n = self.positions.len();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                parent[x as usize] = parent[parent[x as usize] as usize];
+                x = parent[x as usize];
+            }
+            x
+        }
+        for t in &self.triangles {
+            let a = find(&mut parent, t[0]);
+            for &v in &t[1..] {
+                let b = find(&mut parent, v);
+                if a != b {
+                    parent[b as usize] = a;
+                }
+            }
+        }
+        let mut label = vec![u32::MAX; n];
+        let mut sizes = Vec::new();
+        let labels = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let r = find(&mut parent, t[0]) as usize;
+                if label[r] == u32::MAX {
+                    label[r] = sizes.len() as u32;
+                    sizes.push(0);
+                }
+                sizes[label[r] as usize] += 1;
+                label[r]
+            })
+            .collect();
+        (labels, sizes)
+    }
+
+    /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
+    pub fn check(&self) -> MeshCheck {
+        let n = self.positions.len();
+        let (edges, boundary, nonmanifold, misoriented) = self.edge_stats();
+        let p = &self.positions;
+        let scale = {
+            let (lo, hi) = self.bounding_box();
+            (hi - lo).length_squared().max(f64::MIN_POSITIVE)
+        };
+        let degenerate = self
+            .triangles
+            .par_iter()
+            .filter(|t| {
+                if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                    return true;
+                }
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
+            })
+            .count();
+        let mut used = vec![false; n];
+        for t in &self.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        let mut pos: Vec<[u64; 3]> = (0..n)
+            .filter(|&v| used[v])
+            .map(|v| {
+                let q = p[v];
+                [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]
+            })
+            .collect();
+        pos.par_sort_unstable();
+        let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
+        let components = self.triangle_components().1.len();
+        let vertices = used.iter().filter(|&&u| u).count();
+        let volume = self.signed_volume();
+        let closed = boundary == 0 && nonmanifold == 0 && misoriented == 0;
+        MeshCheck {
+            triangles: self.triangles.len(),
+            vertices,
+            edges,
+            boundary_edges: boundary,
+            nonmanifold_edges: nonmanifold,
+            misoriented_edges: misoriented,
+            degenerate_triangles: degenerate,
+            duplicate_vertices: duplicates,
+            components,
+            euler_characteristic: vertices as i64 - edges as i64 + self.triangles.len() as i64,
+            volume,
+            area: self.area(),
+            closed,
+            ok: closed
+                && degenerate == 0
+                && duplicates == 0
+                && volume > 0.0
+                && !self.triangles.is_empty(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use glam::DVec3;
+
+    use super::*;
+
+    fn tetra() -> Mesh {
+        Mesh {
+            positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        }
+    }
+
+    #[test]
+    fn closed_tetrahedron() {
+        let c = tetra().check();
+        assert!(c.ok, "{c:?}");
+        assert_eq!(
+            (
+                c.vertices,
+                c.edges,
+                c.triangles,
+                c.euler_characteristic,
+                c.components
+            ),
+            (4, 6, 4, 2, 1)
+        );
+        assert!((c.volume - 1.0 / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn components_and_retain() {
+        let mut m = tetra();
+        let mut far = tetra();
+        for p in far.positions.iter_mut() {
+            *p += DVec3::splat(5.0);
+        }
+        let off = m.positions.len() as u32;
+        m.positions.extend(far.positions);
+        m.triangles
+            .extend(far.triangles.iter().map(|t| t.map(|v| v + off)));
+        m.triangles.truncate(7); // the second tetrahedron loses a face: 3 triangles
+        let (labels, sizes) = m.triangle_components();
+        assert_eq!(sizes, vec![4, 3]);
+        assert_eq!(labels, vec![0, 0, 0, 0, 1, 1, 1]);
+        let keep: Vec<bool> = labels.iter().map(|&l| l == 0).collect();
+        let map = m.retain_triangles(&keep);
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(&map[..4], &[0, 1, 2, 3]);
+        assert!(map[4..].iter().all(|&x| x == u32::MAX));
+        assert!(m.check().ok);
+    }
+
+    #[test]
+    fn finds_defects() {
+        let mut m = tetra();
+        m.triangles[3].swap(1, 2);
+        let c = m.check();
+        assert!(!c.closed && c.misoriented_edges == 3);
+        let mut m = tetra();
+        m.triangles.pop();
+        let c = m.check();
+        assert_eq!(c.boundary_edges, 3);
+        let mut m = tetra();
+        m.flip();
+        let c = m.check();
+        assert!(c.closed && !c.ok && c.volume < 0.0);
+        let mut m = tetra();
+        m.positions.push(DVec3::X);
+        m.triangles[1] = [0, 4, 3];
+        let c = m.check();
+        assert_eq!(c.duplicate_vertices, 1);
+        // Two tetrahedra glued along one edge only: that edge has four triangles.
+        let mut m = tetra();
+        let off = m.positions.len() as u32;
+        m.positions.extend([
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.0, -1.0, 0.0),
+            DVec3::new(0.0, 0.0, -1.0),
+        ]);
+        let second = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        for t in second {
+            m.triangles.push(t.map(|i| if i < 2 { i } else { i + off }));
+        }
+        let c = m.check();
+        assert_eq!(
+            (c.nonmanifold_edges, c.boundary_edges, c.misoriented_edges),
+            (1, 0, 0),
+            "{c:?}"
+        );
+        assert!(!c.closed);
+    }
+}

@@ -1,0 +1,130 @@
+//! Triangle meshes: mapping through the TBSS, checks (closed, manifold, oriented), volume,
+//! and preview pictures.
+//!
+//! Layer: above [`crate::extract`] (a mesh takes over an [`ExtractBuffer`]) and
+//! [`crate::tbss`] (mapping).
+
+mod check;
+pub mod render;
+
+pub use check::MeshCheck;
+
+use crate::extract::ExtractBuffer;
+use crate::tbss::{Orientation, Tbss};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// A triangle mesh with shared vertices.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub positions: Vec<DVec3>,
+    /// Triangles as vertex indices, counter-clockwise seen from outside the material.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// The signed volume enclosed (divergence theorem), positive when normals point outward.
+    pub fn signed_volume(&self) -> f64 {
+        let p = &self.positions;
+        self.triangles
+            .par_iter()
+            .map(|t| {
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                a.dot(b.cross(c))
+            })
+            .sum::<f64>()
+            / 6.0
+    }
+
+    /// The total surface area.
+    pub fn area(&self) -> f64 {
+        let p = &self.positions;
+        self.triangles
+            .par_iter()
+            .map(|t| {
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
+
+    /// Reverses every triangle's winding.
+    pub fn flip(&mut self) {
+        self.triangles.par_iter_mut().for_each(|t| t.swap(1, 2));
+    }
+
+    /// The axis-aligned bounding box (min, max); zero for an empty mesh.
+    pub fn bounding_box(&self) -> (DVec3, DVec3) {
+        if self.positions.is_empty() {
+            return (DVec3::ZERO, DVec3::ZERO);
+        }
+        self.positions.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        )
+    }
+
+    /// Maps a mesh of the parameter cube through the TBSS: same vertices in the same order and
+    /// same triangles, winding flipped when the TBSS is left-handed so that normals still point
+    /// out of the material.
+    pub fn map_through(&self, tbss: &Tbss, orientation: Orientation) -> Mesh {
+        let mut positions = vec![DVec3::ZERO; self.positions.len()];
+        positions
+            .par_chunks_mut(4096)
+            .zip(self.positions.par_chunks(4096))
+            .for_each(|(o, p)| {
+                for (x, q) in o.iter_mut().zip(p) {
+                    *x = tbss.eval(q.x, q.y, q.z);
+                }
+            });
+        let mut m = Mesh {
+            positions,
+            triangles: self.triangles.clone(),
+        };
+        if orientation == Orientation::Negative {
+            m.flip();
+        }
+        m
+    }
+
+    /// Keeps the triangles with `keep[i]` and the vertices they use, in their order; returns
+    /// the new index of every old vertex (`u32::MAX` for a dropped one).
+    pub fn retain_triangles(&mut self, keep: &[bool]) -> Vec<u32> {
+        let mut map = vec![u32::MAX; self.positions.len()];
+        let mut used = vec![false; self.positions.len()];
+        for (t, &k) in self.triangles.iter().zip(keep) {
+            if k {
+                for &v in t {
+                    used[v as usize] = true;
+                }
+            }
+        }
+        let mut positions = Vec::new();
+        for (i, &u) in used.iter().enumerate() {
+            if u {
+                map[i] = positions.len() as u32;
+                positions.push(self.positions[i]);
+            }
+        }
+        self.triangles = self
+            .triangles
+            .iter()
+            .zip(keep)
+            .filter(|(_, &k)| k)
+            .map(|(t, _)| t.map(|v| map[v as usize]))
+            .collect();
+        self.positions = positions;
+        map
+    }
+}
+
+impl From<ExtractBuffer> for Mesh {
+    /// The solid in the parameter cube as a mesh (no copy).
+    fn from(b: ExtractBuffer) -> Self {
+        Mesh {
+            positions: b.positions,
+            triangles: b.triangles,
+        }
+    }
+}

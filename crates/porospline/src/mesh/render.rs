@@ -1,0 +1,185 @@
+//! A small software rasterizer for previews: orthographic view, z-buffer, flat Lambert shading.
+//! Front faces are grey-blue, back faces red, so an inverted or open mesh shows at a glance.
+
+use glam::DVec3;
+
+use super::Mesh;
+
+/// An RGB image, row-major, 3 bytes per pixel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Pixels, RGB.
+    pub rgb: Vec<u8>,
+}
+
+/// The eye direction (from the mesh towards the eye) and up vector of a named view: `iso`,
+/// `x`, `-x`, `y`, `-y`, `z`, `-z`, or `X,Y,Z`. `None` for anything else.
+pub fn named_view(name: &str) -> Option<(DVec3, DVec3)> {
+    let eye = match name {
+        "iso" => DVec3::new(1.0, -1.3, 0.9),
+        "x" => DVec3::X,
+        "-x" => DVec3::NEG_X,
+        "y" => DVec3::Y,
+        "-y" => DVec3::NEG_Y,
+        "z" => DVec3::Z,
+        "-z" => DVec3::NEG_Z,
+        other => {
+            let v: Vec<f64> = other
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .ok()?;
+            if v.len() != 3 || v.iter().all(|&x| x == 0.0) || v.iter().any(|x| !x.is_finite()) {
+                return None;
+            }
+            DVec3::new(v[0], v[1], v[2])
+        }
+    };
+    let up = if eye.normalize().dot(DVec3::Z).abs() > 0.95 {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    Some((eye, up))
+}
+
+/// A square preview of `mesh` seen from `eye` (a direction from the mesh towards the eye,
+/// as [`named_view`] gives), `size` pixels wide (clamped to 16..=8192).
+pub fn preview(mesh: &Mesh, eye: DVec3, up: DVec3, size: usize) -> Image {
+    let size = size.clamp(16, 8192);
+    render(mesh, -eye, up, size, size)
+}
+
+/// Renders `mesh` seen along `view` (from the eye towards the mesh), `up` roughly up.
+pub fn render(mesh: &Mesh, view: DVec3, up: DVec3, width: usize, height: usize) -> Image {
+    let mut rgb = vec![255u8; width * height * 3];
+    let mut depth = vec![f64::INFINITY; width * height];
+    let (lo, hi) = mesh.bounding_box();
+    let center = 0.5 * (lo + hi);
+    let f = view.normalize_or(DVec3::NEG_Z);
+    let r = f.cross(up).normalize_or(DVec3::X);
+    let u = r.cross(f);
+    // Screen coordinates: x along r, y along u, depth along f.
+    let radius = 0.5 * (hi - lo).length().max(1e-300);
+    let scale = 0.95 * (width.min(height) as f64) / (2.0 * radius);
+    let project = |p: DVec3| {
+        let d = p - center;
+        (
+            width as f64 * 0.5 + d.dot(r) * scale,
+            height as f64 * 0.5 - d.dot(u) * scale,
+            d.dot(f),
+        )
+    };
+    let light = (-f + 0.6 * u - 0.4 * r).normalize();
+    for t in &mesh.triangles {
+        let (a, b, c) = (
+            mesh.positions[t[0] as usize],
+            mesh.positions[t[1] as usize],
+            mesh.positions[t[2] as usize],
+        );
+        let n = (b - a).cross(c - a);
+        let len = n.length();
+        if len == 0.0 {
+            continue;
+        }
+        let n = n / len;
+        let front = n.dot(f) < 0.0;
+        let shade = 0.25 + 0.75 * n.dot(light).abs();
+        let color = if front {
+            [
+                (150.0 * shade + 40.0) as u8,
+                (170.0 * shade + 40.0) as u8,
+                (200.0 * shade + 50.0) as u8,
+            ]
+        } else {
+            [
+                (200.0 * shade + 55.0) as u8,
+                (40.0 * shade) as u8,
+                (40.0 * shade) as u8,
+            ]
+        };
+        let (p0, p1, p2) = (project(a), project(b), project(c));
+        let xmin = p0.0.min(p1.0).min(p2.0).floor().max(0.0) as usize;
+        let xmax = (p0.0.max(p1.0).max(p2.0).ceil() as isize).min(width as isize - 1);
+        let ymin = p0.1.min(p1.1).min(p2.1).floor().max(0.0) as usize;
+        let ymax = (p0.1.max(p1.1).max(p2.1).ceil() as isize).min(height as isize - 1);
+        if xmax < 0 || ymax < 0 {
+            continue;
+        }
+        let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        for y in ymin..=ymax as usize {
+            for x in xmin..=xmax as usize {
+                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+                let w0 = ((p1.0 - px) * (p2.1 - py) - (p2.0 - px) * (p1.1 - py)) / area;
+                let w1 = ((p2.0 - px) * (p0.1 - py) - (p0.0 - px) * (p2.1 - py)) / area;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                    continue;
+                }
+                let z = w0 * p0.2 + w1 * p1.2 + w2 * p2.2;
+                let i = y * width + x;
+                if z < depth[i] {
+                    depth[i] = z;
+                    rgb[3 * i..3 * i + 3].copy_from_slice(&color);
+                }
+            }
+        }
+    }
+    Image { width, height, rgb }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn a_closed_outward_box_shows_no_back_faces() {
+        let mut out = crate::extract::ExtractBuffer::default();
+        crate::extract::extract(
+            &crate::extract::FnField {
+                cells: [4, 4, 4],
+                f: |_, _, _| 1.0,
+            },
+            [4, 4, 4],
+            &[(1.0, 0.0)],
+            &|_, _| {},
+            &mut out,
+        )
+        .unwrap();
+        let m = Mesh::from(out);
+        let img = render(&m, DVec3::new(-1.0, -0.8, -0.6), DVec3::Z, 64, 64);
+        let red = img
+            .rgb
+            .chunks(3)
+            .filter(|p| p[0] > 150 && p[1] < 60)
+            .count();
+        let drawn = img.rgb.chunks(3).filter(|p| p != &[255, 255, 255]).count();
+        assert!(drawn > 500, "{drawn}");
+        assert_eq!(red, 0);
+        let mut flipped = m.clone();
+        flipped.flip();
+        let img = render(&flipped, DVec3::new(-1.0, -0.8, -0.6), DVec3::Z, 64, 64);
+        let red = img
+            .rgb
+            .chunks(3)
+            .filter(|p| p[0] > 150 && p[1] < 60)
+            .count();
+        assert!(red > 500);
+    }
+
+    #[test]
+    fn views_parse() {
+        assert_eq!(named_view("z"), Some((DVec3::Z, DVec3::Y)));
+        assert_eq!(named_view("1,0,0"), Some((DVec3::X, DVec3::Z)));
+        for bad in ["", "0,0,0", "1,2", "up", "1,x,2", "inf,0,0"] {
+            assert_eq!(named_view(bad), None, "{bad}");
+        }
+    }
+}

@@ -1,0 +1,446 @@
+//! Design -> scaffold: the one function the command line and the library both call.
+//!
+//! Layer: above every algorithm ([`crate::tbss`], [`crate::tdf`], [`crate::extract`],
+//! [`crate::mesh`]); below [`crate::io`] and [`crate::job`].
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
+use crate::mesh::{Mesh, MeshCheck};
+use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
+use crate::tdf::{RangeCheck, TdfReport, Threshold};
+use crate::tpms::{PeriodCoefficients, Structure, TpmsKind};
+
+/// What can go wrong turning a design into a scaffold.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// The grid or mesh size is out of range: see the inner error.
+    #[error(transparent)]
+    Extract(#[from] ExtractError),
+    /// `--strict` refuses a TBSS whose sampled det J changes sign: repair the solid's folds.
+    #[error("the TBSS folds: det J has the wrong sign at {fraction:.3e} of {samples}^3 samples (worst {worst:.3e} at u,v,w = {at:?}); rerun without --strict to generate anyway")]
+    Folded {
+        /// Folded fraction of samples.
+        fraction: f64,
+        /// Samples per axis.
+        samples: usize,
+        /// The det J furthest on the wrong side.
+        worst: f64,
+        /// Where.
+        at: [f64; 3],
+    },
+    /// The threshold is not a finite number somewhere: fix the expression.
+    #[error("the threshold is not finite at u,v,w = {0:?}: check the expression")]
+    NonFiniteThreshold([f64; 3]),
+    /// Period coefficients must be positive.
+    #[error("period coefficients {0:?} must be positive")]
+    BadPeriods([f64; 3]),
+}
+
+/// Result alias for this module.
+pub type Result<T> = std::result::Result<T, PipelineError>;
+
+/// Everything that defines a scaffold.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The solid.
+    pub tbss: Tbss,
+    /// The TPMS type.
+    pub tpms: TpmsKind,
+    /// Pore, rod or sheet.
+    pub structure: Structure,
+    /// Unit cells along u, v, w.
+    pub periods: PeriodCoefficients,
+    /// The threshold field C.
+    pub threshold: Threshold,
+}
+
+impl Design {
+    /// Whether the threshold stays inside the valid range of the type and structure.
+    pub fn range_check(&self) -> RangeCheck {
+        self.threshold
+            .check_range(self.tpms.valid_range(self.structure))
+    }
+}
+
+/// How to generate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GenerateOptions {
+    /// Grid cells along u, v, w.
+    pub resolution: [usize; 3],
+    /// Refuse a TBSS with folds.
+    pub strict: bool,
+    /// det J samples per axis for the fold report.
+    pub jacobian_samples: usize,
+}
+
+impl Default for GenerateOptions {
+    fn default() -> Self {
+        GenerateOptions {
+            resolution: [100; 3],
+            strict: false,
+            jacobian_samples: 101,
+        }
+    }
+}
+
+/// Wall-clock seconds per stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Seconds {
+    /// TDF construction (set by callers that build one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<f64>,
+    /// Sampling psi - C at the grid nodes (thread-seconds spent sampling, divided by the
+    /// worker threads: sampling runs inside the slab loop).
+    pub sample: f64,
+    /// Marching tetrahedra and capping: the rest of the slab loop.
+    pub extract: f64,
+    /// Mapping the vertices through the TBSS.
+    pub map: f64,
+    /// Writing the output files (set by callers).
+    pub write: f64,
+    /// The Jacobian sampling and TBSS volume.
+    pub jacobian: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+/// Sizes of the files written (set by callers).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Bytes {
+    /// The mesh file.
+    pub mesh: u64,
+    /// The parameter-cube mesh file, if written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub param_mesh: Option<u64>,
+    /// The TDF file, if written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<u64>,
+    /// The size a binary STL of this mesh takes (84 + 50 per triangle).
+    pub stl_equivalent: u64,
+}
+
+/// The report of one generation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// TPMS type.
+    pub tpms: String,
+    /// Structure type.
+    pub structure: String,
+    /// Sheet thickness, for sheets.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sheet_thickness: Option<f64>,
+    /// Period coefficients.
+    pub cells: [f64; 3],
+    /// Grid cells per axis.
+    pub resolution: [usize; 3],
+    /// The threshold field.
+    pub threshold: String,
+    /// Smallest and largest threshold value (control values for a spline).
+    pub threshold_range: [f64; 2],
+    /// The valid range of the type and structure.
+    pub valid_range: [f64; 2],
+    /// Triangles of the mesh.
+    pub triangles: usize,
+    /// Vertices of the mesh.
+    pub vertices: usize,
+    /// Every edge shared by two triangles in opposite directions, in the physical mesh.
+    pub closed: bool,
+    /// The physical mesh check.
+    pub check: MeshCheck,
+    /// 1 - V(solid) / V(TBSS) in physical space.
+    pub porosity: f64,
+    /// 1 - V(solid in the parameter cube).
+    pub porosity_parametric: f64,
+    /// Volume of the physical solid (divergence theorem).
+    pub volume_solid: f64,
+    /// Volume of the TBSS (Gauss-Legendre, |signed integral of det J|).
+    pub volume_tbss: f64,
+    /// Smallest sampled det J.
+    pub jacobian_min: f64,
+    /// Largest sampled det J.
+    pub jacobian_max: f64,
+    /// TBSS orientation.
+    pub orientation: Orientation,
+    /// Fraction of det J samples with the wrong sign.
+    pub folded_fraction: f64,
+    /// Where the folds are.
+    pub folds: Vec<FoldRegion>,
+    /// Timings.
+    pub seconds: Seconds,
+    /// File sizes.
+    pub bytes: Bytes,
+    /// How the TDF was built, when it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tdf: Option<TdfReport>,
+    /// TDF file size as a fraction saved against the binary STL (when a TDF was written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub storage_saving: Option<f64>,
+}
+
+impl Report {
+    /// What may make this result differ from what was meant, one sentence each.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.cells.iter().any(|c| (c - c.round()).abs() > 1e-9) {
+            w.push(format!(
+                "cells {:?} are not whole numbers: the cells at the faces u, v, w = 1 are cut",
+                self.cells
+            ));
+        }
+        if self.threshold_range[0] < self.valid_range[0] - 1e-9
+            || self.threshold_range[1] > self.valid_range[1] + 1e-9
+        {
+            w.push(
+                "the threshold leaves the valid range; some cells may be incomplete or pinched"
+                    .into(),
+            );
+        }
+        if self.triangles == 0 {
+            w.push(
+                "the solid is empty: the threshold leaves no material (see porospline tpms curves)"
+                    .into(),
+            );
+        }
+        w
+    }
+
+    /// Facts worth a line that are not problems.
+    pub fn notes(&self) -> Vec<String> {
+        let mut n = Vec::new();
+        if self.check.components > 1 {
+            n.push(format!(
+                "{} connected components; --drop-fragments removes the loose small ones",
+                self.check.components
+            ));
+        }
+        n
+    }
+}
+
+/// A generated scaffold: the solid in the parameter cube, in physical space, and the report.
+#[derive(Debug, Clone)]
+pub struct Scaffold {
+    /// The solid in the parameter cube (outward normals in parameter space).
+    pub param_mesh: Mesh,
+    /// The physical solid (same vertices in the same order; outward normals).
+    pub mesh: Mesh,
+    /// Measurements.
+    pub report: Report,
+    /// The full Jacobian report.
+    pub jacobian: JacobianReport,
+}
+
+impl Scaffold {
+    /// Removes the connected components with fewer than `fraction` of the largest one's
+    /// triangles (loose fragments where a sheet or rod is cut by the cube's faces), from both
+    /// meshes alike, and updates the report. Returns the number of components removed.
+    pub fn drop_fragments(&mut self, fraction: f64) -> usize {
+        let (labels, sizes) = self.mesh.triangle_components();
+        let largest = sizes.iter().copied().max().unwrap_or(0);
+        let small: Vec<bool> = sizes
+            .iter()
+            .map(|&s| (s as f64) < fraction * largest as f64)
+            .collect();
+        let removed = small.iter().filter(|&&x| x).count();
+        if removed == 0 {
+            return 0;
+        }
+        let keep: Vec<bool> = labels.iter().map(|&l| !small[l as usize]).collect();
+        self.mesh.retain_triangles(&keep);
+        self.param_mesh.retain_triangles(&keep);
+        let check = self.mesh.check();
+        let r = &mut self.report;
+        r.triangles = self.mesh.triangles.len();
+        r.vertices = self.mesh.positions.len();
+        r.closed = check.closed;
+        r.volume_solid = check.volume;
+        r.porosity = 1.0 - check.volume / r.volume_tbss;
+        r.porosity_parametric = 1.0 - self.param_mesh.signed_volume();
+        r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
+        r.check = check;
+        removed
+    }
+}
+
+struct Timed<'a> {
+    inner: TpmsField<'a>,
+    nanos: AtomicU64,
+}
+
+impl FieldSource for Timed<'_> {
+    fn sample_plane(&self, i: usize, out: &mut [f64]) {
+        let t = Instant::now();
+        self.inner.sample_plane(i, out);
+        for x in out.iter_mut() {
+            if !x.is_finite() {
+                *x = -1e300;
+            }
+        }
+        self.nanos
+            .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    }
+}
+
+/// A stage of [`generate`], as progress reports name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Stage {
+    /// Sampling, marching tetrahedra and capping, slab by slab.
+    Extract,
+}
+
+impl Stage {
+    /// The stage's name for progress bars.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Extract => "extract",
+        }
+    }
+}
+
+/// Receives progress: (stage, work done, work in all), from any thread.
+pub trait Progress: Sync {
+    /// Called as a stage advances.
+    fn update(&self, stage: Stage, done: usize, total: usize);
+}
+
+impl<F: Fn(Stage, usize, usize) + Sync> Progress for F {
+    fn update(&self, stage: Stage, done: usize, total: usize) {
+        self(stage, done, total)
+    }
+}
+
+/// Generates the scaffold of `design`.
+pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> {
+    generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
+}
+
+/// [`generate`], reporting progress to `progress`.
+pub fn generate_with_progress(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+) -> Result<Scaffold> {
+    let start = Instant::now();
+    if design
+        .periods
+        .0
+        .iter()
+        .any(|&p| !(p.is_finite() && p > 0.0))
+    {
+        return Err(PipelineError::BadPeriods(design.periods.0));
+    }
+    let t = Instant::now();
+    let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
+    let tbss_volume = design.tbss.volume_report();
+    let jac_seconds = t.elapsed().as_secs_f64();
+    if options.strict && jacobian.folded_fraction > 0.0 {
+        let worst_at = if jacobian.orientation == Orientation::Positive {
+            jacobian.min_at
+        } else {
+            jacobian.max_at
+        };
+        let worst = if jacobian.orientation == Orientation::Positive {
+            jacobian.min
+        } else {
+            jacobian.max
+        };
+        return Err(PipelineError::Folded {
+            fraction: jacobian.folded_fraction,
+            samples: jacobian.samples_per_axis,
+            worst,
+            at: worst_at,
+        });
+    }
+    // A threshold that is NaN somewhere would leave holes: look for it first.
+    if let Threshold::Expr(_) = design.threshold {
+        let g = crate::tbss::unit_grid(17);
+        for &u in &g {
+            for &v in &g {
+                for &w in &g {
+                    if !design.threshold.at(u, v, w).is_finite() {
+                        return Err(PipelineError::NonFiniteThreshold([u, v, w]));
+                    }
+                }
+            }
+        }
+    }
+    let field = Timed {
+        inner: TpmsField::new(
+            design.tpms,
+            design.periods,
+            &design.threshold,
+            options.resolution,
+        ),
+        nanos: AtomicU64::new(0),
+    };
+    let t = Instant::now();
+    let mut solid = ExtractBuffer::default();
+    extract::extract(
+        &field,
+        options.resolution,
+        &design.structure.levels(),
+        &|done, total| progress.update(Stage::Extract, done, total),
+        &mut solid,
+    )?;
+    let param_mesh = Mesh::from(solid);
+    let loop_seconds = t.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads().max(1) as f64;
+    let sample = (field.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds);
+    let t = Instant::now();
+    let mesh = param_mesh.map_through(&design.tbss, jacobian.orientation);
+    let map = t.elapsed().as_secs_f64();
+    let check = mesh.check();
+    let volume_solid = check.volume;
+    let volume_tbss = tbss_volume.signed.abs();
+    let range = design.range_check();
+    let report = Report {
+        tpms: design.tpms.name().to_string(),
+        structure: design.structure.name().to_string(),
+        sheet_thickness: design.structure.thickness(),
+        cells: design.periods.0,
+        resolution: options.resolution,
+        threshold: design.threshold.describe(),
+        threshold_range: [range.range.0, range.range.1],
+        valid_range: [range.valid.0, range.valid.1],
+        triangles: mesh.triangles.len(),
+        vertices: mesh.positions.len(),
+        closed: check.closed,
+        porosity: 1.0 - volume_solid / volume_tbss,
+        porosity_parametric: 1.0 - param_mesh.signed_volume(),
+        volume_solid,
+        volume_tbss,
+        jacobian_min: jacobian.min,
+        jacobian_max: jacobian.max,
+        orientation: jacobian.orientation,
+        folded_fraction: jacobian.folded_fraction,
+        folds: jacobian.folds.clone(),
+        seconds: Seconds {
+            tdf: None,
+            sample,
+            extract: loop_seconds - sample,
+            map,
+            write: 0.0,
+            jacobian: jac_seconds,
+            total: start.elapsed().as_secs_f64(),
+        },
+        bytes: Bytes {
+            stl_equivalent: 84 + 50 * mesh.triangles.len() as u64,
+            ..Bytes::default()
+        },
+        storage_saving: None,
+        tdf: None,
+        check,
+    };
+    Ok(Scaffold {
+        param_mesh,
+        mesh,
+        report,
+        jacobian,
+    })
+}

@@ -1,0 +1,587 @@
+//! Building the TDF (SPEC.md, "Building the TDF"): values on a parametric grid by one of the
+//! paper's three methods (filling, layer, prescribed function) or a porosity target, mapped
+//! onto the valid range, fitted by LSPIA to a trivariate B-spline, and edited locally.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::fill::{laplace_fill, LaplaceReport};
+use super::spec::{
+    FitMethod, LayerIndex, LayerSpec, LayerValues, Modification, RangeMap, Region, TdfMethod,
+    TdfSpec,
+};
+use super::{NumOrExpr, Result, TdfError, Threshold};
+use crate::bspline::{
+    grid_residual, least_squares, lspia, lspia_cg, lspia_local, lspia_local_cg, BSplineVolume,
+    FitOptions, FitReport, GridData, KnotVector,
+};
+use crate::expr::{Condition, Expr};
+use crate::tbss::curvature::Face;
+use crate::tbss::{unit_grid, Tbss};
+use crate::tpms::{PorosityCurve, Structure, TpmsKind, CURVE_SAMPLES};
+
+/// A built TDF: the fitted spline, the grid values it was fitted to, and what was done.
+#[derive(Debug, Clone)]
+pub struct TdfBuild {
+    /// The fitted spline as a threshold ([`Threshold::Spline`]).
+    pub threshold: Threshold,
+    /// The grid values after the range map (the fit's targets).
+    pub grid: GridData<f64>,
+    /// What the construction did.
+    pub report: TdfReport,
+}
+
+/// What a TDF construction did, for reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TdfReport {
+    /// function, layers, fill or porosity.
+    pub method: String,
+    /// Parametric grid vertices per axis.
+    pub grid: [usize; 3],
+    /// Control values per axis.
+    pub control: [usize; 3],
+    /// Degree of the spline.
+    pub degree: usize,
+    /// The fitting method.
+    pub fit_method: FitMethod,
+    /// Iterations and errors of the fit (of the clamped spline, when clamped).
+    pub fit: FitReport,
+    /// Control values clamped into the valid range.
+    pub clamped: usize,
+    /// The Laplace solve of the filling method.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub laplace: Option<LaplaceReport>,
+    /// Each local modification: grid vertices chosen and the local fit.
+    pub modifications: Vec<(usize, FitReport)>,
+    /// Seconds.
+    pub seconds: f64,
+}
+
+/// The grid data of `n` vertices per axis filled by `f(u, v, w, a, b, c)`.
+fn fill_grid(
+    n: [usize; 3],
+    f: impl Fn(f64, f64, f64, usize, usize, usize) -> f64 + Sync,
+) -> GridData<f64> {
+    use rayon::prelude::*;
+    let params = [unit_grid(n[0]), unit_grid(n[1]), unit_grid(n[2])];
+    let mut values = vec![0.0; n[0] * n[1] * n[2]];
+    values
+        .par_chunks_mut(n[1] * n[2])
+        .enumerate()
+        .for_each(|(a, plane)| {
+            for b in 0..n[1] {
+                for c in 0..n[2] {
+                    plane[b * n[2] + c] = f(params[0][a], params[1][b], params[2][c], a, b, c);
+                }
+            }
+        });
+    GridData { params, values }
+}
+
+impl TdfSpec {
+    /// The grid values by the chosen method (before the range map).
+    pub fn grid_values(
+        &self,
+        tbss: &Tbss,
+        tpms: TpmsKind,
+        structure: Structure,
+    ) -> Result<(GridData<f64>, Option<LaplaceReport>)> {
+        let n = self.grid;
+        if n.iter().any(|&x| !(2..=1000).contains(&x)) {
+            return Err(TdfError::value(
+                "tdf.grid",
+                format!("{n:?}: 2 to 1000 vertices per axis"),
+            ));
+        }
+        match &self.method {
+            TdfMethod::Porosity(f) => {
+                let e = Expr::parse(f, &["u", "v", "w"]).map_err(TdfError::expr("tdf.porosity"))?;
+                let table = PorosityCurve::new(tpms, CURVE_SAMPLES).inverse_table(structure);
+                let g = fill_grid(n, |u, v, w, _, _, _| {
+                    table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
+                });
+                if let Some(i) = g.values.iter().position(|x| x.is_nan()) {
+                    let (a, b) = table.range();
+                    let [_, nb, nc] = n;
+                    let at = [
+                        g.params[0][i / (nb * nc)],
+                        g.params[1][i / nc % nb],
+                        g.params[2][i % nc],
+                    ];
+                    return Err(TdfError::value(
+                        "tdf.porosity",
+                        format!(
+                            "porosity {} at u,v,w = {at:?} is outside what {} {} reaches in its valid range ({a:.3} to {b:.3}){}",
+                            e.eval(&at),
+                            tpms.name(),
+                            structure.name(),
+                            structure.porosity_hint()
+                        ),
+                    ));
+                }
+                Ok((g, None))
+            }
+            TdfMethod::Function(f) => Ok((function_grid(f, n)?, None)),
+            TdfMethod::Layers(l) => Ok((layers(l, n)?, None)),
+            TdfMethod::Fill(kind) => {
+                let mut g = fill_grid(n, |_, _, _, _, _, _| 0.0);
+                // Boundary vertices: the mean curvature of the faces they lie on.
+                let [_, nb, nc] = n;
+                let mut sum = vec![0.0; g.values.len()];
+                let mut count = vec![0u8; g.values.len()];
+                for face in Face::ALL {
+                    let others: Vec<usize> = (0..3).filter(|&x| x != face.axis).collect();
+                    let (ps, pt) = (&g.params[others[0]], &g.params[others[1]]);
+                    let values = tbss.boundary_curvature_grid(face, ps, pt, *kind);
+                    let at = if face.high { n[face.axis] - 1 } else { 0 };
+                    for (i, _) in ps.iter().enumerate() {
+                        for (j, _) in pt.iter().enumerate() {
+                            let mut idx = [0usize; 3];
+                            idx[face.axis] = at;
+                            idx[others[0]] = i;
+                            idx[others[1]] = j;
+                            let flat = (idx[0] * nb + idx[1]) * nc + idx[2];
+                            sum[flat] += values[i * pt.len() + j];
+                            count[flat] += 1;
+                        }
+                    }
+                }
+                for ((v, s), c) in g.values.iter_mut().zip(&sum).zip(&count) {
+                    if *c > 0 {
+                        *v = s / *c as f64;
+                    }
+                }
+                let rep = laplace_fill(&mut g.values, n);
+                Ok((g, Some(rep)))
+            }
+        }
+    }
+
+    /// Builds the TDF for a TBSS, TPMS type and structure: grid values by the method, the range
+    /// map, the fit, then the local modifications. When the values are mapped onto the valid
+    /// range (the default), control values the fit pushed outside it are clamped back, so the
+    /// TDF stays valid everywhere; the reported errors are those of the clamped spline.
+    pub fn build(&self, tbss: &Tbss, tpms: TpmsKind, structure: Structure) -> Result<TdfBuild> {
+        let start = Instant::now();
+        let (grid, laplace) = self.grid_values(tbss, tpms, structure)?;
+        self.fit_grid(grid, laplace, tpms.valid_range(structure), start)
+    }
+
+    /// The range map, the fit, the clamp into `valid` (for [`RangeMap::Valid`]) and the edits.
+    fn fit_grid(
+        &self,
+        mut grid: GridData<f64>,
+        laplace: Option<LaplaceReport>,
+        valid: (f64, f64),
+        start: Instant,
+    ) -> Result<TdfBuild> {
+        if let Some(i) = grid.values.iter().position(|v| !v.is_finite()) {
+            return Err(TdfError::value(
+                "tdf",
+                format!("the method gives a non-finite value at grid vertex {i}"),
+            ));
+        }
+        let (map_to, clamp_to) = match self.range {
+            RangeMap::Valid => (Some(valid), Some(valid)),
+            RangeMap::Onto(r) => (Some((r[0], r[1])), None),
+            RangeMap::Raw => (None, None),
+        };
+        if let Some((lo, hi)) = map_to {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(TdfError::value(
+                    "tdf.range",
+                    format!("[{lo}, {hi}] is not an increasing pair of numbers"),
+                ));
+            }
+            map_range(&mut grid.values, lo, hi);
+        }
+        let degree = self.degree;
+        let mut bases = Vec::new();
+        for (axis, &c) in self.control.iter().enumerate() {
+            if c <= degree || c > grid.params[axis].len() {
+                return Err(TdfError::value(
+                    "tdf.control",
+                    format!("{c} control values along axis {axis}: need more than the degree ({degree}) and at most the grid size ({})", grid.params[axis].len()),
+                ));
+            }
+            bases.push(
+                KnotVector::clamped_uniform(degree, c).map_err(|source| TdfError::Fit {
+                    field: "tdf.degree",
+                    source,
+                })?,
+            );
+        }
+        let bases: [KnotVector; 3] = bases.try_into().expect("three bases");
+        let options = self.fit_options;
+        let (mut spline, fit) = match self.fit {
+            FitMethod::Lspia => lspia(bases, &grid, options),
+            FitMethod::LspiaCg => lspia_cg(bases, &grid, options),
+            FitMethod::Direct => least_squares(bases, &grid),
+        }
+        .map_err(|source| TdfError::Fit {
+            field: "tdf",
+            source,
+        })?;
+        // A least-squares fit overshoots near kinks of the data; clamping the control values
+        // keeps the spline inside the valid range (a B-spline lies in its control values' hull).
+        let mut clamped = 0;
+        if let Some((lo, hi)) = clamp_to {
+            for c in spline.control_mut() {
+                if *c < lo || *c > hi {
+                    *c = c.clamp(lo, hi);
+                    clamped += 1;
+                }
+            }
+        }
+        let fit = if clamped > 0 {
+            let (rms, max) = grid_residual(&spline, &grid);
+            FitReport {
+                rms_error: rms,
+                max_error: max,
+                ..fit
+            }
+        } else {
+            fit
+        };
+        let mut modifications = Vec::new();
+        for m in &self.modify {
+            let accelerate = self.fit != FitMethod::Lspia;
+            modifications.push(modify(&mut spline, &grid.params, m, options, accelerate)?);
+        }
+        let report = TdfReport {
+            method: self.method.name().into(),
+            grid: grid.dims(),
+            control: spline.dims(),
+            degree,
+            fit_method: self.fit,
+            fit,
+            clamped,
+            laplace,
+            modifications,
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        Ok(TdfBuild {
+            threshold: Threshold::Spline(spline),
+            grid,
+            report,
+        })
+    }
+}
+
+impl Threshold {
+    /// This threshold as a B-spline, as a TDF file needs: a spline as it is, a constant as a
+    /// 20^3 cubic spline with every control value equal (exact), an expression fitted by the
+    /// function method with the default settings and no range map (the report says how well).
+    pub fn to_spline(&self) -> Result<(BSplineVolume<f64>, Option<TdfReport>)> {
+        match self {
+            Threshold::Spline(s) => Ok((s.clone(), None)),
+            Threshold::Constant(c) => {
+                let b = KnotVector::clamped_uniform(3, 20).expect("valid knots");
+                let s = BSplineVolume::new([b.clone(), b.clone(), b], vec![*c; 8000]).map_err(
+                    |source| TdfError::Fit {
+                        field: "threshold",
+                        source,
+                    },
+                )?;
+                Ok((s, None))
+            }
+            Threshold::Expr(e) => {
+                let start = Instant::now();
+                let spec = TdfSpec {
+                    range: RangeMap::Raw,
+                    ..TdfSpec::new(TdfMethod::Function(e.text().to_string()))
+                };
+                let grid = function_grid(e.text(), spec.grid)?;
+                let b = spec.fit_grid(grid, None, (0.0, 0.0), start)?;
+                let Threshold::Spline(s) = b.threshold else {
+                    unreachable!("a build is a spline")
+                };
+                Ok((s, Some(b.report)))
+            }
+        }
+    }
+}
+
+fn function_grid(f: &str, n: [usize; 3]) -> Result<GridData<f64>> {
+    let e = Expr::parse(f, &["u", "v", "w"]).map_err(TdfError::expr("tdf.function"))?;
+    Ok(fill_grid(n, |u, v, w, _, _, _| e.eval(&[u, v, w])))
+}
+
+/// Maps values linearly so that their minimum goes to `lo` and their maximum to `hi`
+/// (a constant field goes to the middle of the range).
+pub fn map_range(values: &mut [f64], lo: f64, hi: f64) {
+    let (min, max) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    if max > min {
+        let s = (hi - lo) / (max - min);
+        for v in values.iter_mut() {
+            *v = if *v == max { hi } else { lo + (*v - min) * s };
+        }
+    } else {
+        values.iter_mut().for_each(|v| *v = 0.5 * (lo + hi));
+    }
+}
+
+fn layers(l: &LayerSpec, n: [usize; 3]) -> Result<GridData<f64>> {
+    let index: Box<dyn Fn(usize, usize, usize) -> usize + Sync> = match &l.index {
+        LayerIndex::Axis(axis) => {
+            let axis = *axis;
+            Box::new(move |a, b, c| [a, b, c][axis])
+        }
+        LayerIndex::Faces(faces) => {
+            let chosen = faces.clone();
+            Box::new(move |a, b, c| {
+                let idx = [a, b, c];
+                chosen
+                    .iter()
+                    .map(|f| {
+                        if f.high {
+                            n[f.axis] - 1 - idx[f.axis]
+                        } else {
+                            idx[f.axis]
+                        }
+                    })
+                    .min()
+                    .unwrap_or(0)
+            })
+        }
+    };
+    let count = {
+        let mut m = 0;
+        for a in [0, n[0] - 1, n[0] / 2] {
+            for b in [0, n[1] - 1, n[1] / 2] {
+                for c in [0, n[2] - 1, n[2] / 2] {
+                    m = m.max(index(a, b, c));
+                }
+            }
+        }
+        m + 1
+    };
+    let value: Box<dyn Fn(usize) -> f64 + Sync> = match &l.values {
+        LayerValues::List(v) if !v.is_empty() => {
+            let v = v.clone();
+            Box::new(move |i| v[i.min(v.len() - 1)])
+        }
+        LayerValues::List(_) => {
+            return Err(TdfError::value(
+                "tdf.layers.values",
+                "give at least one value",
+            ))
+        }
+        LayerValues::Expr(e) => {
+            let e = Expr::parse(e, &["i", "n"]).map_err(TdfError::expr("tdf.layers.expr"))?;
+            Box::new(move |i| e.eval(&[i as f64, count as f64]))
+        }
+    };
+    Ok(fill_grid(n, |_, _, _, a, b, c| value(index(a, b, c))))
+}
+
+/// Applies one local modification to a fitted spline; returns (vertices chosen, fit report).
+/// With `accelerate`, local LSPIA runs with conjugate-gradient acceleration (the default fit).
+pub fn modify(
+    spline: &mut BSplineVolume<f64>,
+    params: &[Vec<f64>; 3],
+    m: &Modification,
+    options: FitOptions,
+    accelerate: bool,
+) -> Result<(usize, FitReport)> {
+    let inside: Box<dyn Fn(f64, f64, f64) -> bool> = match &m.region {
+        Region::Box(b) => {
+            let b = *b;
+            Box::new(move |u, v, w| {
+                b[0] <= u && u <= b[1] && b[2] <= v && v <= b[3] && b[4] <= w && w <= b[5]
+            })
+        }
+        Region::Condition(r) => {
+            let c = Condition::parse(r, &["u", "v", "w"])
+                .map_err(TdfError::expr("tdf.modify.region"))?;
+            Box::new(move |u, v, w| c.eval(&[u, v, w]))
+        }
+    };
+    let value: Box<dyn Fn(f64, f64, f64, f64) -> f64> = match &m.value {
+        NumOrExpr::Num(x) => {
+            let x = *x;
+            Box::new(move |_, _, _, _| x)
+        }
+        NumOrExpr::Expr(s) => {
+            let e = Expr::parse(s, &["u", "v", "w", "c"])
+                .map_err(TdfError::expr("tdf.modify.value"))?;
+            Box::new(move |u, v, w, c| e.eval(&[u, v, w, c]))
+        }
+    };
+    let mut points = Vec::new();
+    let mut targets = Vec::new();
+    for &u in &params[0] {
+        for &v in &params[1] {
+            for &w in &params[2] {
+                if inside(u, v, w) {
+                    points.push([u, v, w]);
+                    targets.push(value(u, v, w, spline.eval(u, v, w)));
+                }
+            }
+        }
+    }
+    if points.is_empty() {
+        return Err(TdfError::value(
+            "tdf.modify",
+            "the region holds no grid vertex",
+        ));
+    }
+    let fit = if accelerate {
+        lspia_local_cg
+    } else {
+        lspia_local
+    };
+    let rep = fit(spline, &points, &targets, options).map_err(|source| TdfError::Fit {
+        field: "tdf.modify",
+        source,
+    })?;
+    Ok((points.len(), rep))
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::tbss::builtin;
+    use crate::tbss::curvature::CurvatureKind;
+
+    #[test]
+    fn range_map_hits_both_ends() {
+        let mut v = vec![3.0, -1.0, 0.5, 2.0];
+        map_range(&mut v, -0.8, 0.8);
+        assert_eq!(v[1], -0.8);
+        assert_eq!(v[0], 0.8);
+        assert!((v[2] - (-0.8 + 1.5 / 4.0 * 1.6)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn layer_methods_give_documented_values() {
+        let l = LayerSpec {
+            index: LayerIndex::Axis(2),
+            values: LayerValues::Expr("0.1*i - n".into()),
+        };
+        let g = layers(&l, [4, 5, 6]).unwrap();
+        // Vertex (a, b, c) = (1, 2, 3): w-layer 3 of 6.
+        assert!((g.values[(5 + 2) * 6 + 3] - (0.3 - 6.0)).abs() < 1e-12);
+        let l = LayerSpec {
+            index: LayerIndex::Faces(vec![Face::ALL[0], Face::ALL[5]]),
+            values: LayerValues::List(vec![1.0, 2.0, 3.0]),
+        };
+        let g = layers(&l, [7, 7, 7]).unwrap();
+        let at = |a: usize, b: usize, c: usize| g.values[(a * 7 + b) * 7 + c];
+        assert_eq!(at(0, 3, 3), 1.0); // on u0
+        assert_eq!(at(3, 3, 6), 1.0); // on w1
+        assert_eq!(at(1, 3, 3), 2.0); // one step from u0
+        assert_eq!(at(3, 3, 3), 3.0); // three steps: last value repeats
+    }
+
+    #[test]
+    fn function_method_and_fit() {
+        let spec = TdfSpec::new(TdfMethod::Function("abs(u-v) + abs(v-w) + abs(u-w)".into()));
+        let t = builtin("unit-cube").unwrap();
+        let b = spec.build(&t, TpmsKind::P, Structure::Pore).unwrap();
+        // The function ranges over [0, 2]; mapped onto P's [-0.8, 0.8].
+        let g = &b.grid;
+        assert_eq!(g.values[0], -0.8);
+        let max = g.values.iter().cloned().fold(f64::MIN, f64::max);
+        assert_eq!(max, 0.8);
+        assert!(b.report.fit.rms_error < 0.02, "{:?}", b.report.fit);
+    }
+
+    #[test]
+    fn an_expression_threshold_becomes_a_close_spline() {
+        let t = Threshold::parse("0.3*u - 0.2*v*w").unwrap();
+        let (s, rep) = t.to_spline().unwrap();
+        let rep = rep.unwrap();
+        // A polynomial of degree <= 3 per axis: the cubic fit is exact to the solver's floor.
+        assert!(rep.fit.max_error < 1e-8, "{rep:?}");
+        assert!((s.eval(0.3, 0.6, 0.9) - (0.09 - 0.108)).abs() < 1e-8);
+        let (c, rep) = Threshold::Constant(0.25).to_spline().unwrap();
+        assert!(rep.is_none() && c.control().iter().all(|&x| x == 0.25));
+    }
+
+    #[test]
+    fn fill_from_tube_curvature() {
+        let spec = TdfSpec {
+            grid: [20; 3],
+            control: [8; 3],
+            range: RangeMap::Raw,
+            ..TdfSpec::new(TdfMethod::Fill(CurvatureKind::Mean))
+        };
+        let t = builtin("tube").unwrap();
+        let (g, rep) = spec.grid_values(&t, TpmsKind::P, Structure::Pore).unwrap();
+        assert!(rep.unwrap().relative_residual <= super::super::fill::LAPLACE_TOLERANCE);
+        // Inner cylinder H = -1/20 at u=0 (away from edges), outer 1/40 at u=1.
+        let at = |a: usize, b: usize, c: usize| g.values[(a * 20 + b) * 20 + c];
+        assert!((at(0, 10, 10) + 0.05).abs() < 1e-4);
+        assert!((at(19, 10, 10) - 0.025).abs() < 1e-4);
+        // Inside: between them.
+        assert!(at(10, 10, 10) > -0.05 && at(10, 10, 10) < 0.025);
+    }
+
+    #[test]
+    fn prescribed_porosity_gives_the_thresholds_of_the_curve() {
+        let spec = TdfSpec {
+            grid: [10; 3],
+            control: [6; 3],
+            ..TdfSpec::new(TdfMethod::Porosity("0.4 + 0.3*u".into()))
+        };
+        let t = builtin("unit-cube").unwrap();
+        let (g, _) = spec.grid_values(&t, TpmsKind::G, Structure::Pore).unwrap();
+        let curve = PorosityCurve::new(TpmsKind::G, CURVE_SAMPLES);
+        for (a, &u) in g.params[0].iter().enumerate() {
+            let c = g.values[a * 100];
+            assert!((curve.porosity(Structure::Pore, c) - (0.4 + 0.3 * u)).abs() < 2e-3);
+        }
+        let bad = TdfSpec {
+            method: TdfMethod::Porosity("0.99".into()),
+            ..spec
+        };
+        assert!(bad.build(&t, TpmsKind::G, Structure::Pore).is_err());
+    }
+
+    #[test]
+    fn local_modification_moves_only_the_support() {
+        let spec = TdfSpec::new(TdfMethod::Function("u + v*w".into()));
+        let t = builtin("unit-cube").unwrap();
+        let b = spec.build(&t, TpmsKind::G, Structure::Pore).unwrap();
+        let Threshold::Spline(before) = b.threshold else {
+            panic!()
+        };
+        let mut after = before.clone();
+        let m = Modification {
+            region: Region::Box([0.0, 0.2, 0.0, 0.2, 0.0, 0.2]),
+            value: NumOrExpr::Num(0.7),
+        };
+        let (count, rep) = modify(
+            &mut after,
+            &b.grid.params,
+            &m,
+            FitOptions {
+                tolerance: 1e-10,
+                max_iterations: 2000,
+            },
+            true,
+        )
+        .unwrap();
+        assert_eq!(count, 10 * 10 * 10); // i/49 <= 0.2 for i = 0..=9
+        assert!(rep.max_error < 0.05, "{rep:?}");
+        // 20 cubic functions on 17 spans: u <= 0.2 touches spans 0..=3, functions 0..=6.
+        let [_, nv, nw] = before.dims();
+        let mut moved = 0;
+        for (idx, (a, c)) in before.control().iter().zip(after.control()).enumerate() {
+            let (i, j, k) = (idx / (nv * nw), idx / nw % nv, idx % nw);
+            if i > 6 || j > 6 || k > 6 {
+                assert_eq!(a.to_bits(), c.to_bits(), "control ({i},{j},{k}) moved");
+            } else if a != c {
+                moved += 1;
+            }
+        }
+        assert!(moved > 0);
+        assert!((after.eval(0.1, 0.1, 0.1) - 0.7).abs() < 0.05);
+    }
+}

@@ -1,0 +1,6 @@
+mod common;
+mod fuzz;
+mod least_squares;
+mod scaffold;
+mod shared_data;
+mod tdf_files;

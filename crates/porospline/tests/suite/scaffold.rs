@@ -1,0 +1,217 @@
+//! Closed, manifold, oriented solids for every TPMS type and structure, across each valid
+//! range and several resolutions; volumes against an independent Monte Carlo estimate.
+
+use porospline::extract::{extract, ExtractBuffer, FieldSource, TpmsField};
+use porospline::mesh::Mesh;
+use porospline::pipeline::{generate, Design, GenerateOptions};
+use porospline::tbss::builtin;
+use porospline::tdf::Threshold;
+use porospline::tpms::{AxisTrig, PeriodCoefficients, Structure, TpmsKind};
+
+use super::common::Rng;
+
+const KINDS: [TpmsKind; 4] = [TpmsKind::P, TpmsKind::D, TpmsKind::G, TpmsKind::Iwp];
+const CELLS: [f64; 3] = [1.0, 2.0, 1.0];
+
+fn structures() -> [Structure; 3] {
+    [
+        Structure::Pore,
+        Structure::Rod,
+        Structure::Sheet { thickness: 0.2 },
+    ]
+}
+
+/// Monte Carlo estimate of the solid's volume fraction in the parameter cube, and its standard
+/// error, straight from psi and C (no grid).
+fn monte_carlo(kind: TpmsKind, structure: Structure, c: f64, n: usize) -> (f64, f64) {
+    let mut rng = Rng(0x9E3779B97F4A7C15);
+    let periods = PeriodCoefficients(CELLS);
+    let mut hits = 0usize;
+    for _ in 0..n {
+        let [x, y, z] = periods.angles(rng.next_f64(), rng.next_f64(), rng.next_f64());
+        if structure.is_solid(kind.psi(x, y, z) - c) {
+            hits += 1;
+        }
+    }
+    let p = hits as f64 / n as f64;
+    (p, (p * (1.0 - p) / n as f64).sqrt())
+}
+
+fn design(kind: TpmsKind, structure: Structure, c: f64) -> Design {
+    Design {
+        tbss: builtin("unit-cube").unwrap(),
+        tpms: kind,
+        structure,
+        periods: PeriodCoefficients(CELLS),
+        threshold: Threshold::Constant(c),
+    }
+}
+
+#[test]
+fn all_types_structures_thresholds_and_resolutions_are_closed() {
+    let resolutions: [[usize; 3]; 4] = [[20; 3], [37; 3], [64; 3], [31, 17, 25]];
+    let mut cases = 0;
+    let mut worst_scaled = 0.0f64;
+    for kind in KINDS {
+        for structure in structures() {
+            let (lo, hi) = kind.valid_range(structure);
+            for c in [lo, 0.5 * (lo + hi), hi, lo + 0.37 * (hi - lo)] {
+                let (mc, sigma) = monte_carlo(kind, structure, c, 200_000);
+                for res in resolutions {
+                    let options = GenerateOptions {
+                        resolution: res,
+                        strict: true,
+                        jacobian_samples: 3,
+                    };
+                    let s = generate(&design(kind, structure, c), &options).unwrap();
+                    let chk = s.param_mesh.check();
+                    let label = format!("{kind:?} {structure:?} C={c} N={res:?}");
+                    assert!(chk.ok, "{label}: {chk:?}");
+                    assert_eq!(chk.degenerate_triangles, 0, "{label}");
+                    assert_eq!(chk.duplicate_vertices, 0, "{label}");
+                    // The mapped mesh of the identity TBSS is the same solid.
+                    assert!(s.report.closed, "{label}");
+                    // Volume against Monte Carlo: the grid error shrinks like 1/N^2 (the level
+                    // set is linearly interpolated), the Monte Carlo error is ~sigma.
+                    let v = 1.0 - s.report.porosity_parametric;
+                    let n = *res.iter().min().unwrap() as f64;
+                    let tol = 60.0 / (n * n) + 5.0 * sigma;
+                    let err = (v - mc).abs();
+                    worst_scaled = worst_scaled.max((err - 5.0 * sigma).max(0.0) * n * n);
+                    assert!(
+                        err < tol,
+                        "{label}: volume {v} vs Monte Carlo {mc} (tolerance {tol})"
+                    );
+                    cases += 1;
+                }
+            }
+        }
+    }
+    eprintln!("{cases} cases; worst (error - 5 sigma) * N^2 = {worst_scaled:.2}");
+}
+
+/// A field that is exactly zero at many nodes: the threshold equals psi at chosen nodes, and
+/// psi is exactly the same number at symmetric nodes.
+#[test]
+fn thresholds_that_hit_node_values_stay_manifold() {
+    let n = 24;
+    let periods = PeriodCoefficients(CELLS);
+    for kind in KINDS {
+        for structure in structures() {
+            let (lo, hi) = kind.valid_range(structure);
+            // A node value of psi inside the valid range, exactly as sampling computes it.
+            let mut hit = None;
+            'search: for i in 0..=n {
+                for j in 0..=n {
+                    for k in 0..=n {
+                        let t = |x: usize, axis: usize| {
+                            AxisTrig::new(
+                                periods.angles(
+                                    x as f64 / n as f64,
+                                    x as f64 / n as f64,
+                                    x as f64 / n as f64,
+                                )[axis],
+                            )
+                        };
+                        let v = kind.psi_trig(t(i, 0), t(j, 1), t(k, 2));
+                        if v > lo + 0.1 && v < hi - 0.1 && (i + j + k) % 3 == 1 {
+                            hit = Some(v);
+                            break 'search;
+                        }
+                    }
+                }
+            }
+            let c = hit.expect("a node value in range");
+            let threshold = Threshold::Constant(c);
+            let field = TpmsField::new(kind, periods, &threshold, [n; 3]);
+            let mut zeros = 0;
+            let mut plane = vec![0.0; (n + 1) * (n + 1)];
+            for i in 0..=n {
+                field.sample_plane(i, &mut plane);
+                zeros += plane.iter().filter(|&&g| g == 0.0).count();
+            }
+            assert!(zeros > 0, "{kind:?}: no exact zero");
+            let mut out = ExtractBuffer::default();
+            extract(&field, [n; 3], &structure.levels(), &|_, _| {}, &mut out).unwrap();
+            let m = Mesh::from(out);
+            let chk = m.check();
+            assert!(
+                chk.ok,
+                "{kind:?} {structure:?} C={c} ({zeros} exact zeros): {chk:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn curved_builtins_map_to_closed_outward_meshes() {
+    for name in ["tube", "bent-beam", "ball"] {
+        let d = Design {
+            tbss: builtin(name).unwrap(),
+            tpms: TpmsKind::G,
+            structure: Structure::Sheet { thickness: 0.2 },
+            periods: PeriodCoefficients([2.0, 3.0, 2.0]),
+            threshold: Threshold::parse("-0.4 + 0.8*w").unwrap(),
+        };
+        let options = GenerateOptions {
+            resolution: [30, 40, 30],
+            strict: true,
+            jacobian_samples: 21,
+        };
+        let s = generate(&d, &options).unwrap();
+        assert!(s.report.check.ok, "{name}: {:?}", s.report.check);
+        assert!(s.report.volume_solid > 0.0);
+        let p = s.report.porosity;
+        assert!(p > 0.0 && p < 1.0, "{name}: porosity {p}");
+    }
+}
+
+#[test]
+fn mirrored_solid_gets_its_winding_flipped() {
+    let t = builtin("box:2,3,4").unwrap();
+    let mirrored =
+        porospline::tbss::Tbss::new(t.volume().map_control(|p| glam::DVec3::new(-p.x, p.y, p.z)))
+            .unwrap();
+    let d = Design {
+        tbss: mirrored,
+        ..design(TpmsKind::P, Structure::Pore, 0.2)
+    };
+    let s = generate(
+        &d,
+        &GenerateOptions {
+            resolution: [20; 3],
+            strict: true,
+            jacobian_samples: 5,
+        },
+    )
+    .unwrap();
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+    assert!((s.report.porosity - s.report.porosity_parametric).abs() < 1e-9);
+    assert_eq!(s.mesh.positions.len(), s.param_mesh.positions.len());
+}
+
+#[test]
+fn extra_types_are_closed_across_their_derived_ranges() {
+    for kind in [
+        TpmsKind::Neovius,
+        TpmsKind::FischerKochS,
+        TpmsKind::Frd,
+        TpmsKind::Lidinoid,
+        TpmsKind::SplitP,
+        TpmsKind::GAuthors,
+    ] {
+        for structure in structures() {
+            let (lo, hi) = kind.valid_range(structure);
+            for c in [lo, 0.5 * (lo + hi), hi] {
+                let options = GenerateOptions {
+                    resolution: [24, 30, 27],
+                    strict: true,
+                    jacobian_samples: 3,
+                };
+                let s = generate(&design(kind, structure, c), &options).unwrap();
+                let chk = s.param_mesh.check();
+                assert!(chk.ok, "{kind:?} {structure:?} C={c}: {chk:?}");
+            }
+        }
+    }
+}

@@ -1,7 +1,0 @@
-mod cli;
-mod common;
-mod fuzz;
-mod least_squares;
-mod scaffold;
-mod shared_data;
-mod tdf_files;
