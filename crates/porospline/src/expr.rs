@@ -5,6 +5,7 @@ use exmex::prelude::*;
 
 /// What can go wrong with an expression.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExprError {
     /// The text does not parse: check the syntax (operators + - * / ^, functions such as sin,
     /// abs, min, max, sqrt).

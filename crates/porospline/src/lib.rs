@@ -7,7 +7,7 @@
 //! # Layers
 //!
 //! The modules follow the pipeline, in the order data flows through it; each uses only the
-//! modules above it in this list (a test, `tests/layers.rs`, holds the code to it):
+//! modules above it in this list (a test, `tests/suite/layers.rs`, holds the code to it):
 //!
 //! 1. [`bspline`]: knot vectors, basis functions, [`bspline::BSplineVolume`] and fitting (LSPIA).
 //!    [`expr`]: user expressions in u, v, w.

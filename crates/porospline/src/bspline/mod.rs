@@ -25,6 +25,7 @@ pub use volume::{BSplineVolume, ControlValue, Derivatives, GridTables};
 
 /// What can go wrong building or fitting a B-spline. Each variant says how to fix the input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BSplineError {
     /// Degrees 1 to 7 are supported; use a degree in that range.
     #[error("unsupported degree {degree} (supported: 1 to {max})", max = MAX_DEGREE)]

@@ -25,7 +25,7 @@ use rayon::prelude::*;
 /// How close a cut may come to a grid node.
 pub use polygonize::CUT_CLAMP;
 /// Sampling psi - C on the grid nodes.
-pub use sample::{axis_params, TpmsField};
+pub use sample::TpmsField;
 
 /// What can go wrong extracting a solid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

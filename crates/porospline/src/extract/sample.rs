@@ -18,7 +18,7 @@ pub struct TpmsField<'a> {
 }
 
 /// The node parameters of an axis with `n` cells.
-pub fn axis_params(n: usize) -> Vec<f64> {
+pub(crate) fn axis_params(n: usize) -> Vec<f64> {
     (0..=n).map(|i| i as f64 / n as f64).collect()
 }
 

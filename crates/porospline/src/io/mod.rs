@@ -225,12 +225,12 @@ pub fn write_atomic(
 }
 
 /// Reads a whole text file.
-pub fn read_text(path: &Path) -> Result<String> {
+pub(crate) fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))
 }
 
 /// Formats a float so that it reads back to the same bits (Rust's shortest round-trip form).
-pub fn fmt_f64(x: f64) -> String {
+pub(crate) fn fmt_f64(x: f64) -> String {
     let s = format!("{x}");
     if s == "-0" {
         "0".to_string()

@@ -58,6 +58,7 @@ impl Face {
 /// Which curvature of a boundary surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
+#[non_exhaustive]
 pub enum CurvatureKind {
     /// Mean curvature H = (k1 + k2) / 2, positive where the surface bends away from the outward
     /// normal (convex parts of the solid).

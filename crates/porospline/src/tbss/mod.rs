@@ -12,10 +12,11 @@ use serde::Serialize;
 use crate::bspline::{BSplineError, BSplineVolume, KnotVector};
 
 pub use builtin::{builtin, builtin_names, BuiltinInfo};
-pub use quadrature::gauss_legendre;
+pub(crate) use quadrature::gauss_legendre;
 
 /// What can go wrong building a TBSS. Each variant says how to fix the input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum TbssError {
     /// The underlying B-spline is invalid: see the inner error.
     #[error(transparent)]

@@ -2,7 +2,7 @@
 
 /// The `n` Gauss-Legendre nodes and weights on [-1, 1] (exact for polynomials of degree
 /// 2n - 1), found by Newton's method on the Legendre polynomial P_n.
-pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut x = vec![0.0; n];
     let mut w = vec![0.0; n];
     for i in 0..n {

@@ -20,8 +20,8 @@ pub use build::{map_range, modify, TdfBuild, TdfReport};
 pub use fill::{laplace_fill, LaplaceReport, LAPLACE_TOLERANCE};
 /// How a TDF is designed, and the form design files give it.
 pub use spec::{
-    FitMethod, LayerIndex, LayerSpec, LayerValues, Modification, RangeMap, Region, TdfMethod,
-    TdfSpec, TdfSpecFile,
+    FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification, ModificationFile,
+    RangeMap, Region, TdfMethod, TdfSpec, TdfSpecFile,
 };
 
 /// What can go wrong designing or building a TDF. Each variant names the field at fault.
@@ -126,6 +126,7 @@ impl<T: Copy + PartialEq> PerAxis<T> {
 
 /// The threshold C(u, v, w) of the TPMS.
 #[derive(Debug, Clone)]
+#[non_exhaustive]
 pub enum Threshold {
     /// One value everywhere (a homogeneous scaffold).
     Constant(f64),

@@ -1,5 +1,6 @@
 mod common;
 mod fuzz;
+mod layers;
 mod least_squares;
 mod scaffold;
 mod shared_data;
