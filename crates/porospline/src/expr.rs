@@ -1,5 +1,7 @@
 //! User expressions in u, v, w (and other named variables), parsed by exmex, plus a small
 //! boolean layer (`<`, `<=`, `>`, `>=`, `&&`, `||`) for selecting regions.
+//!
+//! Layer: the lowest: it uses no other module.
 
 use exmex::prelude::*;
 

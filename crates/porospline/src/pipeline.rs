@@ -192,9 +192,9 @@ impl Report {
                 self.cells
             ));
         }
-        if self.threshold_range[0] < self.valid_range[0] - 1e-9
-            || self.threshold_range[1] > self.valid_range[1] + 1e-9
-        {
+        let [lo, hi] = self.threshold_range;
+        let [vlo, vhi] = self.valid_range;
+        if !RangeCheck::new((lo, hi), (vlo, vhi)).inside {
             w.push(
                 "the threshold leaves the valid range; some cells may be incomplete or pinched"
                     .into(),

@@ -1,5 +1,7 @@
 //! The trivariate B-spline solid (TBSS): the map P(u,v,w) from the unit cube onto the part,
 //! its Jacobian, orientation and folds, its volume, and the built-in solids.
+//!
+//! Layer: above [`crate::bspline`].
 
 pub mod builtin;
 pub mod curvature;

@@ -147,6 +147,17 @@ pub struct RangeCheck {
     pub inside: bool,
 }
 
+impl RangeCheck {
+    /// Whether `range` lies inside `valid` (to 1e-9).
+    pub fn new(range: (f64, f64), valid: (f64, f64)) -> Self {
+        RangeCheck {
+            range,
+            valid,
+            inside: range.0 >= valid.0 - 1e-9 && range.1 <= valid.1 + 1e-9,
+        }
+    }
+}
+
 impl Threshold {
     /// Parses a number or an expression in u, v, w.
     pub fn parse(text: &str) -> std::result::Result<Self, ExprError> {
@@ -208,12 +219,7 @@ impl Threshold {
 
     /// Compares [`Threshold::range`] (expressions sampled at 33^3 points) with `valid`.
     pub fn check_range(&self, valid: (f64, f64)) -> RangeCheck {
-        let range = self.range(33);
-        RangeCheck {
-            range,
-            valid,
-            inside: range.0 >= valid.0 - 1e-9 && range.1 <= valid.1 + 1e-9,
-        }
+        RangeCheck::new(self.range(33), valid)
     }
 
     /// Fills `out[j * ws.len() + k]` with `C(u, vs[j], ws[k])`: a plane u = const at once.

@@ -1,6 +1,8 @@
 //! Triply periodic minimal surfaces: their nodal approximations psi(X, Y, Z) (SPEC.md Table 1),
 //! valid threshold ranges, and the structure types (pore, rod, sheet); the connectivity scans
 //! that derive valid ranges, and unit-cell porosity curves.
+//!
+//! Layer: beside [`crate::tbss`]; it uses no other module.
 
 mod connectivity;
 mod porosity;
