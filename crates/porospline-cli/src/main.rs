@@ -3,6 +3,13 @@
 mod cli;
 
 fn main() {
+    // A closed pipe ends the program quietly, as it does other Unix tools
+    // (`porospline tpms list | head -1`), instead of a panic on the next print.
+    #[cfg(unix)]
+    // SAFETY: called first, before any other thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let code = cli::run();
     std::process::exit(code);
 }

@@ -481,3 +481,27 @@ fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
     );
     assert!(q.check().ok);
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    // `porospline tpms curves | head -1`: the reader goes away after the first line.
+    use std::io::{BufRead, BufReader};
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_porospline"))
+        .current_dir(dir.path())
+        .args(["tpms", "curves", "--steps", "4000"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.contains("porosity"), "{first}");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+}

@@ -146,6 +146,43 @@ mod test {
     }
 
     #[test]
+    fn stl_merges_minus_zero_with_zero() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.stl");
+        write_mesh(&tetra(), &p, true).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.contains("vertex 0e0 0e0 0e0"));
+        std::fs::write(
+            &p,
+            text.replacen("vertex 0e0 0e0 0e0", "vertex -0e0 0e0 -0e0", 1),
+        )
+        .unwrap();
+        let c = read_mesh(&p).unwrap().check();
+        assert!(c.ok && c.vertices == 4, "{c:?}");
+    }
+
+    #[test]
+    fn ply_refuses_nan_and_bad_indices() {
+        let dir = tempfile::tempdir().unwrap();
+        let head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+        for (body, field) in [
+            ("0 0 0\n1 0 nan\n0 1 0\n3 0 1 2\n", "vertex 2"),
+            ("0 0 0\n1 0 x\n0 1 0\n3 0 1 2\n", "vertex 2"),
+            ("0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n", "face 1"),
+            ("0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n", "face 1"),
+            ("0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "face 1"),
+        ] {
+            let p = dir.path().join("b.ply");
+            std::fs::write(&p, format!("{head}{body}")).unwrap();
+            let e = read_mesh(&p).unwrap_err();
+            assert_eq!(e.location().map(|l| l.2), Some(field), "{body}: {e}");
+        }
+        let p = dir.path().join("b.ply");
+        std::fs::write(&p, format!("{head}0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")).unwrap();
+        assert_eq!(read_mesh(&p).unwrap().triangles, [[0, 1, 2]]);
+    }
+
+    #[test]
     fn unknown_extension_writes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.xyz");

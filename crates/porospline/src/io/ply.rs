@@ -111,18 +111,19 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     })?;
                     let vals: Vec<f64> = line
                         .split_whitespace()
-                        .filter_map(|s| s.parse().ok())
-                        .collect();
+                        .map(|s| {
+                            s.parse().map_err(|_| {
+                                IoError::parse(
+                                    path,
+                                    0,
+                                    format!("{name} {}", i + 1),
+                                    format!("'{s}' is not a number"),
+                                )
+                            })
+                        })
+                        .collect::<Result<_>>()?;
                     if name == "vertex" {
-                        if vals.len() < 3 {
-                            return Err(IoError::parse(
-                                path,
-                                0,
-                                "vertex",
-                                format!("vertex {} has fewer than 3 values", i + 1),
-                            ));
-                        }
-                        mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
+                        mesh.positions.push(point(path, i, &vals)?);
                     } else if name == "face" && !props.is_empty() {
                         // A face line is its vertex count and exactly that many indices.
                         let k = vals.first().copied().unwrap_or(0.0);
@@ -137,7 +138,10 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                                 ),
                             ));
                         }
-                        let idx: Vec<u32> = vals[1..].iter().map(|&x| x as u32).collect();
+                        let idx: Vec<u32> = vals[1..]
+                            .iter()
+                            .map(|&x| index(path, i, x))
+                            .collect::<Result<_>>()?;
                         for m in 1..idx.len().saturating_sub(1) {
                             mesh.triangles.push([idx[0], idx[m], idx[m + 1]]);
                         }
@@ -171,31 +175,22 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 )
             };
             for (name, n, props) in &elements {
-                for _ in 0..*n {
+                for i in 0..*n {
                     let mut vals = Vec::new();
                     let mut list = Vec::new();
                     for p in props {
                         if p[0] == "list" && p.len() >= 4 {
                             let k = take(&mut off, &p[1]).ok_or_else(|| truncated(name))? as usize;
                             for _ in 0..k {
-                                list.push(
-                                    take(&mut off, &p[2]).ok_or_else(|| truncated(name))? as u32
-                                );
+                                let x = take(&mut off, &p[2]).ok_or_else(|| truncated(name))?;
+                                list.push(index(path, i, x)?);
                             }
                         } else {
                             vals.push(take(&mut off, &p[0]).ok_or_else(|| truncated(name))?);
                         }
                     }
                     if name == "vertex" {
-                        if vals.len() < 3 {
-                            return Err(IoError::parse(
-                                path,
-                                0,
-                                "vertex",
-                                "fewer than 3 properties",
-                            ));
-                        }
-                        mesh.positions.push(DVec3::new(vals[0], vals[1], vals[2]));
+                        mesh.positions.push(point(path, i, &vals)?);
                     } else if name == "face" {
                         for m in 1..list.len().saturating_sub(1) {
                             mesh.triangles.push([list[0], list[m], list[m + 1]]);
@@ -227,4 +222,32 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         ));
     }
     Ok(mesh)
+}
+
+/// Vertex `i` (0-based) from its first three values, which must be finite numbers.
+fn point(path: &Path, i: usize, vals: &[f64]) -> Result<DVec3> {
+    let field = || format!("vertex {}", i + 1);
+    if vals.len() < 3 {
+        return Err(IoError::parse(path, 0, field(), "fewer than 3 coordinates"));
+    }
+    let p = DVec3::new(vals[0], vals[1], vals[2]);
+    if !p.is_finite() {
+        return Err(IoError::parse(path, 0, field(), "non-finite coordinate"));
+    }
+    Ok(p)
+}
+
+/// A vertex index of face `i` (0-based): a whole number from 0 to 2^32 - 1 (the range against
+/// the vertex count is checked once all are read).
+fn index(path: &Path, i: usize, x: f64) -> Result<u32> {
+    if x.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&x) {
+        Ok(x as u32)
+    } else {
+        Err(IoError::parse(
+            path,
+            0,
+            format!("face {}", i + 1),
+            format!("{x} is not a vertex index"),
+        ))
+    }
 }

@@ -67,7 +67,7 @@ fn merge_soup(soup: Vec<[DVec3; 3]>) -> Mesh {
     for tri in soup {
         let mut t = [0u32; 3];
         for (o, p) in t.iter_mut().zip(tri) {
-            let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+            let key = crate::mesh::position_key(p);
             *o = *index.entry(key).or_insert_with(|| {
                 mesh.positions.push(p);
                 (mesh.positions.len() - 1) as u32

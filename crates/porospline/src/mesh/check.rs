@@ -176,10 +176,7 @@ impl Mesh {
         }
         let mut pos: Vec<[u64; 3]> = (0..n)
             .filter(|&v| used[v])
-            .map(|v| {
-                let q = p[v];
-                [q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]
-            })
+            .map(|v| super::position_key(p[v]))
             .collect();
         pos.par_sort_unstable();
         let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
@@ -282,6 +279,11 @@ mod test {
         m.triangles[1] = [0, 4, 3];
         let c = m.check();
         assert_eq!(c.duplicate_vertices, 1);
+        // -0 and 0 are the same coordinate.
+        let mut m = tetra();
+        m.positions.push(DVec3::new(-0.0, 0.0, -0.0));
+        m.triangles[0][0] = 4;
+        assert_eq!(m.check().duplicate_vertices, 1);
         // Two tetrahedra glued along one edge only: that edge has four triangles.
         let mut m = tetra();
         let off = m.positions.len() as u32;

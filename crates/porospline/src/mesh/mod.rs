@@ -119,6 +119,17 @@ impl Mesh {
     }
 }
 
+/// The bits of a position with -0 read as 0: equal coordinates give equal keys, so that
+/// merging and duplicate checks see -0 and 0 as the same point.
+pub(crate) fn position_key(p: DVec3) -> [u64; 3] {
+    // -0 + 0 is +0 in IEEE arithmetic; every other value is unchanged.
+    [
+        (p.x + 0.0).to_bits(),
+        (p.y + 0.0).to_bits(),
+        (p.z + 0.0).to_bits(),
+    ]
+}
+
 impl From<ExtractBuffer> for Mesh {
     /// The solid in the parameter cube as a mesh (no copy).
     fn from(b: ExtractBuffer) -> Self {
