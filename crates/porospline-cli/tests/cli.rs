@@ -400,7 +400,7 @@ fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
             "--from",
             &p,
             "--resolution",
-            "20",
+            "40",
             "--strict",
             "--out",
             "s.stl",
@@ -419,7 +419,7 @@ fn strict_refuses_the_folded_shared_solid_and_param_out_matches() {
             "--from",
             &p,
             "--resolution",
-            "20",
+            "40",
             "--out",
             "s.ply",
             "--param-out",
@@ -480,6 +480,58 @@ fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
         (q.positions.len(), q.triangles.len())
     );
     assert!(q.check().ok);
+}
+
+#[test]
+fn grids_that_alias_the_cells_are_refused() {
+    // balljoint-like: 10 cells along u need at least 20 grid cells.
+    let dir = tempfile::tempdir().unwrap();
+    let out = run(
+        dir.path(),
+        &[
+            "generate",
+            "--tbss",
+            "unit-cube",
+            "--tpms",
+            "p",
+            "--cells",
+            "10,2,2",
+            "--threshold",
+            "0",
+            "--resolution",
+            "19,40,40",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("resolution 19 along u gives 1.90 samples per cell for 10 cells")
+            && err.contains("use 20 or more; 80 gives the 8 per cell"),
+        "{err}"
+    );
+    assert!(!dir.path().join("scaffold.stl").exists());
+    let out = run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--tbss",
+            "unit-cube",
+            "--tpms",
+            "p",
+            "--cells",
+            "10,2,2",
+            "--threshold",
+            "0",
+            "--resolution",
+            "20,40,40",
+        ],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("warning: resolution 20 along u gives 2.0 samples per cell"),
+        "{text}"
+    );
+    assert!(!text.contains("along v"), "{text}");
 }
 
 #[test]

@@ -39,7 +39,30 @@ pub enum PipelineError {
     /// Period coefficients must be positive.
     #[error("period coefficients {0:?} must be positive")]
     BadPeriods([f64; 3]),
+    /// The grid samples a cell fewer than twice along an axis: the TPMS aliases (a flat slab
+    /// instead of cells). Raise the resolution or lower the cell count.
+    #[error("resolution {resolution} along {axis} gives {per_cell:.2} samples per cell for {cells} cells: at least 2 are needed (use {needed} or more; {good} gives the 8 per cell a faithful surface wants)")]
+    TooCoarse {
+        /// u, v or w.
+        axis: char,
+        /// Grid cells along the axis.
+        resolution: usize,
+        /// Unit cells along the axis.
+        cells: f64,
+        /// Samples per unit cell.
+        per_cell: f64,
+        /// The smallest resolution accepted.
+        needed: usize,
+        /// The resolution for 8 samples per cell.
+        good: usize,
+    },
 }
+
+/// Fewer samples per unit cell than this along an axis are refused ([`PipelineError::TooCoarse`]).
+pub const MIN_SAMPLES_PER_CELL: f64 = 2.0;
+
+/// Fewer samples per unit cell than this along an axis are warned about ([`Report::warnings`]).
+pub const GOOD_SAMPLES_PER_CELL: f64 = 8.0;
 
 /// Result alias for this module.
 pub type Result<T> = std::result::Result<T, PipelineError>;
@@ -186,6 +209,16 @@ impl Report {
     /// What may make this result differ from what was meant, one sentence each.
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
+        for (a, (&r, &c)) in self.resolution.iter().zip(&self.cells).enumerate() {
+            if (r as f64) < GOOD_SAMPLES_PER_CELL * c {
+                w.push(format!(
+                    "resolution {r} along {} gives {:.1} samples per cell: the surface is coarse (resolution {} gives 8 per cell)",
+                    ['u', 'v', 'w'][a],
+                    r as f64 / c,
+                    (GOOD_SAMPLES_PER_CELL * c).ceil() as usize
+                ));
+            }
+        }
         if self.cells.iter().any(|c| (c - c.round()).abs() > 1e-9) {
             w.push(format!(
                 "cells {:?} are not whole numbers: the cells at the faces u, v, w = 1 are cut",
@@ -334,6 +367,19 @@ pub fn generate_with_progress(
         .any(|&p| !(p.is_finite() && p > 0.0))
     {
         return Err(PipelineError::BadPeriods(design.periods.0));
+    }
+    for (a, (&r, &c)) in options.resolution.iter().zip(&design.periods.0).enumerate() {
+        let per_cell = r as f64 / c;
+        if r < 2 || per_cell < MIN_SAMPLES_PER_CELL {
+            return Err(PipelineError::TooCoarse {
+                axis: ['u', 'v', 'w'][a],
+                resolution: r,
+                cells: c,
+                per_cell,
+                needed: ((MIN_SAMPLES_PER_CELL * c).ceil() as usize).max(2),
+                good: (GOOD_SAMPLES_PER_CELL * c).ceil() as usize,
+            });
+        }
     }
     let t = Instant::now();
     let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
