@@ -98,6 +98,13 @@ fn modules_only_use_lower_layers() {
             if target == module {
                 continue;
             }
+            if target.is_empty() {
+                violations.push(format!(
+                    "{}:{line}: a grouped `crate::{{..}}` import; write one `use crate::MODULE::..` per module so the layers can be checked",
+                    rel.display()
+                ));
+                continue;
+            }
             match layer(&target) {
                 Some(t) if t < own => {}
                 _ => violations.push(format!(
