@@ -77,21 +77,31 @@ impl<T: ControlValue> GridData<T> {
 
 /// Residual statistics (rms, max) of a spline against grid data.
 pub fn grid_residual<T: ControlValue>(vol: &BSplineVolume<T>, data: &GridData<T>) -> (f64, f64) {
-    let fitted = vol.eval_grid(&data.params[0], &data.params[1], &data.params[2], [0, 0, 0]);
-    residual_stats(&data.values, &fitted)
+    let mut d = vol.eval_grid(&data.params[0], &data.params[1], &data.params[2], [0, 0, 0]);
+    d.par_iter_mut()
+        .zip(data.values.par_iter())
+        .for_each(|(f, &t)| *f = t - *f);
+    norm_stats(&d)
 }
 
-/// (rms, max) of the differences between `target` and `fitted`.
-pub(crate) fn residual_stats<T: ControlValue>(target: &[T], fitted: &[T]) -> (f64, f64) {
-    let (sum, max) = target
-        .par_iter()
-        .zip(fitted.par_iter())
-        .map(|(&t, &f)| {
-            let e = (t - f).norm();
-            (e * e, e)
+/// (rms, max) of the norms of `d`. Summed in fixed chunks in a fixed order, so the result is
+/// the same bits on any number of threads (fits stop on it).
+pub(crate) fn norm_stats<T: ControlValue>(d: &[T]) -> (f64, f64) {
+    let partial: Vec<(f64, f64)> = d
+        .par_chunks(4096)
+        .map(|c| {
+            c.iter().fold((0.0, 0.0), |(s, m): (f64, f64), v| {
+                let e = v.norm();
+                (s + e * e, m.max(e))
+            })
         })
-        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
-    ((sum / target.len().max(1) as f64).sqrt(), max)
+        .collect();
+    let (sum, max) = partial
+        .iter()
+        .fold((0.0, 0.0), |(s, m): (f64, f64), &(ps, pm)| {
+            (s + ps, m.max(pm))
+        });
+    ((sum / d.len().max(1) as f64).sqrt(), max)
 }
 
 /// Refuses data that does not fill its grid or holds a non-finite value.

@@ -2,9 +2,7 @@
 //! only the control values whose basis functions are non-zero at one of the points. Every
 //! other control value keeps its bits.
 
-use super::lspia::{
-    inverse_weights, plain_lspia, preconditioned_cg, Collocation, FitOptions, FitReport,
-};
+use super::lspia::{plain_lspia, preconditioned_cg, Collocation, FitOptions, FitReport};
 use super::volume::{BSplineVolume, ControlValue};
 use super::{BSplineError, Result};
 
@@ -131,7 +129,7 @@ fn local_fit<T: ControlValue>(
         return Err(BSplineError::NonFiniteData { index });
     }
     let mut op = PointCollocation::new(vol, points);
-    let weights = inverse_weights(&Collocation::<T>::column_sums(&op));
+    let weights = Collocation::<T>::weights(&op);
     Ok(if accelerate {
         // Edits usually interpolate exactly: 1e-7 of the targets is as close as a threshold needs.
         preconditioned_cg(&mut op, vol.control_mut(), targets, &weights, options, 1e-7)

@@ -8,9 +8,9 @@
 
 use rayon::prelude::*;
 
-use super::grid_data::{check_data, residual_stats, GridData};
+use super::grid_data::{check_data, norm_stats, GridData};
 use super::knots::{BasisTable, KnotVector};
-use super::volume::{BSplineVolume, ControlValue, GridTables};
+use super::volume::{eval_grid_with, BSplineVolume, ControlValue, GridTables};
 use super::Result;
 
 /// When to stop LSPIA (plain or accelerated).
@@ -54,19 +54,20 @@ pub(crate) trait Collocation<T: ControlValue> {
     /// LSPIA's denominators `sum_a N_i(t_a)`, one per control value (0: not in the support
     /// of any data point, so the value must not move).
     fn column_sums(&self) -> Vec<f64>;
+
+    /// LSPIA's weights, the reciprocals of [`Collocation::column_sums`] (0 where that is 0).
+    fn weights(&self) -> Vec<f64> {
+        self.column_sums()
+            .iter()
+            .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
+            .collect()
+    }
 }
 
 /// The one convergence test of every LSPIA loop: the residual is below `floor`, or it changed
 /// by at most `tolerance` of its previous value.
 pub(crate) fn settled(previous: f64, rms: f64, tolerance: f64, floor: f64) -> bool {
     rms <= floor || (previous.is_finite() && (previous - rms).abs() <= tolerance * previous)
-}
-
-/// The reciprocal weights of LSPIA (0 where the denominator is 0).
-pub(crate) fn inverse_weights(den: &[f64]) -> Vec<f64> {
-    den.iter()
-        .map(|&w| if w > 0.0 { 1.0 / w } else { 0.0 })
-        .collect()
 }
 
 /// Plain LSPIA: `x += W A^T (b - A x)` until [`settled`] (absolute floor 1e-15) or the cap.
@@ -78,18 +79,13 @@ pub(crate) fn plain_lspia<T: ControlValue>(
     inv_den: &[f64],
     options: FitOptions,
 ) -> FitReport {
-    let mut fitted = vec![T::default(); targets.len()];
     let mut residual = vec![T::default(); targets.len()];
     let mut step = vec![T::default(); x.len()];
     let mut previous = f64::INFINITY;
     let mut iterations = 0;
     loop {
-        op.apply(x, &mut fitted);
-        residual
-            .par_iter_mut()
-            .zip(targets.par_iter().zip(fitted.par_iter()))
-            .for_each(|(r, (&t, &f))| *r = t - f);
-        let (rms, max) = residual_stats(targets, &fitted);
+        residual_into(op, x, targets, &mut residual);
+        let (rms, max) = norm_stats(&residual);
         let converged = settled(previous, rms, options.tolerance, 1e-15);
         if converged || iterations >= options.max_iterations {
             return FitReport {
@@ -112,6 +108,19 @@ pub(crate) fn plain_lspia<T: ControlValue>(
     }
 }
 
+/// `d = targets - A x`.
+fn residual_into<T: ControlValue>(
+    op: &mut dyn Collocation<T>,
+    x: &[T],
+    targets: &[T],
+    d: &mut [T],
+) {
+    op.apply(x, d);
+    d.par_iter_mut()
+        .zip(targets.par_iter())
+        .for_each(|(f, &t)| *f = t - *f);
+}
+
 /// Conjugate gradients on the normal equations A^T A x = A^T b, preconditioned by LSPIA's
 /// weights `inv_den` (0 marks a control value that must not move, and keeps its bits).
 /// Starts from `x` as given. Stops when [`settled`] (floor: `floor` times the largest target),
@@ -126,19 +135,17 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
     floor: f64,
 ) -> FitReport {
     let support: Vec<usize> = (0..x.len()).filter(|&i| inv_den[i] > 0.0).collect();
-    let rms_of = |d: &[T]| {
-        (d.iter().map(|v| v.norm() * v.norm()).sum::<f64>() / d.len().max(1) as f64).sqrt()
-    };
+    let rms_of = |d: &[T]| norm_stats(d).0;
     let floor = floor
         * targets
             .iter()
             .map(|v| v.norm())
             .fold(0.0, f64::max)
             .max(1e-300);
-    let mut ap = vec![T::default(); targets.len()];
-    op.apply(x, &mut ap);
     // Data residual d = b - A x, gradient r = A^T d, preconditioned z = W r.
-    let mut d: Vec<T> = targets.iter().zip(&ap).map(|(&t, &f)| t - f).collect();
+    let mut d = vec![T::default(); targets.len()];
+    residual_into(op, x, targets, &mut d);
+    let mut ap = vec![T::default(); targets.len()];
     let mut trial = vec![T::default(); targets.len()];
     let mut r = vec![T::default(); x.len()];
     op.adjoint(&d, &mut r);
@@ -189,8 +196,8 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
         }
     }
     // Report the residual of the returned values themselves.
-    op.apply(x, &mut ap);
-    let (rms_error, max_error) = residual_stats(targets, &ap);
+    residual_into(op, x, targets, &mut d);
+    let (rms_error, max_error) = norm_stats(&d);
     FitReport {
         iterations,
         rms_error,
@@ -203,8 +210,9 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
 /// tensor-product structure, so each costs O(data * degree).
 pub(crate) struct GridCollocation<T: ControlValue> {
     tables: GridTables,
-    /// Carries `x` for [`BSplineVolume::eval_grid_into`].
-    scratch: BSplineVolume<T>,
+    /// Control values per axis.
+    dims: [usize; 3],
+    /// Data values per axis.
     data: [usize; 3],
     /// A^T after the w contraction: (data u, data v, control w).
     by_w: Vec<T>,
@@ -220,7 +228,7 @@ impl<T: ControlValue> GridCollocation<T> {
         let [da, db, _] = data.dims();
         GridCollocation {
             tables,
-            scratch: vol.clone(),
+            dims: vol.dims(),
             data: data.dims(),
             by_w: vec![T::default(); da * db * nw],
             by_vw: vec![T::default(); da * nv * nw],
@@ -230,36 +238,34 @@ impl<T: ControlValue> GridCollocation<T> {
 
 impl<T: ControlValue> Collocation<T> for GridCollocation<T> {
     fn apply(&mut self, x: &[T], out: &mut [T]) {
-        self.scratch.control_mut().copy_from_slice(x);
-        self.scratch.eval_grid_into(&self.tables, [0, 0, 0], out);
+        eval_grid_with(x, self.dims, &self.tables, [0, 0, 0], out);
     }
 
-    /// `out[i,j,k] = sum_abc Nu_i(a) Nv_j(b) Nw_k(c) d[a,b,c]`, contracting w, then v, then u.
+    /// `out[i,j,k] = sum_abc Nu_i(a) Nv_j(b) Nw_k(c) d[a,b,c]`, contracting w, then v, then u,
+    /// in parallel over the data planes a.
     fn adjoint(&mut self, d: &[T], out: &mut [T]) {
-        let [_, nv, nw] = self.scratch.dims();
+        let [_, nv, nw] = self.dims;
         let [da, db, dc] = self.data;
         let t = &self.tables;
         self.by_w
-            .par_chunks_mut(nw)
+            .par_chunks_mut(db * nw)
+            .zip(self.by_vw.par_chunks_mut(nv * nw))
             .enumerate()
-            .for_each(|(ab, line)| {
-                line.iter_mut().for_each(|x| *x = T::default());
-                let row = &d[ab * dc..(ab + 1) * dc];
-                for (c, &val) in row.iter().enumerate() {
-                    let f = t.w.first[c];
-                    for (r, &n) in t.w.values(0, c).iter().enumerate() {
-                        line[f + r] += val * n;
+            .for_each(|(a, (lines, plane))| {
+                lines.iter_mut().for_each(|x| *x = T::default());
+                for b in 0..db {
+                    let line = &mut lines[b * nw..(b + 1) * nw];
+                    let row = &d[(a * db + b) * dc..(a * db + b + 1) * dc];
+                    for (c, &val) in row.iter().enumerate() {
+                        let f = t.w.first[c];
+                        for (r, &n) in t.w.values(0, c).iter().enumerate() {
+                            line[f + r] += val * n;
+                        }
                     }
                 }
-            });
-        let by_w = &self.by_w;
-        self.by_vw
-            .par_chunks_mut(nv * nw)
-            .enumerate()
-            .for_each(|(a, plane)| {
                 plane.iter_mut().for_each(|x| *x = T::default());
                 for b in 0..db {
-                    let line = &by_w[(a * db + b) * nw..(a * db + b + 1) * nw];
+                    let line = &lines[b * nw..(b + 1) * nw];
                     let f = t.v.first[b];
                     for (r, &n) in t.v.values(0, b).iter().enumerate() {
                         let dst = &mut plane[(f + r) * nw..(f + r + 1) * nw];
@@ -289,7 +295,7 @@ impl<T: ControlValue> Collocation<T> for GridCollocation<T> {
     }
 
     fn column_sums(&self) -> Vec<f64> {
-        let dims = self.scratch.dims();
+        let dims = self.dims;
         let sums = [
             axis_sums(&self.tables.u, dims[0]),
             axis_sums(&self.tables.v, dims[1]),
@@ -366,7 +372,7 @@ pub fn lspia_cg<T: ControlValue>(
 ) -> Result<(BSplineVolume<T>, FitReport)> {
     let mut vol = initial_spline(bases, data)?;
     let mut op = GridCollocation::new(&vol, data);
-    let weights = inverse_weights(&op.column_sums());
+    let weights = op.weights();
     let report = preconditioned_cg(
         &mut op,
         vol.control_mut(),
@@ -385,7 +391,7 @@ pub fn lspia_refine<T: ControlValue>(
     options: FitOptions,
 ) -> FitReport {
     let mut op = GridCollocation::new(vol, data);
-    let weights = inverse_weights(&op.column_sums());
+    let weights = op.weights();
     plain_lspia(&mut op, vol.control_mut(), &data.values, &weights, options)
 }
 

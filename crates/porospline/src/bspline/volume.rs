@@ -287,48 +287,7 @@ impl<T: ControlValue> BSplineVolume<T> {
 
     /// Tensor-grid evaluation into a caller-owned buffer of length `nu * nv * nw` of the tables.
     pub fn eval_grid_into(&self, t: &GridTables, orders: [usize; 3], out: &mut [T]) {
-        let (nus, nvs, nws) = (t.u.len(), t.v.len(), t.w.len());
-        assert_eq!(out.len(), nus * nvs * nws, "eval_grid_into: output length");
-        if out.is_empty() {
-            return;
-        }
-        let [_, cv, cw] = self.dims();
-        out.par_chunks_mut(nvs * nws).enumerate().for_each_init(
-            || (vec![T::default(); cv * cw], vec![T::default(); cw]),
-            |(plane, line), (iu, chunk)| {
-                // Contract u: plane[j][k] = sum_a Nu_a P[first+a][j][k].
-                let nu = t.u.values(orders[0], iu);
-                let fu = t.u.first[iu];
-                plane.iter_mut().for_each(|x| *x = T::default());
-                for (a, &na) in nu.iter().enumerate() {
-                    let src = &self.control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
-                    for (x, &s) in plane.iter_mut().zip(src) {
-                        *x += s * na;
-                    }
-                }
-                for iv in 0..nvs {
-                    let nv = t.v.values(orders[1], iv);
-                    let fv = t.v.first[iv];
-                    line.iter_mut().for_each(|x| *x = T::default());
-                    for (b, &nb) in nv.iter().enumerate() {
-                        let src = &plane[(fv + b) * cw..(fv + b + 1) * cw];
-                        for (x, &s) in line.iter_mut().zip(src) {
-                            *x += s * nb;
-                        }
-                    }
-                    let dst = &mut chunk[iv * nws..(iv + 1) * nws];
-                    for (iw, o) in dst.iter_mut().enumerate() {
-                        let nw = t.w.values(orders[2], iw);
-                        let fw = t.w.first[iw];
-                        let mut acc = T::default();
-                        for (c, &nc) in nw.iter().enumerate() {
-                            acc += line[fw + c] * nc;
-                        }
-                        *o = acc;
-                    }
-                }
-            },
-        );
+        eval_grid_with(&self.control, self.dims(), t, orders, out);
     }
 
     /// The minimum and maximum of the control values' components for scalars; for any `T`,
@@ -339,6 +298,65 @@ impl<T: ControlValue> BSplineVolume<T> {
             control: self.control.iter().map(|&c| f(c)).collect(),
         }
     }
+}
+
+/// Tensor-grid evaluation of the spline with control values `control` (laid out as a volume of
+/// `dims` control values) on the grid of the tables: what [`BSplineVolume::eval_grid_into`]
+/// does, for fits that move the control values in a buffer of their own.
+pub(crate) fn eval_grid_with<T: ControlValue>(
+    control: &[T],
+    dims: [usize; 3],
+    t: &GridTables,
+    orders: [usize; 3],
+    out: &mut [T],
+) {
+    let (nus, nvs, nws) = (t.u.len(), t.v.len(), t.w.len());
+    assert_eq!(out.len(), nus * nvs * nws, "eval_grid_into: output length");
+    assert_eq!(
+        control.len(),
+        dims.iter().product::<usize>(),
+        "control count"
+    );
+    if out.is_empty() {
+        return;
+    }
+    let [_, cv, cw] = dims;
+    out.par_chunks_mut(nvs * nws).enumerate().for_each_init(
+        || (vec![T::default(); cv * cw], vec![T::default(); cw]),
+        |(plane, line), (iu, chunk)| {
+            // Contract u: plane[j][k] = sum_a Nu_a P[first+a][j][k].
+            let nu = t.u.values(orders[0], iu);
+            let fu = t.u.first[iu];
+            plane.iter_mut().for_each(|x| *x = T::default());
+            for (a, &na) in nu.iter().enumerate() {
+                let src = &control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
+                for (x, &s) in plane.iter_mut().zip(src) {
+                    *x += s * na;
+                }
+            }
+            for iv in 0..nvs {
+                let nv = t.v.values(orders[1], iv);
+                let fv = t.v.first[iv];
+                line.iter_mut().for_each(|x| *x = T::default());
+                for (b, &nb) in nv.iter().enumerate() {
+                    let src = &plane[(fv + b) * cw..(fv + b + 1) * cw];
+                    for (x, &s) in line.iter_mut().zip(src) {
+                        *x += s * nb;
+                    }
+                }
+                let dst = &mut chunk[iv * nws..(iv + 1) * nws];
+                for (iw, o) in dst.iter_mut().enumerate() {
+                    let nw = t.w.values(orders[2], iw);
+                    let fw = t.w.first[iw];
+                    let mut acc = T::default();
+                    for (c, &nc) in nw.iter().enumerate() {
+                        acc += line[fw + c] * nc;
+                    }
+                    *o = acc;
+                }
+            }
+        },
+    );
 }
 
 /// Basis tables of the three axes for a tensor-grid evaluation.
