@@ -486,9 +486,8 @@ fn drop_fragments_leaves_one_closed_component_of_the_tooth() {
 fn grids_that_alias_the_cells_are_refused() {
     // balljoint-like: 10 cells along u need at least 20 grid cells.
     let dir = tempfile::tempdir().unwrap();
-    let out = run(
-        dir.path(),
-        &[
+    let args = |resolution: &'static str| {
+        [
             "generate",
             "--tbss",
             "unit-cube",
@@ -499,9 +498,10 @@ fn grids_that_alias_the_cells_are_refused() {
             "--threshold",
             "0",
             "--resolution",
-            "19,40,40",
-        ],
-    );
+            resolution,
+        ]
+    };
+    let out = run(dir.path(), &args("19,40,40"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
@@ -510,22 +510,7 @@ fn grids_that_alias_the_cells_are_refused() {
         "{err}"
     );
     assert!(!dir.path().join("scaffold.stl").exists());
-    let out = run_ok(
-        dir.path(),
-        &[
-            "generate",
-            "--tbss",
-            "unit-cube",
-            "--tpms",
-            "p",
-            "--cells",
-            "10,2,2",
-            "--threshold",
-            "0",
-            "--resolution",
-            "20,40,40",
-        ],
-    );
+    let out = run_ok(dir.path(), &args("20,40,40"));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("warning: resolution 20 along u gives 2.0 samples per cell"),

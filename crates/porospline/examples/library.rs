@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tpms,
         structure,
         periods: PeriodCoefficients([2.0, 8.0, 2.0]),
-        threshold: tdf.threshold,
+        threshold: tdf.into_threshold(),
     };
     let options = GenerateOptions {
         resolution: [40, 160, 40],

@@ -8,16 +8,17 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::expr::ExprError;
 use crate::io::design_file::DesignSpec;
 use crate::io::mesh_format::write_mesh;
 use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, write_atomic, IoError};
 use crate::mesh::render;
 use crate::pipeline::{
-    generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Report, Scaffold,
+    check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
 };
-use crate::tdf::{NumOrExpr, PerAxis, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold};
+use crate::tdf::{
+    NumOrExpr, PerAxis, TdfBuild, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold,
+};
 use crate::tpms::{
     PeriodCoefficients, PorosityCurve, Structure, TpmsError, TpmsKind, CURVE_SAMPLES,
     DEFAULT_SHEET_THICKNESS,
@@ -44,15 +45,6 @@ pub enum JobError {
         /// What is wrong.
         #[source]
         source: TpmsError,
-    },
-    /// An expression is wrong.
-    #[error("{field}")]
-    Expr {
-        /// The field.
-        field: &'static str,
-        /// What is wrong.
-        #[source]
-        source: ExprError,
     },
     /// A field has a malformed value: the message says what is expected.
     #[error("{field}: {message}")]
@@ -142,10 +134,11 @@ pub struct Job {
 /// What a finished run produced.
 #[derive(Debug, Clone)]
 pub struct Outcome {
-    /// The scaffold (both meshes), with the report as generated.
+    /// The design generated (its threshold fitted to a spline when a TDF file was saved).
+    pub design: Design,
+    /// The scaffold (both meshes) and its full report: as generated, with the TDF
+    /// construction, file sizes and timings filled in.
     pub scaffold: Scaffold,
-    /// The full report: as generated, with the TDF construction, file sizes and timings.
-    pub report: Report,
     /// Facts about what the run did beyond the design (fits, removed fragments, files).
     pub notes: Vec<String>,
 }
@@ -205,23 +198,13 @@ impl Job {
             (None, Some(b)) => b.periods,
             (None, None) => return Err(missing("cells")),
         };
-        if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
-            return Err(JobError::Value {
-                field: "cells",
-                message: format!("{:?} must be positive numbers", periods.0),
-            });
-        }
         let resolution = spec
             .resolution
             .as_ref()
             .map(|r| r.get())
             .unwrap_or([100; 3]);
-        if resolution.iter().any(|&r| r == 0 || r > 4096) {
-            return Err(JobError::Value {
-                field: "resolution",
-                message: format!("{resolution:?}: 1 to 4096 cells per axis"),
-            });
-        }
+        // Before the TDF is built: a grid that cannot work is refused at once.
+        check_grid(periods, resolution)?;
         if let Some(f) = spec.drop_fragments {
             if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
                 return Err(JobError::Value {
@@ -237,9 +220,9 @@ impl Job {
         let mut tdf_report = None;
         let threshold = match (spec.tdf.as_ref().or(porosity_tdf.as_ref()), &spec.porosity) {
             (Some(t), _) => {
-                let b = t.build(&tbss, tpms, structure)?;
-                tdf_report = Some(b.report);
-                b.threshold
+                let TdfBuild { spline, report, .. } = t.build(&tbss, tpms, structure)?;
+                tdf_report = Some(report);
+                Threshold::Spline(spline)
             }
             (None, Some(NumOrExpr::Num(p))) => {
                 Threshold::Constant(constant_for_porosity(tpms, structure, *p)?)
@@ -253,10 +236,7 @@ impl Job {
                 }
                 (Some(NumOrExpr::Num(c)), _) => Threshold::Constant(*c),
                 (Some(NumOrExpr::Expr(e)), _) => {
-                    Threshold::parse(e).map_err(|source| JobError::Expr {
-                        field: "threshold",
-                        source,
-                    })?
+                    Threshold::parse(e).map_err(TdfError::expr("threshold"))?
                 }
                 (None, Some(b)) => b.threshold.clone(),
                 (None, None) => return Err(missing("threshold")),
@@ -315,14 +295,19 @@ impl Job {
                 "removed {removed} loose fragments (components under {f} of the largest)"
             ));
         }
-        let mut report = scaffold.report.clone();
+        let Scaffold {
+            mesh,
+            param_mesh,
+            report,
+            ..
+        } = &mut scaffold;
         report.seconds.tdf = self.tdf.as_ref().map(|t| t.seconds);
-        report.tdf = self.tdf.clone();
+        report.tdf = self.tdf;
         let t = Instant::now();
         let out = &self.outputs;
-        report.bytes.mesh = write_mesh(&scaffold.mesh, &out.out, out.ascii)?;
+        report.bytes.mesh = write_mesh(mesh, &out.out, out.ascii)?;
         if let Some(p) = &out.param_out {
-            report.bytes.param_mesh = Some(write_mesh(&scaffold.param_mesh, p, out.ascii)?);
+            report.bytes.param_mesh = Some(write_mesh(param_mesh, p, out.ascii)?);
         }
         if let Some(p) = &out.save_tdf {
             let bytes = TdfFile::write_design(&self.design, p)?;
@@ -331,21 +316,21 @@ impl Job {
         }
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
-            let bytes = png::write_png(&render::preview(&scaffold.mesh, eye, up, 800), p)?;
+            let bytes = png::write_png(&render::preview(mesh, eye, up, 800), p)?;
             notes.push(format!("wrote preview {} ({bytes} bytes)", p.display()));
         }
         report.seconds.write = t.elapsed().as_secs_f64();
         report.seconds.total = self.seconds + start.elapsed().as_secs_f64();
         if let Some(p) = &out.report {
-            let json = serde_json::to_string_pretty(&report).map_err(|e| JobError::Value {
+            let json = serde_json::to_string_pretty(&*report).map_err(|e| JobError::Value {
                 field: "report",
                 message: e.to_string(),
             })?;
             write_atomic(p, |w| w.write_all(json.as_bytes()))?;
         }
         Ok(Outcome {
+            design: self.design,
             scaffold,
-            report,
             notes,
         })
     }

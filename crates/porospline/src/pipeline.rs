@@ -348,27 +348,18 @@ impl<F: Fn(Stage, usize, usize) + Sync> Progress for F {
     }
 }
 
-/// Generates the scaffold of `design`.
-pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> {
-    generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
-}
-
-/// [`generate`], reporting progress to `progress`.
-pub fn generate_with_progress(
-    design: &Design,
-    options: &GenerateOptions,
-    progress: &dyn Progress,
-) -> Result<Scaffold> {
-    let start = Instant::now();
-    if design
-        .periods
-        .0
-        .iter()
-        .any(|&p| !(p.is_finite() && p > 0.0))
-    {
-        return Err(PipelineError::BadPeriods(design.periods.0));
+/// Refuses period coefficients that are not positive numbers, and grids that are empty, too
+/// large for the extraction, or sample a unit cell fewer than [`MIN_SAMPLES_PER_CELL`] times
+/// along an axis. [`generate`] checks this first; callers that do other work before it (like
+/// building a TDF) can check earlier.
+pub fn check_grid(periods: PeriodCoefficients, resolution: [usize; 3]) -> Result<()> {
+    if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
+        return Err(PipelineError::BadPeriods(periods.0));
     }
-    for (a, (&r, &c)) in options.resolution.iter().zip(&design.periods.0).enumerate() {
+    if resolution.iter().any(|&r| r > extract::MAX_CELLS) {
+        return Err(ExtractError::BadResolution(resolution).into());
+    }
+    for (a, (&r, &c)) in resolution.iter().zip(&periods.0).enumerate() {
         let per_cell = r as f64 / c;
         if r < 2 || per_cell < MIN_SAMPLES_PER_CELL {
             return Err(PipelineError::TooCoarse {
@@ -381,6 +372,22 @@ pub fn generate_with_progress(
             });
         }
     }
+    Ok(())
+}
+
+/// Generates the scaffold of `design`.
+pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> {
+    generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
+}
+
+/// [`generate`], reporting progress to `progress`.
+pub fn generate_with_progress(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+) -> Result<Scaffold> {
+    let start = Instant::now();
+    check_grid(design.periods, options.resolution)?;
     let t = Instant::now();
     let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
     let tbss_volume = design.tbss.volume_report();

@@ -100,7 +100,6 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         return Ok(());
     }
     let job = Job::new(&spec)?;
-    let design = job.design.clone();
     let out = job.outputs.out.clone();
     let show = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show {
@@ -125,7 +124,12 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     bar.finish_and_clear();
     let outcome = outcome?;
     if !args.quiet {
-        print_report(&design, &outcome.report, &out, &outcome.notes);
+        print_report(
+            &outcome.design,
+            &outcome.scaffold.report,
+            &out,
+            &outcome.notes,
+        );
     }
     Ok(())
 }

@@ -31,13 +31,17 @@ pub use sample::TpmsField;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ExtractError {
-    /// The grid needs at least one cell per axis and at most 4096: choose another resolution.
-    #[error("resolution {0:?} is not 1 to 4096 cells per axis")]
+    /// The grid needs at least one cell per axis and at most [`MAX_CELLS`]: choose another
+    /// resolution.
+    #[error("resolution {0:?} is not 1 to {max} cells per axis", max = MAX_CELLS)]
     BadResolution([usize; 3]),
     /// The mesh would have more than 4 billion vertices: lower the resolution.
     #[error("the mesh would exceed 2^32 vertices: lower the resolution")]
     TooLarge,
 }
+
+/// The most grid cells [`extract`] takes along an axis.
+pub const MAX_CELLS: usize = 4096;
 
 /// Result alias for this module.
 pub type Result<T> = std::result::Result<T, ExtractError>;
@@ -82,7 +86,7 @@ pub fn extract(
         (1..=2).contains(&levels.len()),
         "extract takes one or two levels"
     );
-    if cells.iter().any(|&c| c == 0 || c > 4096) {
+    if cells.iter().any(|&c| c == 0 || c > MAX_CELLS) {
         return Err(ExtractError::BadResolution(cells));
     }
     let grid = polygonize::Grid::new(cells, levels);

@@ -364,6 +364,7 @@ impl TdfFile {
     }
 
     /// The design the file holds, read in the file's conventions (see the module docs).
+    /// Fails only for codes [`TdfFile::parse`] would have refused, in a hand-made `TdfFile`.
     pub fn to_design(&self) -> Result<Design> {
         let here = Path::new("TDF file");
         let tpms = tpms_of_code(self.tpms_code, self.table1_conventions)
@@ -408,17 +409,10 @@ impl TdfFile {
         })
     }
 
-    /// Reads the design a TDF file holds.
+    /// Reads the design a TDF file holds (its codes are checked as they are read, so the
+    /// errors name their lines).
     pub fn read_design(path: &Path) -> Result<Design> {
-        Self::read(path)?.to_design().map_err(|e| match e {
-            IoError::Parse {
-                line,
-                field,
-                message,
-                ..
-            } => IoError::parse(path, line, field, message),
-            other => other,
-        })
+        Self::read(path)?.to_design()
     }
 
     /// Writes `design` as a TDF file atomically; returns its size in bytes.

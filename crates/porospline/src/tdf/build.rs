@@ -24,8 +24,8 @@ use crate::tpms::{PorosityCurve, Structure, TpmsKind, CURVE_SAMPLES};
 /// A built TDF: the fitted spline, the grid values it was fitted to, and what was done.
 #[derive(Debug, Clone)]
 pub struct TdfBuild {
-    /// The fitted spline as a threshold ([`Threshold::Spline`]).
-    pub threshold: Threshold,
+    /// The fitted spline.
+    pub spline: BSplineVolume<f64>,
     /// The grid values after the range map (the fit's targets).
     pub grid: GridData<f64>,
     /// What the construction did.
@@ -77,6 +77,13 @@ fn fill_grid(
             }
         });
     GridData { params, values }
+}
+
+impl TdfBuild {
+    /// The fitted spline as a threshold.
+    pub fn into_threshold(self) -> Threshold {
+        Threshold::Spline(self.spline)
+    }
 }
 
 impl TdfSpec {
@@ -165,15 +172,23 @@ impl TdfSpec {
     pub fn build(&self, tbss: &Tbss, tpms: TpmsKind, structure: Structure) -> Result<TdfBuild> {
         let start = Instant::now();
         let (grid, laplace) = self.grid_values(tbss, tpms, structure)?;
-        self.fit_grid(grid, laplace, tpms.valid_range(structure), start)
+        let valid = tpms.valid_range(structure);
+        let (map_to, clamp_to) = match self.range {
+            RangeMap::Valid => (Some(valid), Some(valid)),
+            RangeMap::Onto(r) => (Some((r[0], r[1])), None),
+            RangeMap::Raw => (None, None),
+        };
+        self.fit_grid(grid, laplace, map_to, clamp_to, start)
     }
 
-    /// The range map, the fit, the clamp into `valid` (for [`RangeMap::Valid`]) and the edits.
+    /// Maps the grid values linearly onto `map_to`, fits, clamps the control values into
+    /// `clamp_to`, and applies the edits.
     fn fit_grid(
         &self,
         mut grid: GridData<f64>,
         laplace: Option<LaplaceReport>,
-        valid: (f64, f64),
+        map_to: Option<(f64, f64)>,
+        clamp_to: Option<(f64, f64)>,
         start: Instant,
     ) -> Result<TdfBuild> {
         if let Some(i) = grid.values.iter().position(|v| !v.is_finite()) {
@@ -182,11 +197,6 @@ impl TdfSpec {
                 format!("the method gives a non-finite value at grid vertex {i}"),
             ));
         }
-        let (map_to, clamp_to) = match self.range {
-            RangeMap::Valid => (Some(valid), Some(valid)),
-            RangeMap::Onto(r) => (Some((r[0], r[1])), None),
-            RangeMap::Raw => (None, None),
-        };
         if let Some((lo, hi)) = map_to {
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
                 return Err(TdfError::value(
@@ -262,7 +272,7 @@ impl TdfSpec {
             seconds: start.elapsed().as_secs_f64(),
         };
         Ok(TdfBuild {
-            threshold: Threshold::Spline(spline),
+            spline,
             grid,
             report,
         })
@@ -293,11 +303,8 @@ impl Threshold {
                     ..TdfSpec::new(TdfMethod::Function(e.text().to_string()))
                 };
                 let grid = function_grid(e.text(), spec.grid)?;
-                let b = spec.fit_grid(grid, None, (0.0, 0.0), start)?;
-                let Threshold::Spline(s) = b.threshold else {
-                    unreachable!("a build is a spline")
-                };
-                Ok((s, Some(b.report)))
+                let b = spec.fit_grid(grid, None, None, None, start)?;
+                Ok((b.spline, Some(b.report)))
             }
         }
     }
@@ -549,9 +556,7 @@ mod test {
         let spec = TdfSpec::new(TdfMethod::Function("u + v*w".into()));
         let t = builtin("unit-cube").unwrap();
         let b = spec.build(&t, TpmsKind::G, Structure::Pore).unwrap();
-        let Threshold::Spline(before) = b.threshold else {
-            panic!()
-        };
+        let before = b.spline;
         let mut after = before.clone();
         let m = Modification {
             region: Region::Box([0.0, 0.2, 0.0, 0.2, 0.0, 0.2]),

@@ -165,6 +165,11 @@ pub enum LayerValues {
 
 const AXIS_NAMES: [&str; 3] = ["u", "v", "w"];
 
+/// 0, 1, 2 for `u`, `v`, `w`.
+fn axis_of(name: &str) -> Option<usize> {
+    AXIS_NAMES.iter().position(|&a| a == name)
+}
+
 fn face_name(f: Face) -> String {
     format!("{}{}", AXIS_NAMES[f.axis], u8::from(f.high))
 }
@@ -208,7 +213,7 @@ impl FromStr for LayerSpec {
             ));
         };
         let left = left.trim();
-        let index = match AXIS_NAMES.iter().position(|&a| a == left) {
+        let index = match axis_of(left) {
             Some(axis) => LayerIndex::Axis(axis),
             None => {
                 let names: Vec<String> = left.split('+').map(|f| f.trim().to_string()).collect();
@@ -326,7 +331,7 @@ impl TryFrom<LayerSpecFile> for LayerSpec {
     type Error = TdfError;
     fn try_from(f: LayerSpecFile) -> Result<Self, TdfError> {
         let index = match (f.axis, f.faces) {
-            (Some(a), None) => match AXIS_NAMES.iter().position(|&n| n == a) {
+            (Some(a), None) => match axis_of(&a) {
                 Some(axis) => LayerIndex::Axis(axis),
                 None => {
                     return Err(TdfError::value(

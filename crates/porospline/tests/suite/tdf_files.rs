@@ -50,7 +50,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 control: [6; 3],
                 ..TdfSpec::new(TdfMethod::Function("abs(u-v) + abs(v-w) + abs(u-w)".into()))
             };
-            let threshold = spec.build(&tbss, tpms, structure).unwrap().threshold;
+            let threshold = spec.build(&tbss, tpms, structure).unwrap().into_threshold();
             let d = Design {
                 tbss,
                 tpms,
@@ -96,9 +96,10 @@ fn fig17_and_tube_filling_generate_end_to_end() {
     ] {
         let tbss = builtin("tube").unwrap();
         let b = spec.build(&tbss, TpmsKind::P, Structure::Pore).unwrap();
-        let r = &b.report;
+        let r = b.report.clone();
         assert!(r.fit.rms_error < 0.05, "{name}: {:?}", r.fit);
-        let (lo, hi) = b.threshold.range(0);
+        let threshold = b.into_threshold();
+        let (lo, hi) = threshold.range(0);
         assert!(
             lo >= -0.8 && hi <= 0.8,
             "{name}: [{lo}, {hi}] leaves the valid range"
@@ -108,7 +109,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
             tpms: TpmsKind::P,
             structure: Structure::Pore,
             periods: PeriodCoefficients([2.0, 6.0, 2.0]),
-            threshold: b.threshold,
+            threshold,
         };
         let s = generate(
             &d,
