@@ -84,24 +84,19 @@ pub fn grid_residual<T: ControlValue>(vol: &BSplineVolume<T>, data: &GridData<T>
     norm_stats(&d)
 }
 
-/// (rms, max) of the norms of `d`. Summed in fixed chunks in a fixed order, so the result is
-/// the same bits on any number of threads (fits stop on it).
+/// (rms, max) of the norms of `d`.
 pub(crate) fn norm_stats<T: ControlValue>(d: &[T]) -> (f64, f64) {
-    let partial: Vec<(f64, f64)> = d
+    (rms(d), d.iter().fold(0.0, |m: f64, v| m.max(v.norm())))
+}
+
+/// The root mean square of the norms of `d`, summed in fixed chunks in a fixed order: the same
+/// bits on any number of threads (fits stop on it).
+pub(crate) fn rms<T: ControlValue>(d: &[T]) -> f64 {
+    let partial: Vec<f64> = d
         .par_chunks(4096)
-        .map(|c| {
-            c.iter().fold((0.0, 0.0), |(s, m): (f64, f64), v| {
-                let e = v.norm();
-                (s + e * e, m.max(e))
-            })
-        })
+        .map(|c| c.iter().map(|v| v.norm() * v.norm()).sum::<f64>())
         .collect();
-    let (sum, max) = partial
-        .iter()
-        .fold((0.0, 0.0), |(s, m): (f64, f64), &(ps, pm)| {
-            (s + ps, m.max(pm))
-        });
-    ((sum / d.len().max(1) as f64).sqrt(), max)
+    (partial.iter().sum::<f64>() / d.len().max(1) as f64).sqrt()
 }
 
 /// Refuses data that does not fill its grid or holds a non-finite value.

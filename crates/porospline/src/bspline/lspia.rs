@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use super::grid_data::{check_data, norm_stats, GridData};
+use super::grid_data::{check_data, norm_stats, rms, GridData};
 use super::knots::{BasisTable, KnotVector};
 use super::volume::{eval_grid_with, BSplineVolume, ControlValue, GridTables};
 use super::Result;
@@ -85,17 +85,18 @@ pub(crate) fn plain_lspia<T: ControlValue>(
     let mut iterations = 0;
     loop {
         residual_into(op, x, targets, &mut residual);
-        let (rms, max) = norm_stats(&residual);
-        let converged = settled(previous, rms, options.tolerance, 1e-15);
+        let now = rms(&residual);
+        let converged = settled(previous, now, options.tolerance, 1e-15);
         if converged || iterations >= options.max_iterations {
+            let (rms_error, max_error) = norm_stats(&residual);
             return FitReport {
                 iterations,
-                rms_error: rms,
-                max_error: max,
+                rms_error,
+                max_error,
                 converged,
             };
         }
-        previous = rms;
+        previous = now;
         op.adjoint(&residual, &mut step);
         x.par_iter_mut()
             .zip(step.par_iter().zip(inv_den.par_iter()))
@@ -135,7 +136,6 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
     floor: f64,
 ) -> FitReport {
     let support: Vec<usize> = (0..x.len()).filter(|&i| inv_den[i] > 0.0).collect();
-    let rms_of = |d: &[T]| norm_stats(d).0;
     let floor = floor
         * targets
             .iter()
@@ -156,10 +156,10 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
     let mut p = z.clone();
     let mut rz: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
     let rz0 = rz;
-    let mut rms = rms_of(&d);
+    let mut current = rms(&d);
     let mut q = vec![T::default(); x.len()];
     let mut iterations = 0;
-    let mut converged = settled(f64::INFINITY, rms, options.tolerance, floor);
+    let mut converged = settled(f64::INFINITY, current, options.tolerance, floor);
     while !converged && iterations < options.max_iterations {
         op.apply(&p, &mut ap);
         op.adjoint(&ap, &mut q);
@@ -173,8 +173,8 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
         for ((t, &v), &a) in trial.iter_mut().zip(&d).zip(&ap) {
             *t = v - a * alpha;
         }
-        let trial_rms = rms_of(&trial);
-        if trial_rms > rms {
+        let trial_rms = rms(&trial);
+        if trial_rms > current {
             converged = true;
             break;
         }
@@ -186,9 +186,9 @@ pub(crate) fn preconditioned_cg<T: ControlValue>(
         }
         iterations += 1;
         let rz_new: f64 = support.iter().map(|&i| r[i].dot(z[i])).sum();
-        let previous = rms;
-        rms = trial_rms;
-        converged = settled(previous, rms, options.tolerance, floor) || rz_new <= 1e-30 * rz0;
+        let previous = current;
+        current = trial_rms;
+        converged = settled(previous, current, options.tolerance, floor) || rz_new <= 1e-30 * rz0;
         let beta = if rz > 0.0 { rz_new / rz } else { 0.0 };
         rz = rz_new;
         for &i in &support {
@@ -238,7 +238,8 @@ impl<T: ControlValue> GridCollocation<T> {
 
 impl<T: ControlValue> Collocation<T> for GridCollocation<T> {
     fn apply(&mut self, x: &[T], out: &mut [T]) {
-        eval_grid_with(x, self.dims, &self.tables, [0, 0, 0], out);
+        let t = &self.tables;
+        eval_grid_with(x, self.dims, [&t.u, &t.v, &t.w], [0, 0, 0], out);
     }
 
     /// `out[i,j,k] = sum_abc Nu_i(a) Nv_j(b) Nw_k(c) d[a,b,c]`, contracting w, then v, then u,

@@ -287,7 +287,21 @@ impl<T: ControlValue> BSplineVolume<T> {
 
     /// Tensor-grid evaluation into a caller-owned buffer of length `nu * nv * nw` of the tables.
     pub fn eval_grid_into(&self, t: &GridTables, orders: [usize; 3], out: &mut [T]) {
-        eval_grid_with(&self.control, self.dims(), t, orders, out);
+        eval_grid_with(&self.control, self.dims(), [&t.u, &t.v, &t.w], orders, out);
+    }
+
+    /// Values on the plane `u` = const of a tensor grid whose v and w basis tables are `t`'s
+    /// (its u table is not used): a grid sampled plane by plane makes the v and w tables once.
+    /// `out` holds `t.v.len() * t.w.len()` values, w fastest.
+    pub fn eval_plane_into(&self, u: f64, t: &GridTables, out: &mut [T]) {
+        let tu = self.bases[0].basis_table(&[clamp(u, &self.bases[0])], 0);
+        eval_grid_with(
+            &self.control,
+            self.dims(),
+            [&tu, &t.v, &t.w],
+            [0, 0, 0],
+            out,
+        );
     }
 
     /// The minimum and maximum of the control values' components for scalars; for any `T`,
@@ -306,11 +320,11 @@ impl<T: ControlValue> BSplineVolume<T> {
 pub(crate) fn eval_grid_with<T: ControlValue>(
     control: &[T],
     dims: [usize; 3],
-    t: &GridTables,
+    [tu, tv, tw]: [&BasisTable; 3],
     orders: [usize; 3],
     out: &mut [T],
 ) {
-    let (nus, nvs, nws) = (t.u.len(), t.v.len(), t.w.len());
+    let (nus, nvs, nws) = (tu.len(), tv.len(), tw.len());
     assert_eq!(out.len(), nus * nvs * nws, "eval_grid_into: output length");
     assert_eq!(
         control.len(),
@@ -325,8 +339,8 @@ pub(crate) fn eval_grid_with<T: ControlValue>(
         || (vec![T::default(); cv * cw], vec![T::default(); cw]),
         |(plane, line), (iu, chunk)| {
             // Contract u: plane[j][k] = sum_a Nu_a P[first+a][j][k].
-            let nu = t.u.values(orders[0], iu);
-            let fu = t.u.first[iu];
+            let nu = tu.values(orders[0], iu);
+            let fu = tu.first[iu];
             plane.iter_mut().for_each(|x| *x = T::default());
             for (a, &na) in nu.iter().enumerate() {
                 let src = &control[(fu + a) * cv * cw..(fu + a + 1) * cv * cw];
@@ -335,8 +349,8 @@ pub(crate) fn eval_grid_with<T: ControlValue>(
                 }
             }
             for iv in 0..nvs {
-                let nv = t.v.values(orders[1], iv);
-                let fv = t.v.first[iv];
+                let nv = tv.values(orders[1], iv);
+                let fv = tv.first[iv];
                 line.iter_mut().for_each(|x| *x = T::default());
                 for (b, &nb) in nv.iter().enumerate() {
                     let src = &plane[(fv + b) * cw..(fv + b + 1) * cw];
@@ -346,8 +360,8 @@ pub(crate) fn eval_grid_with<T: ControlValue>(
                 }
                 let dst = &mut chunk[iv * nws..(iv + 1) * nws];
                 for (iw, o) in dst.iter_mut().enumerate() {
-                    let nw = t.w.values(orders[2], iw);
-                    let fw = t.w.first[iw];
+                    let nw = tw.values(orders[2], iw);
+                    let fw = tw.first[iw];
                     let mut acc = T::default();
                     for (c, &nc) in nw.iter().enumerate() {
                         acc += line[fw + c] * nc;

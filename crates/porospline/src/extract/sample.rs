@@ -1,6 +1,6 @@
 //! Sampling f = psi - C on the grid nodes, one plane at a time.
 
-use crate::tdf::Threshold;
+use crate::tdf::{PlaneSampler, Threshold};
 use crate::tpms::{AxisTrig, PeriodCoefficients, TpmsKind};
 
 use super::FieldSource;
@@ -8,11 +8,9 @@ use super::FieldSource;
 /// g = psi(2 pi wu u, 2 pi wv v, 2 pi ww w) - C(u, v, w) on a grid of `cells` cells.
 pub struct TpmsField<'a> {
     kind: TpmsKind,
-    threshold: &'a Threshold,
+    threshold: PlaneSampler<'a>,
     cells: [usize; 3],
     periods: PeriodCoefficients,
-    vs: Vec<f64>,
-    ws: Vec<f64>,
     ty: Vec<AxisTrig>,
     tz: Vec<AxisTrig>,
 }
@@ -42,11 +40,9 @@ impl<'a> TpmsField<'a> {
             .collect();
         TpmsField {
             kind,
-            threshold,
+            threshold: threshold.plane_sampler(&vs, &ws),
             cells,
             periods,
-            vs,
-            ws,
             ty,
             tz,
         }
@@ -55,16 +51,16 @@ impl<'a> TpmsField<'a> {
     /// g at one point (not necessarily a node).
     pub fn at(&self, u: f64, v: f64, w: f64) -> f64 {
         let [x, y, z] = self.periods.angles(u, v, w);
-        self.kind.psi(x, y, z) - self.threshold.at(u, v, w)
+        self.kind.psi(x, y, z) - self.threshold.threshold().at(u, v, w)
     }
 }
 
 impl FieldSource for TpmsField<'_> {
     fn sample_plane(&self, i: usize, out: &mut [f64]) {
         let u = i as f64 / self.cells[0] as f64;
-        self.threshold.plane(u, &self.vs, &self.ws, out);
+        self.threshold.plane(u, out);
         let tx = AxisTrig::new(self.periods.angles(u, 0.0, 0.0)[0]);
-        let nz = self.ws.len();
+        let nz = self.tz.len();
         for (j, ty) in self.ty.iter().enumerate() {
             let row = &mut out[j * nz..(j + 1) * nz];
             for (o, tz) in row.iter_mut().zip(&self.tz) {

@@ -11,7 +11,7 @@ mod spec;
 
 use serde::{Deserialize, Serialize};
 
-use crate::bspline::{BSplineError, BSplineVolume};
+use crate::bspline::{BSplineError, BSplineVolume, GridTables};
 use crate::expr::{Expr, ExprError};
 
 /// Building a TDF: the grid values, the fit and the local edits.
@@ -136,6 +136,47 @@ pub enum Threshold {
     Spline(BSplineVolume<f64>),
 }
 
+/// A threshold evaluated plane by plane (u = const) on fixed v and w parameters, as grid
+/// sampling does: a spline's v and w basis tables are made once, not per plane.
+#[derive(Debug, Clone)]
+pub struct PlaneSampler<'a> {
+    threshold: &'a Threshold,
+    vs: Vec<f64>,
+    ws: Vec<f64>,
+    /// The spline's tables along v and w (its u table is not used).
+    tables: Option<GridTables>,
+}
+
+impl<'a> PlaneSampler<'a> {
+    /// The threshold sampled.
+    pub fn threshold(&self) -> &'a Threshold {
+        self.threshold
+    }
+
+    /// Fills `out[j * ws.len() + k]` with `C(u, vs[j], ws[k])`.
+    pub fn plane(&self, u: f64, out: &mut [f64]) {
+        let (vs, ws) = (&self.vs, &self.ws);
+        match (self.threshold, &self.tables) {
+            (Threshold::Spline(s), Some(t)) => s.eval_plane_into(u, t, out),
+            (Threshold::Expr(e), _) => {
+                for (j, &v) in vs.iter().enumerate() {
+                    for (k, &w) in ws.iter().enumerate() {
+                        out[j * ws.len() + k] = e.eval(&[u, v, w]);
+                    }
+                }
+            }
+            (Threshold::Constant(c), _) => out.iter_mut().for_each(|x| *x = *c),
+            (t, _) => {
+                for (j, &v) in vs.iter().enumerate() {
+                    for (k, &w) in ws.iter().enumerate() {
+                        out[j * ws.len() + k] = t.at(u, v, w);
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Whether a threshold stays inside the valid range of its type and structure.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RangeCheck {
@@ -204,10 +245,11 @@ impl Threshold {
                 }),
             Threshold::Expr(_) => {
                 let g = crate::tbss::unit_grid(n);
+                let sampler = self.plane_sampler(&g, &g);
                 let mut out = vec![0.0; n * n];
                 let mut r = (f64::INFINITY, f64::NEG_INFINITY);
                 for &u in &g {
-                    self.plane(u, &g, &g, &mut out);
+                    sampler.plane(u, &mut out);
                     for &x in &out {
                         r = (r.0.min(x), r.1.max(x));
                     }
@@ -222,21 +264,17 @@ impl Threshold {
         RangeCheck::new(self.range(33), valid)
     }
 
-    /// Fills `out[j * ws.len() + k]` with `C(u, vs[j], ws[k])`: a plane u = const at once.
-    pub fn plane(&self, u: f64, vs: &[f64], ws: &[f64], out: &mut [f64]) {
-        match self {
-            Threshold::Constant(c) => out.iter_mut().for_each(|x| *x = *c),
-            Threshold::Expr(e) => {
-                for (j, &v) in vs.iter().enumerate() {
-                    for (k, &w) in ws.iter().enumerate() {
-                        out[j * ws.len() + k] = e.eval(&[u, v, w]);
-                    }
-                }
-            }
-            Threshold::Spline(s) => {
-                let tables = s.grid_tables(&[u], vs, ws, [0, 0, 0]);
-                s.eval_grid_into(&tables, [0, 0, 0], out);
-            }
+    /// A sampler of planes u = const on the parameters `vs` x `ws`.
+    pub fn plane_sampler(&self, vs: &[f64], ws: &[f64]) -> PlaneSampler<'_> {
+        let tables = match self {
+            Threshold::Spline(s) => Some(s.grid_tables(&[0.0], vs, ws, [0, 0, 0])),
+            _ => None,
+        };
+        PlaneSampler {
+            threshold: self,
+            vs: vs.to_vec(),
+            ws: ws.to_vec(),
+            tables,
         }
     }
 
