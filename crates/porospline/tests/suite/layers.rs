@@ -33,28 +33,58 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 /// The `crate::MODULE` references of a source file, outside comments and its unit tests
-/// (which sit at the bottom of each file, after `#[cfg(test)]`), with their line numbers.
+/// (which sit at the bottom of each file, after `#[cfg(test)]`), with their line numbers. A
+/// grouped `use crate::{a::X, b}` counts once per module named in it.
 fn crate_references(text: &str) -> Vec<(usize, String)> {
-    let mut refs = Vec::new();
+    // The code, without comments and tests, and the line of every byte of it.
+    let mut code = String::new();
+    let mut lines = Vec::new();
     for (n, line) in text.lines().enumerate() {
-        let code = line.trim_start();
-        if code.starts_with("#[cfg(test)]") {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with("#[cfg(test)]") {
             break;
         }
-        if code.starts_with("//") {
-            continue;
+        let kept = trimmed.split("//").next().unwrap_or("");
+        code.push_str(kept);
+        code.push('\n');
+        lines.extend(std::iter::repeat_n(n + 1, kept.len() + 1));
+    }
+    let ident = |s: &str| -> String {
+        s.trim_start()
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let mut refs = Vec::new();
+    let mut from = 0;
+    while let Some(i) = code[from..].find("crate::").map(|i| i + from) {
+        let after = i + 7;
+        if code[after..].starts_with('{') {
+            // The group's top-level items, each naming a module first.
+            let (mut depth, mut start) = (0, after + 1);
+            for (k, c) in code[after..].char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' | ',' if depth == 1 => {
+                        let item = &code[start..after + k];
+                        let name = ident(item);
+                        if !name.is_empty() {
+                            let at = start + (item.len() - item.trim_start().len());
+                            refs.push((lines[at], name));
+                        }
+                        start = after + k + 1;
+                        if c == '}' {
+                            break;
+                        }
+                    }
+                    '}' => depth -= 1,
+                    _ => {}
+                }
+            }
+        } else {
+            refs.push((lines[i], ident(&code[after..])));
         }
-        let code = code.split("//").next().unwrap_or("");
-        let mut rest = code;
-        while let Some(i) = rest.find("crate::") {
-            let after = &rest[i + 7..];
-            let name: String = after
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
-            refs.push((n + 1, name));
-            rest = after;
-        }
+        from = after;
     }
     refs
 }
@@ -98,13 +128,6 @@ fn modules_only_use_lower_layers() {
             if target == module {
                 continue;
             }
-            if target.is_empty() {
-                violations.push(format!(
-                    "{}:{line}: a grouped `crate::{{..}}` import; write one `use crate::MODULE::..` per module so the layers can be checked",
-                    rel.display()
-                ));
-                continue;
-            }
             match layer(&target) {
                 Some(t) if t < own => {}
                 _ => violations.push(format!(
@@ -124,9 +147,17 @@ fn modules_only_use_lower_layers() {
 
 #[test]
 fn the_scan_sees_references_and_skips_tests_and_comments() {
-    let text = "use crate::tdf::Threshold;\n// crate::job in a comment\nfn f() { crate::io::x(); } // crate::job\n#[cfg(test)]\nuse crate::job;\n";
-    let refs: Vec<String> = crate_references(text).into_iter().map(|r| r.1).collect();
-    assert_eq!(refs, ["tdf", "io"]);
+    let text = "use crate::tdf::Threshold;\n// crate::job in a comment\nfn f() { crate::io::x(); } // crate::job\nuse crate::{\n    mesh::{Mesh, MeshCheck},\n    tbss,\n};\n#[cfg(test)]\nuse crate::job;\n";
+    let refs = crate_references(text);
+    assert_eq!(
+        refs,
+        [
+            (1, "tdf".to_string()),
+            (3, "io".to_string()),
+            (5, "mesh".to_string()),
+            (6, "tbss".to_string())
+        ]
+    );
 }
 
 #[test]
