@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 
 use porospline::bspline::FitOptions;
@@ -80,9 +80,10 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             if let Some(t) = &job.tdf {
                 println!("built          {}", describe(t));
             }
-            let bytes = TdfFile::write_design(&job.design, &a.out)?;
+            let file = TdfFile::from_design(&job.design).context("the TDF is not a spline")?;
+            let bytes = file.write(&a.out)?;
             eprintln!("wrote {} ({bytes} bytes)", a.out.display());
-            info(&a.out, &TdfFile::read(&a.out)?)
+            info(&a.out, &file)
         }
         TdfCommand::Modify(a) => {
             let mut file = TdfFile::read(&a.file)?;
