@@ -27,26 +27,30 @@ impl Mesh {
     /// The signed volume enclosed (divergence theorem), positive when normals point outward.
     pub fn signed_volume(&self) -> f64 {
         let p = &self.positions;
-        self.triangles
-            .par_iter()
-            .map(|t| {
-                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                a.dot(b.cross(c))
-            })
-            .sum::<f64>()
-            / 6.0
+        self.triangle_sum(|t| {
+            let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+            a.dot(b.cross(c))
+        }) / 6.0
+    }
+
+    /// The sum of `f` over the triangles, in parallel but in fixed chunks added in a fixed
+    /// order, so volumes and areas are the same bits on any number of threads.
+    fn triangle_sum(&self, f: impl Fn(&[u32; 3]) -> f64 + Sync) -> f64 {
+        let partial: Vec<f64> = self
+            .triangles
+            .par_chunks(4096)
+            .map(|c| c.iter().map(&f).sum::<f64>())
+            .collect();
+        partial.iter().sum()
     }
 
     /// The total surface area.
     pub fn area(&self) -> f64 {
         let p = &self.positions;
-        self.triangles
-            .par_iter()
-            .map(|t| {
-                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                0.5 * (b - a).cross(c - a).length()
-            })
-            .sum()
+        self.triangle_sum(|t| {
+            let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+            0.5 * (b - a).cross(c - a).length()
+        })
     }
 
     /// Reverses every triangle's winding.

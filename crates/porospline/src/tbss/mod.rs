@@ -286,7 +286,9 @@ impl Tbss {
         let (xw, ww) = axis(bw);
         let det = self.det_j_grid(&xu, &xv, &xw);
         let (nv, nw) = (xv.len(), xw.len());
-        let (signed, absolute) = det
+        // Per-plane sums collected in order and added in order: the same bits on any number
+        // of threads.
+        let planes: Vec<(f64, f64)> = det
             .par_chunks(nv * nw)
             .enumerate()
             .map(|(a, plane)| {
@@ -302,7 +304,10 @@ impl Tbss {
                 }
                 (s, t)
             })
-            .reduce(|| (0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1));
+            .collect();
+        let (signed, absolute) = planes
+            .iter()
+            .fold((0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1));
         VolumeReport {
             signed,
             absolute,

@@ -215,3 +215,41 @@ fn extra_types_are_closed_across_their_derived_ranges() {
         }
     }
 }
+
+#[test]
+fn reports_are_the_same_bits_on_one_thread_and_on_two() {
+    // A built TDF (filling method: curvature, Laplace solve, lspia-cg fit) and a generated
+    // scaffold: every number but the timings must not depend on how work was split.
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let tbss = builtin("tube").unwrap();
+                let spec = porospline::tdf::TdfSpec::new(porospline::tdf::TdfMethod::Fill(
+                    porospline::tbss::curvature::CurvatureKind::Mean,
+                ));
+                let b = spec.build(&tbss, TpmsKind::D, Structure::Pore).unwrap();
+                let mut tdf = b.report.clone();
+                let d = Design {
+                    tbss,
+                    tpms: TpmsKind::D,
+                    structure: Structure::Pore,
+                    periods: PeriodCoefficients([2.0, 6.0, 2.0]),
+                    threshold: b.into_threshold(),
+                };
+                let options = GenerateOptions {
+                    resolution: [24, 72, 24],
+                    ..GenerateOptions::default()
+                };
+                let mut report = generate(&d, &options).unwrap().report;
+                tdf.seconds = 0.0;
+                report.seconds = Default::default();
+                (tdf, report)
+            })
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.0, two.0, "TDF construction");
+    assert_eq!(one.1, two.1, "scaffold report");
+}
