@@ -7,9 +7,10 @@
 #
 # Prints one line per command, "same" or "DIFFERS" with a diff, and exits 1 if any differs.
 set -uo pipefail
-old=$1
-new=$2
-data=${3:-$(dirname "$0")/../../shared/data}
+# Absolute paths: every command runs in a folder of its own.
+old=$(realpath "$1")
+new=$(realpath "$2")
+data=$(realpath "${3:-$(dirname "$0")/../../shared/data}")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 status=0
