@@ -10,6 +10,9 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // SIGINT, SIGTERM and SIGHUP remove any named temporary file before the process ends
+    // (unnamed ones vanish by themselves).
+    porospline::io::atomic::remove_temporaries_on_signals();
     let code = cli::run();
     std::process::exit(code);
 }

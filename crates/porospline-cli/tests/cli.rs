@@ -511,7 +511,8 @@ fn grids_that_alias_the_cells_are_refused() {
     );
     assert!(!dir.path().join("scaffold.stl").exists());
     let out = run_ok(dir.path(), &args("20,40,40"));
-    let text = String::from_utf8_lossy(&out.stdout);
+    // Warnings go to stderr, the report to stdout.
+    let text = String::from_utf8_lossy(&out.stderr);
     assert!(
         text.contains("warning: resolution 20 along u gives 2.0 samples per cell"),
         "{text}"

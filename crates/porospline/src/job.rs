@@ -5,13 +5,16 @@
 //! Layer: the top of the library, above [`crate::io`] (files in and out), [`crate::tdf`]
 //! (fitting TDFs) and [`crate::pipeline`].
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::io::atomic::{check_outputs, commit_all, stage};
 use crate::io::design_file::DesignSpec;
-use crate::io::mesh_format::write_mesh;
+use crate::io::limits::{available_memory, free_disk, human};
+use crate::io::mesh_format::{encode_mesh, MeshFormat};
 use crate::io::tdf_file::TdfFile;
-use crate::io::{load_tbss, png, write_atomic, IoError};
+use crate::io::{load_tbss, png, IoError};
 use crate::mesh::render;
 use crate::pipeline::{
     check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
@@ -54,6 +57,12 @@ pub enum JobError {
         /// What is wrong.
         message: String,
     },
+    /// The work would not fit the machine: the message has the figures and what would fit.
+    #[error("{0}")]
+    TooLarge(String),
+    /// The result failed its check, so nothing was written (`keep_invalid` writes it anyway).
+    #[error("the result is not a valid solid, so nothing was written: {}. Rerun with --keep-invalid to write it anyway", .0.join("; "))]
+    Invalid(Vec<String>),
 }
 
 /// Result alias for this module.
@@ -82,19 +91,153 @@ pub fn default_spec() -> DesignSpec {
     }
 }
 
-/// `spec` with the default design's fields filled in where `from` is not set (a TDF method or
-/// porosity given in `spec` replaces the default threshold).
-pub fn effective(spec: &DesignSpec) -> DesignSpec {
-    match &spec.from {
-        Some(_) => spec.clone(),
-        None => {
-            let mut s = default_spec().overlay(spec);
-            if (spec.tdf.is_some() || spec.porosity.is_some()) && spec.threshold.is_none() {
-                s.threshold = None;
-            }
-            s
+/// The neutral defaults, for the fields a design that is not the embedded default leaves
+/// unset: the unit cube, a gyroid pore structure, one cell, threshold 0 (and, in [`Job::new`],
+/// [`DEFAULT_SAMPLES_PER_CELL`] grid cells per unit cell).
+pub fn neutral_spec() -> DesignSpec {
+    DesignSpec {
+        tbss: Some("unit-cube".into()),
+        tpms: Some("g".into()),
+        structure: Some("pore".into()),
+        sheet_thickness: Some(DEFAULT_SHEET_THICKNESS),
+        cells: Some(PerAxis::One(1.0)),
+        threshold: Some(NumOrExpr::Num(0.0)),
+        out: Some("scaffold.stl".into()),
+        ..DesignSpec::default()
+    }
+}
+
+/// Grid cells per unit cell when no resolution is given.
+pub const DEFAULT_SAMPLES_PER_CELL: f64 = 20.0;
+
+/// The fields that say what the scaffold is (as opposed to where it goes and how finely).
+const DESIGN_FIELDS: [&str; 9] = [
+    "from",
+    "tbss",
+    "tpms",
+    "structure",
+    "sheet_thickness",
+    "cells",
+    "threshold",
+    "porosity",
+    "tdf",
+];
+
+/// Which defaults fill the fields `spec` leaves unset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Base {
+    /// No design field is set: the embedded default design ([`default_spec`]).
+    Embedded,
+    /// A TDF file (`from`) gives the design; outputs get the neutral defaults.
+    TdfFile,
+    /// Some design field is set: the rest are the neutral defaults ([`neutral_spec`]), never
+    /// the embedded design's.
+    Neutral,
+}
+
+impl Base {
+    /// Of a specification.
+    pub fn of(spec: &DesignSpec) -> Base {
+        let set = spec.set_fields();
+        if spec.from.is_some() {
+            Base::TdfFile
+        } else if set.iter().any(|f| DESIGN_FIELDS.contains(&f.as_str())) {
+            Base::Neutral
+        } else {
+            Base::Embedded
         }
     }
+
+    /// How a report names it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Base::Embedded => "embedded default design",
+            Base::TdfFile => "TDF file",
+            Base::Neutral => "neutral default",
+        }
+    }
+}
+
+/// `spec` with its unset fields filled in: from the embedded default design when `spec` sets
+/// no design field at all, else from the neutral defaults ([`neutral_spec`]; with `from`,
+/// only the output name, the TDF file giving the design). A TDF method or porosity given in
+/// `spec` replaces the default threshold.
+pub fn effective(spec: &DesignSpec) -> DesignSpec {
+    let mut s = match Base::of(spec) {
+        Base::Embedded => default_spec().overlay(spec),
+        Base::Neutral => neutral_spec().overlay(spec),
+        Base::TdfFile => DesignSpec {
+            out: Some("scaffold.stl".into()),
+            ..DesignSpec::default()
+        }
+        .overlay(spec),
+    };
+    if (spec.tdf.is_some() || spec.porosity.is_some()) && spec.threshold.is_none() {
+        s.threshold = None;
+    }
+    s
+}
+
+/// One source of settings: a design file or the command line's flags. Later layers override
+/// earlier ones.
+#[derive(Debug, Clone)]
+pub struct Layer {
+    /// How the report names it ("flag", "design file d.toml").
+    pub label: String,
+    /// The file it was read from, an input no output may overwrite.
+    pub file: Option<PathBuf>,
+    /// What it sets.
+    pub spec: DesignSpec,
+}
+
+/// The fields whose source a report gives.
+const SOURCE_FIELDS: [&str; 8] = [
+    "tbss",
+    "tpms",
+    "structure",
+    "sheet_thickness",
+    "cells",
+    "threshold",
+    "resolution",
+    "out",
+];
+
+fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
+    let base = Base::of(merged);
+    let sets: Vec<Vec<String>> = layers.iter().map(|l| l.spec.set_fields()).collect();
+    let mut out = BTreeMap::new();
+    for field in SOURCE_FIELDS {
+        let aliases = if field == "threshold" {
+            vec!["threshold", "porosity", "tdf"]
+        } else {
+            vec![field]
+        };
+        let from_layer = layers
+            .iter()
+            .zip(&sets)
+            .rev()
+            .find_map(|(l, set)| {
+                aliases
+                    .iter()
+                    .find(|a| set.iter().any(|s| s == *a))
+                    .map(|a| match (field, *a) {
+                        ("threshold", "porosity") => format!("{} (porosity)", l.label),
+                        ("threshold", "tdf") => format!("{} (TDF method)", l.label),
+                        _ => l.label.clone(),
+                    })
+            });
+        let source = match (from_layer, field) {
+            (Some(s), _) => s,
+            (None, "resolution") => format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell"),
+            (None, "out") => "neutral default".into(),
+            (None, _) => match (base, &merged.from) {
+                (Base::TdfFile, Some(f)) => format!("TDF file {}", f.display()),
+                (b, _) => b.label().into(),
+            },
+        };
+        out.insert(field.to_string(), source);
+    }
+    out
 }
 
 /// Where a run writes.
@@ -114,7 +257,88 @@ pub struct Outputs {
     pub preview: Option<PathBuf>,
     /// Drop components smaller than this fraction of the largest.
     pub drop_fragments: Option<f64>,
+    /// Write the outputs even when the result fails its check.
+    pub keep_invalid: bool,
 }
+
+impl Outputs {
+    /// Every output file, named by its field.
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut v = vec![("out", self.out.as_path())];
+        let opt = [
+            ("param_out", &self.param_out),
+            ("report", &self.report),
+            ("save_tdf", &self.save_tdf),
+            ("preview", &self.preview),
+        ];
+        v.extend(opt.iter().filter_map(|(n, p)| p.as_deref().map(|p| (*n, p))));
+        v
+    }
+
+    /// Refuses extensions the writers do not honour (mesh formats; `.json`, `.tdf`, `.png`;
+    /// `ascii` with anything but STL).
+    fn check_extensions(&self) -> Result<()> {
+        let ext = |p: &Path| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .map(|e| e.to_ascii_lowercase())
+                .unwrap_or_default()
+        };
+        for (field, p) in [("out", Some(&self.out)), ("param_out", self.param_out.as_ref())] {
+            let Some(p) = p else { continue };
+            let format = MeshFormat::from_path(p, self.ascii).map_err(|_| JobError::Value {
+                field,
+                message: format!(
+                    "{}: '.{}' is not a mesh format porospline writes (use .stl, .ply, .obj or .3mf)",
+                    p.display(),
+                    ext(p)
+                ),
+            })?;
+            if self.ascii && format != MeshFormat::StlAscii {
+                return Err(JobError::Value {
+                    field: "ascii",
+                    message: format!(
+                        "ASCII output is STL only, and {} is .{}: drop --ascii or write .stl",
+                        p.display(),
+                        ext(p)
+                    ),
+                });
+            }
+        }
+        for (field, p, want, what) in [
+            ("report", &self.report, "json", "a JSON report"),
+            ("save_tdf", &self.save_tdf, "tdf", "a TDF file"),
+            ("preview", &self.preview, "png", "a PNG image"),
+        ] {
+            if let Some(p) = p {
+                if ext(p) != want {
+                    return Err(JobError::Value {
+                        field,
+                        message: format!(
+                            "{} is written as {what}: name it .{want}, not '.{}'",
+                            p.display(),
+                            ext(p)
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// About how many triangles a TPMS solid has: 60 per unit cell per squared grid cells per unit
+/// cell (measured: 55 for the default gyroid sheet, 24 for a P pore structure).
+pub fn estimated_triangles(periods: PeriodCoefficients, resolution: [usize; 3]) -> f64 {
+    let cells: f64 = periods.0.iter().product();
+    let grid: f64 = resolution.iter().map(|&r| r as f64).product();
+    let per_cell = (grid / cells).cbrt();
+    60.0 * cells * per_cell * per_cell
+}
+
+/// Bytes of memory a run needs per triangle: both meshes, the mesh check's edge lists and the
+/// extraction's buffers (measured: about 82).
+pub const MEMORY_PER_TRIANGLE: f64 = 100.0;
 
 /// A design ready to generate, with its options, outputs and how its TDF was built.
 #[derive(Debug, Clone)]
@@ -129,6 +353,8 @@ pub struct Job {
     pub tdf: Option<TdfReport>,
     /// Seconds spent making the design (reading files, building the TDF).
     pub seconds: f64,
+    /// Where each setting came from.
+    pub sources: BTreeMap<String, String>,
 }
 
 /// What a finished run produced.
@@ -141,14 +367,42 @@ pub struct Outcome {
     pub scaffold: Scaffold,
     /// Facts about what the run did beyond the design (fits, removed fragments, files).
     pub notes: Vec<String>,
+    /// Why the result failed its check (written anyway, as `keep_invalid` asked); empty for a
+    /// valid result.
+    pub defects: Vec<String>,
 }
 
 impl Job {
-    /// Makes the design, the generation options and the outputs of `spec`. Fields not set in
-    /// `spec` come from the TDF file `from`, and then from [`default_spec`] (when `from` is not
-    /// set). Builds the TDF when `spec` asks for one.
+    /// [`Job::layered`] with `spec` as the one layer, labelled "given".
     pub fn new(spec: &DesignSpec) -> Result<Job> {
+        Job::layered(&[Layer {
+            label: "given".into(),
+            file: None,
+            spec: spec.clone(),
+        }])
+    }
+
+    /// Makes the design, the generation options and the outputs of `layers` (each overriding
+    /// the ones before it). Fields none sets come from the TDF file `from`, and then from the
+    /// defaults [`effective`] picks. Before any work (the TDF is built here), refuses outputs
+    /// that collide with each other or with an input, cannot be written or have the wrong
+    /// extension, and runs that would not fit the machine's memory or disk.
+    pub fn layered(layers: &[Layer]) -> Result<Job> {
+        Job::build(layers, true)
+    }
+
+    /// The design of `layers` alone, for callers that write no mesh (`tdf build`): no output
+    /// or size checks.
+    pub fn design_only(layers: &[Layer]) -> Result<Job> {
+        Job::build(layers, false)
+    }
+
+    fn build(layers: &[Layer], for_run: bool) -> Result<Job> {
         let start = Instant::now();
+        let merged = layers
+            .iter()
+            .fold(DesignSpec::default(), |acc, l| acc.overlay(&l.spec));
+        let spec = &merged;
         let given = [
             spec.threshold.is_some(),
             spec.tdf.is_some(),
@@ -160,7 +414,33 @@ impl Job {
                 message: "give one of a threshold, a porosity or a TDF method (tdf)".into(),
             });
         }
+        let sources = sources(layers, spec);
         let spec = effective(spec);
+        let outputs = Outputs {
+            out: spec.out.clone().unwrap_or_else(|| "scaffold.stl".into()),
+            ascii: spec.ascii.unwrap_or(false),
+            param_out: spec.param_out.clone(),
+            report: spec.report.clone(),
+            save_tdf: spec.save_tdf.clone(),
+            preview: spec.preview.clone(),
+            drop_fragments: spec.drop_fragments,
+            keep_invalid: spec.keep_invalid.unwrap_or(false),
+        };
+        if for_run {
+            outputs.check_extensions()?;
+            let tbss_file = spec
+                .tbss
+                .as_deref()
+                .map(Path::new)
+                .filter(|p| p.exists());
+            let mut inputs: Vec<(&str, &Path)> = layers
+                .iter()
+                .filter_map(|l| l.file.as_deref().map(|f| ("design file", f)))
+                .collect();
+            inputs.extend(spec.from.as_deref().map(|f| ("from", f)));
+            inputs.extend(tbss_file.map(|f| ("tbss", f)));
+            check_outputs(&outputs.files(), &inputs)?;
+        }
         let base: Option<Design> = match &spec.from {
             Some(p) => Some(TdfFile::read_design(p)?),
             None => None,
@@ -170,6 +450,7 @@ impl Job {
             (None, Some(b)) => b.tbss.clone(),
             (None, None) => return Err(missing("tbss")),
         };
+        tbss.checked_volume().map_err(IoError::from)?;
         let tpms = match (&spec.tpms, &base) {
             (Some(s), _) => TpmsKind::parse(s).map_err(|source| JobError::Tpms {
                 field: "tpms",
@@ -198,13 +479,20 @@ impl Job {
             (None, Some(b)) => b.periods,
             (None, None) => return Err(missing("cells")),
         };
-        let resolution = spec
-            .resolution
-            .as_ref()
-            .map(|r| r.get())
-            .unwrap_or([100; 3]);
+        if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
+            return Err(PipelineError::BadPeriods(periods.0).into());
+        }
+        let resolution = match &spec.resolution {
+            Some(r) => r.get(),
+            None => periods
+                .0
+                .map(|c| ((DEFAULT_SAMPLES_PER_CELL * c).ceil() as usize).max(2)),
+        };
         // Before the TDF is built: a grid that cannot work is refused at once.
         check_grid(periods, resolution)?;
+        if for_run {
+            check_limits(periods, resolution, &outputs)?;
+        }
         if let Some(f) = spec.drop_fragments {
             if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
                 return Err(JobError::Value {
@@ -254,21 +542,13 @@ impl Job {
             strict: spec.strict.unwrap_or(false),
             ..GenerateOptions::default()
         };
-        let outputs = Outputs {
-            out: spec.out.clone().unwrap_or_else(|| "scaffold.stl".into()),
-            ascii: spec.ascii.unwrap_or(false),
-            param_out: spec.param_out.clone(),
-            report: spec.report.clone(),
-            save_tdf: spec.save_tdf.clone(),
-            preview: spec.preview.clone(),
-            drop_fragments: spec.drop_fragments,
-        };
         Ok(Job {
             design,
             options,
             outputs,
             tdf: tdf_report,
             seconds: start.elapsed().as_secs_f64(),
+            sources,
         })
     }
 
@@ -295,6 +575,11 @@ impl Job {
                 "removed {removed} loose fragments (components under {f} of the largest)"
             ));
         }
+        // The result is checked before anything is kept.
+        let defects = scaffold.report.check.defects();
+        if !defects.is_empty() && !self.outputs.keep_invalid {
+            return Err(JobError::Invalid(defects));
+        }
         let Scaffold {
             mesh,
             param_mesh,
@@ -303,21 +588,36 @@ impl Job {
         } = &mut scaffold;
         report.seconds.tdf = self.tdf.as_ref().map(|t| t.seconds);
         report.tdf = self.tdf;
+        report.sources = self.sources;
         let t = Instant::now();
         let out = &self.outputs;
-        report.bytes.mesh = write_mesh(mesh, &out.out, out.ascii)?;
+        // Every output is staged (complete, flushed, unnamed) before any is put in place.
+        let mut staged = Vec::new();
+        let format = MeshFormat::from_path(&out.out, out.ascii)?;
+        staged.push(stage(&out.out, |w| encode_mesh(mesh, format, w))?);
+        report.bytes.mesh = staged[0].len();
         if let Some(p) = &out.param_out {
-            report.bytes.param_mesh = Some(write_mesh(param_mesh, p, out.ascii)?);
+            let format = MeshFormat::from_path(p, out.ascii)?;
+            let s = stage(p, |w| encode_mesh(param_mesh, format, w))?;
+            report.bytes.param_mesh = Some(s.len());
+            staged.push(s);
         }
         if let Some(p) = &out.save_tdf {
-            let bytes = TdfFile::write_design(&self.design, p)?;
+            let file = TdfFile::from_design(&self.design)
+                .ok_or_else(|| IoError::NotSpline { file: p.clone() })?;
+            let text = file.to_text();
+            let s = stage(p, |w| w.write_all(text.as_bytes()))?;
+            let bytes = s.len();
             report.bytes.tdf = Some(bytes);
             report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
+            staged.push(s);
         }
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
-            let bytes = png::write_png(&render::preview(mesh, eye, up, 800), p)?;
-            notes.push(format!("wrote preview {} ({bytes} bytes)", p.display()));
+            let png = png::encode_png(&render::preview(mesh, eye, up, 800), p)?;
+            let s = stage(p, |w| w.write_all(&png))?;
+            notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));
+            staged.push(s);
         }
         report.seconds.write = t.elapsed().as_secs_f64();
         report.seconds.total = self.seconds + start.elapsed().as_secs_f64();
@@ -326,14 +626,75 @@ impl Job {
                 field: "report",
                 message: e.to_string(),
             })?;
-            write_atomic(p, |w| w.write_all(json.as_bytes()))?;
+            staged.push(stage(p, |w| w.write_all(json.as_bytes()))?);
         }
+        commit_all(staged)?;
         Ok(Outcome {
             design: self.design,
             scaffold,
             notes,
+            defects,
         })
     }
+}
+
+/// Refuses, with the figures, a run whose estimated memory or output bytes exceed what the
+/// machine has, naming the largest resolution that fits.
+fn check_limits(
+    periods: PeriodCoefficients,
+    resolution: [usize; 3],
+    outputs: &Outputs,
+) -> Result<()> {
+    let triangles = estimated_triangles(periods, resolution);
+    // Bytes scale with the squared resolution: the largest factor that fits `have`.
+    let fits = |need: f64, have: u64| -> Option<String> {
+        let f = (have as f64 / need).sqrt() * 0.9;
+        (f < 1.0).then(|| {
+            let r = resolution.map(|r| ((r as f64 * f).floor() as usize).max(2));
+            format!("{},{},{}", r[0], r[1], r[2])
+        })
+    };
+    let res = format!("{},{},{}", resolution[0], resolution[1], resolution[2]);
+    let memory = triangles * MEMORY_PER_TRIANGLE;
+    if let Some(have) = available_memory() {
+        if let Some(r) = fits(memory, have) {
+            return Err(JobError::TooLarge(format!(
+                "resolution {res} makes about {:.2e} triangles, which need about {} of memory; this machine has {} available. The largest resolution that fits is about {r}",
+                triangles,
+                human(memory as u64),
+                human(have)
+            )));
+        }
+    }
+    let mut per_disk: Vec<(PathBuf, f64)> = Vec::new();
+    for (field, p) in outputs.files() {
+        let bytes = match field {
+            "out" | "param_out" => MeshFormat::from_path(p, outputs.ascii)
+                .map(|f| f.bytes_per_triangle() as f64 * triangles)
+                .unwrap_or(0.0),
+            "report" | "save_tdf" => 1e6,
+            _ => 2e6,
+        };
+        let dir = std::fs::canonicalize(p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")))
+            .unwrap_or_default();
+        match per_disk.iter_mut().find(|(d, _)| *d == dir) {
+            Some(e) => e.1 += bytes,
+            None => per_disk.push((dir, bytes)),
+        }
+    }
+    for (dir, need) in per_disk {
+        if let Some(have) = free_disk(&dir.join("x")) {
+            if let Some(r) = fits(need, have) {
+                return Err(JobError::TooLarge(format!(
+                    "the outputs would take about {} in {}, which has {} free. The largest resolution that fits is about {r}",
+                    human(need as u64),
+                    dir.display(),
+                    human(have)
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The constant threshold whose unit cell has porosity `p`.

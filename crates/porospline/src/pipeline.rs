@@ -34,8 +34,16 @@ pub enum PipelineError {
         at: [f64; 3],
     },
     /// The threshold is not a finite number somewhere: fix the expression.
-    #[error("the threshold is not finite at u,v,w = {0:?}: check the expression")]
-    NonFiniteThreshold([f64; 3]),
+    #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain")]
+    NonFiniteThreshold {
+        /// The first such sample found.
+        at: [f64; 3],
+        /// How many samples were not finite (1 when found before sampling).
+        count: u64,
+    },
+    /// The solid is degenerate: see the inner error.
+    #[error(transparent)]
+    Tbss(#[from] crate::tbss::TbssError),
     /// Period coefficients must be positive.
     #[error("period coefficients {0:?} must be positive")]
     BadPeriods([f64; 3]),
@@ -203,6 +211,10 @@ pub struct Report {
     /// TDF file size as a fraction saved against the binary STL (when a TDF was written).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub storage_saving: Option<f64>,
+    /// Where each setting came from (flag, design file, TDF file, a default), when the caller
+    /// knows ([`crate::job`] fills it in).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub sources: std::collections::BTreeMap<String, String>,
 }
 
 impl Report {
@@ -303,16 +315,29 @@ impl Scaffold {
 struct Timed<'a> {
     inner: TpmsField<'a>,
     nanos: AtomicU64,
+    /// Samples that were not finite, and the smallest (plane, index) of one.
+    non_finite: AtomicU64,
+    first_non_finite: AtomicU64,
 }
 
 impl FieldSource for Timed<'_> {
     fn sample_plane(&self, i: usize, out: &mut [f64]) {
         let t = Instant::now();
         self.inner.sample_plane(i, out);
-        for x in out.iter_mut() {
+        let mut bad = 0;
+        for (k, x) in out.iter_mut().enumerate() {
             if !x.is_finite() {
+                // Kept finite so that the extraction stays defined; the run is refused after it.
                 *x = -1e300;
+                if bad == 0 {
+                    let key = ((i as u64) << 40) | k as u64;
+                    self.first_non_finite.fetch_min(key, Ordering::Relaxed);
+                }
+                bad += 1;
             }
+        }
+        if bad > 0 {
+            self.non_finite.fetch_add(bad, Ordering::Relaxed);
         }
         self.nanos
             .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
@@ -390,7 +415,7 @@ pub fn generate_with_progress(
     check_grid(design.periods, options.resolution)?;
     let t = Instant::now();
     let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
-    let tbss_volume = design.tbss.volume_report();
+    let tbss_volume = design.tbss.checked_volume()?;
     let jac_seconds = t.elapsed().as_secs_f64();
     if options.strict && jacobian.folded_fraction > 0.0 {
         let worst_at = if jacobian.orientation == Orientation::Positive {
@@ -417,7 +442,10 @@ pub fn generate_with_progress(
             for &v in &g {
                 for &w in &g {
                     if !design.threshold.at(u, v, w).is_finite() {
-                        return Err(PipelineError::NonFiniteThreshold([u, v, w]));
+                        return Err(PipelineError::NonFiniteThreshold {
+                            at: [u, v, w],
+                            count: 1,
+                        });
                     }
                 }
             }
@@ -431,6 +459,8 @@ pub fn generate_with_progress(
             options.resolution,
         ),
         nanos: AtomicU64::new(0),
+        non_finite: AtomicU64::new(0),
+        first_non_finite: AtomicU64::new(u64::MAX),
     };
     let t = Instant::now();
     let mut solid = ExtractBuffer::default();
@@ -441,6 +471,19 @@ pub fn generate_with_progress(
         &|done, total| progress.update(Stage::Extract, done, total),
         &mut solid,
     )?;
+    // Every sampled value is checked, not a coarser grid: a thin region where the threshold is
+    // NaN leaves holes in the mesh.
+    let count = field.non_finite.load(Ordering::Relaxed);
+    if count > 0 {
+        let key = field.first_non_finite.load(Ordering::Relaxed);
+        let [n0, n1, n2] = options.resolution;
+        let (i, k) = ((key >> 40) as usize, (key & ((1 << 40) - 1)) as usize);
+        let (j, l) = (k / (n2 + 1), k % (n2 + 1));
+        return Err(PipelineError::NonFiniteThreshold {
+            at: [i as f64 / n0 as f64, j as f64 / n1 as f64, l as f64 / n2 as f64],
+            count,
+        });
+    }
     let param_mesh = Mesh::from(solid);
     let loop_seconds = t.elapsed().as_secs_f64();
     let threads = rayon::current_num_threads().max(1) as f64;
@@ -488,6 +531,7 @@ pub fn generate_with_progress(
         },
         storage_saving: None,
         tdf: None,
+        sources: Default::default(),
         check,
     };
     Ok(Scaffold {

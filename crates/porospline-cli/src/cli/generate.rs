@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use porospline::io::design_file::DesignSpec;
-use porospline::job::{effective, Job};
+use porospline::job::{effective, Job, Layer};
 use porospline::pipeline::{Design, Report, Stage};
 use porospline::tdf::NumOrExpr;
 
@@ -58,6 +58,10 @@ pub struct GenerateArgs {
     /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
     #[arg(long)]
     pub strict: bool,
+    /// Write the outputs even when the result fails its check (open, non-manifold,
+    /// degenerate, inverted or empty); the run still exits with status 1.
+    #[arg(long)]
+    pub keep_invalid: bool,
     /// Print the design file (TOML) these options amount to, and stop.
     #[arg(long)]
     pub print_design: bool,
@@ -67,11 +71,25 @@ pub struct GenerateArgs {
 }
 
 impl GenerateArgs {
-    fn spec(&self) -> Result<DesignSpec> {
-        let file = match &self.design {
-            Some(p) => DesignSpec::read(p)?,
-            None => DesignSpec::default(),
-        };
+    /// The design file (when given) and the flags, in that order.
+    fn layers(&self) -> Result<Vec<Layer>> {
+        let mut layers = Vec::new();
+        if let Some(p) = &self.design {
+            layers.push(Layer {
+                label: format!("design file {}", p.display()),
+                file: Some(p.clone()),
+                spec: DesignSpec::read(p)?,
+            });
+        }
+        layers.push(Layer {
+            label: "flag".into(),
+            file: None,
+            spec: self.flags()?,
+        });
+        Ok(layers)
+    }
+
+    fn flags(&self) -> Result<DesignSpec> {
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(NumOrExpr::parse);
         flags.porosity = self.porosity.as_deref().map(NumOrExpr::parse);
@@ -88,18 +106,23 @@ impl GenerateArgs {
         flags.strict = self.strict.then_some(true);
         flags.drop_fragments = self.drop_fragments;
         flags.preview = self.preview.clone();
+        flags.keep_invalid = self.keep_invalid.then_some(true);
         flags.tdf = self.tdf.spec()?;
-        Ok(file.overlay(&flags))
+        Ok(flags)
     }
 }
 
-pub fn run(args: GenerateArgs) -> Result<()> {
-    let spec = args.spec()?;
+/// Returns false when the result failed its check and was kept (`--keep-invalid`).
+pub fn run(args: GenerateArgs) -> Result<bool> {
+    let layers = args.layers()?;
     if args.print_design {
-        print!("{}", effective(&spec).to_toml());
-        return Ok(());
+        let merged = layers
+            .iter()
+            .fold(DesignSpec::default(), |a, l| a.overlay(&l.spec));
+        print!("{}", effective(&merged).to_toml());
+        return Ok(true);
     }
-    let job = Job::new(&spec)?;
+    let job = Job::layered(&layers)?;
     let out = job.outputs.out.clone();
     let show = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show {
@@ -130,8 +153,15 @@ pub fn run(args: GenerateArgs) -> Result<()> {
             &out,
             &outcome.notes,
         );
+        for w in outcome.scaffold.report.warnings() {
+            eprintln!("warning: {w}");
+        }
     }
-    Ok(())
+    // A kept invalid result is said even with -q: the files are not printable.
+    for d in &outcome.defects {
+        eprintln!("warning: the result is not a valid solid: {d} (kept as --keep-invalid asked)");
+    }
+    Ok(outcome.defects.is_empty())
 }
 
 fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[String]) {
@@ -143,6 +173,10 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
         "design       {} {}{thick}, cells {:?}, grid {:?}",
         r.tpms, r.structure, r.cells, r.resolution
     );
+    if !r.sources.is_empty() {
+        let s: Vec<String> = r.sources.iter().map(|(k, v)| format!("{k}: {v}")).collect();
+        println!("sources      {}", s.join(", "));
+    }
     println!(
         "threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])",
         r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]
@@ -176,9 +210,6 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
         r.check.euler_characteristic,
         r.check.degenerate_triangles
     );
-    for w in r.warnings() {
-        println!("  warning: {w}");
-    }
     for n in r.notes() {
         println!("  note: {n}");
     }

@@ -45,11 +45,12 @@ enum Command {
 }
 
 /// Runs the command line and returns the process exit status: 0 on success, 1 when `check`
-/// finds a defective mesh, 2 on bad input.
+/// finds a defective mesh or `generate --keep-invalid` kept one, 2 on bad input or a refused
+/// run.
 pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Generate(args) => generate::run(*args).map(|_| true),
+        Command::Generate(args) => generate::run(*args),
         Command::Check(args) => check::run(args),
         Command::Render(args) => render::run(args).map(|_| true),
         Command::Tdf { command } => tdf_cmd::run(*command).map(|_| true),

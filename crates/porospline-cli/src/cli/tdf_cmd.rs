@@ -8,7 +8,7 @@ use clap::{Args, Subcommand};
 use porospline::bspline::FitOptions;
 use porospline::io::design_file::DesignSpec;
 use porospline::io::tdf_file::TdfFile;
-use porospline::job::Job;
+use porospline::job::{Job, Layer};
 use porospline::tdf::{modify, Modification, NumOrExpr, Region, TdfReport};
 
 use super::args::{numbers, DesignArgs, TdfArgs};
@@ -76,7 +76,11 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
                 tdf: Some(tdf),
                 ..a.design.spec()?
             };
-            let job = Job::new(&spec)?;
+            let job = Job::design_only(&[Layer {
+                label: "flag".into(),
+                file: None,
+                spec,
+            }])?;
             if let Some(t) = &job.tdf {
                 println!("built          {}", describe(t));
             }

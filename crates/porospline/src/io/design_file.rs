@@ -10,8 +10,9 @@ use serde::{Deserialize, Serialize};
 use super::{read_text, IoError, Result};
 use crate::tdf::{NumOrExpr, PerAxis, TdfSpec};
 
-/// Everything `generate` takes; unset fields fall back to the TDF file (`from`) and then to
-/// the embedded default design.
+/// Everything `generate` takes; unset fields fall back to the TDF file (`from`), and then to
+/// the embedded default design when no design field is set at all, or else to the neutral
+/// defaults (see [`crate::job::effective`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DesignSpec {
@@ -50,6 +51,8 @@ pub struct DesignSpec {
     pub drop_fragments: Option<f64>,
     /// Also write a PNG preview of the scaffold.
     pub preview: Option<PathBuf>,
+    /// Write the outputs even when the result fails its check (the run still fails).
+    pub keep_invalid: Option<bool>,
     /// How to build a B-spline TDF (the paper's methods).
     pub tdf: Option<TdfSpec>,
 }
@@ -58,10 +61,7 @@ impl DesignSpec {
     /// Reads a TOML design file; relative paths in it are taken relative to its folder.
     pub fn read(path: &Path) -> Result<Self> {
         let text = read_text(path)?;
-        let mut spec: DesignSpec = toml::from_str(&text).map_err(|source| IoError::Toml {
-            file: path.to_path_buf(),
-            source,
-        })?;
+        let mut spec = Self::parse(path, &text)?;
         let base = path.parent().unwrap_or(Path::new(""));
         let fix = |p: &mut Option<PathBuf>| {
             if let Some(x) = p {
@@ -83,6 +83,23 @@ impl DesignSpec {
             }
         }
         Ok(spec)
+    }
+
+    /// Parses the TOML text of a design file as it stands (paths not resolved); `path` names
+    /// the file in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|source| IoError::Toml {
+            file: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The names of the fields this specification sets, as in the file.
+    pub fn set_fields(&self) -> Vec<String> {
+        match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
     }
 
     /// The TOML text of this specification.
@@ -117,6 +134,7 @@ impl DesignSpec {
             save_tdf,
             drop_fragments,
             preview,
+            keep_invalid,
             tdf
         );
         self

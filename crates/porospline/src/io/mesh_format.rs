@@ -1,7 +1,7 @@
 //! Mesh files by extension: writers (binary and ASCII STL, binary PLY, OBJ, 3MF) and readers
-//! (STL, PLY, OBJ); each format is a file of its own.
+//! (STL, PLY, OBJ, 3MF); each format is a file of its own.
 
-use std::io::Read;
+use std::io::Write;
 use std::path::Path;
 
 use glam::DVec3;
@@ -9,8 +9,8 @@ use glam::DVec3;
 use super::obj::{read_obj, write_obj};
 use super::ply::{read_ply, write_ply};
 use super::stl::{read_stl, write_stl_ascii, write_stl_binary};
-use super::threemf::write_3mf;
-use super::{write_atomic, IoError, Result};
+use super::threemf::{read_3mf, write_3mf};
+use super::{read_bounded, write_atomic, IoError, Result, MAX_MESH_BYTES};
 use crate::mesh::Mesh;
 
 /// The mesh formats porospline writes.
@@ -50,37 +50,58 @@ impl MeshFormat {
     }
 }
 
+impl MeshFormat {
+    /// About how many bytes a file of this format takes per triangle of a closed mesh (which
+    /// has about half as many vertices as triangles); for estimates before writing.
+    pub fn bytes_per_triangle(self) -> u64 {
+        match self {
+            MeshFormat::StlBinary => 50,
+            MeshFormat::StlAscii => 260,
+            MeshFormat::Ply => 20,
+            MeshFormat::Obj => 45,
+            // Compressed on disk; the model XML (about 70 bytes per triangle) is built in
+            // memory first.
+            MeshFormat::ThreeMf => 25,
+        }
+    }
+}
+
 /// Writes `mesh` to `path` in the format of its extension, atomically; returns the bytes written.
 pub fn write_mesh(mesh: &Mesh, path: &Path, ascii: bool) -> Result<u64> {
     let format = MeshFormat::from_path(path, ascii)?;
-    write_atomic(path, |w| match format {
+    write_atomic(path, |w| encode_mesh(mesh, format, w))
+}
+
+/// Writes `mesh` in `format` to `w`.
+pub fn encode_mesh(mesh: &Mesh, format: MeshFormat, w: &mut dyn Write) -> std::io::Result<()> {
+    match format {
         MeshFormat::StlBinary => write_stl_binary(mesh, w),
         MeshFormat::StlAscii => write_stl_ascii(mesh, w),
         MeshFormat::Ply => write_ply(mesh, w),
         MeshFormat::Obj => write_obj(mesh, w),
         MeshFormat::ThreeMf => write_3mf(mesh, w),
-    })
+    }
 }
 
-/// Reads a mesh from an STL (binary or ASCII), PLY (ASCII or binary little-endian) or OBJ
-/// file. STL vertices with identical coordinates are merged.
+/// Reads a mesh from an STL (binary or ASCII), PLY (ASCII or binary little-endian), OBJ or 3MF
+/// file of at most [`MAX_MESH_BYTES`]. STL vertices with identical coordinates are merged.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(|e| IoError::io(path, e))?;
-    match ext.as_deref() {
-        Some("stl") => read_stl(path, &bytes),
-        Some("ply") => read_ply(path, &bytes),
-        Some("obj") => read_obj(path, &bytes),
-        _ => Err(IoError::UnknownFormat {
-            file: path.to_path_buf(),
-            expected: ".stl, .ply or .obj",
-        }),
+    let format = MeshFormat::from_path(path, false).map_err(|_| IoError::UnknownFormat {
+        file: path.to_path_buf(),
+        expected: ".stl, .ply, .obj or .3mf",
+    })?;
+    let bytes = read_bounded(path, MAX_MESH_BYTES)?;
+    decode_mesh(path, &bytes, format)
+}
+
+/// Reads a mesh in `format` from `bytes` (STL: binary or ASCII, whichever `bytes` hold); `path`
+/// names the file in errors.
+pub fn decode_mesh(path: &Path, bytes: &[u8], format: MeshFormat) -> Result<Mesh> {
+    match format {
+        MeshFormat::StlBinary | MeshFormat::StlAscii => read_stl(path, bytes),
+        MeshFormat::Ply => read_ply(path, bytes),
+        MeshFormat::Obj => read_obj(path, bytes),
+        MeshFormat::ThreeMf => read_3mf(path, bytes),
     }
 }
 

@@ -5,8 +5,10 @@
 //! Layer: above [`crate::pipeline`] (a TDF file holds a whole [`crate::pipeline::Design`]);
 //! below [`crate::job`].
 
+pub mod atomic;
 pub mod design_file;
 pub mod gismo;
+pub mod limits;
 pub mod mesh_format;
 mod obj;
 mod ply;
@@ -16,7 +18,6 @@ mod stl;
 pub mod tdf_file;
 mod threemf;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What can go wrong reading or writing a file. Parse errors name the file, line and field.
@@ -103,6 +104,15 @@ pub enum IoError {
         #[source]
         source: toml::de::Error,
     },
+    /// The input is not a regular file or is larger than porospline reads for its kind: give
+    /// the file itself (not a device or a pipe), or a smaller one.
+    #[error("{}: {message}", file.display())]
+    Refused {
+        /// The file.
+        file: PathBuf,
+        /// Why it is refused, with the figures.
+        message: String,
+    },
     /// The format cannot be told from the file name: use one of the listed extensions.
     #[error("{}: unknown format (use {expected})", file.display())]
     UnknownFormat {
@@ -188,45 +198,55 @@ impl IoError {
     }
 }
 
-/// Writes a file through a temporary file in the same folder, renamed over `path` only when
-/// `write` has succeeded and the data is flushed: a failed write never leaves a partial file.
-/// Returns the number of bytes written.
-pub fn write_atomic(
-    path: &Path,
-    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<u64> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| -> std::io::Result<u64> {
-        let file = std::fs::File::create(&tmp)?;
-        let mut buf = std::io::BufWriter::with_capacity(1 << 20, file);
-        write(&mut buf)?;
-        let file = buf.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all().ok();
-        let len = file.metadata()?.len();
-        drop(file);
-        std::fs::rename(&tmp, path)?;
-        Ok(len)
-    })();
-    match result {
-        Ok(n) => Ok(n),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(IoError::io(path, e))
-        }
+pub use atomic::{write_atomic, check_writable};
+
+/// The largest text input read (TDF, G+Smo XML, design files): 256 MiB. The authors' largest
+/// design is 1.3 MB.
+pub const MAX_TEXT_BYTES: u64 = 256 << 20;
+/// The largest mesh file read: 4 GiB (80 million STL triangles).
+pub const MAX_MESH_BYTES: u64 = 4 << 30;
+
+/// Reads a whole regular file of at most `max` bytes. Devices, pipes and folders are refused
+/// before anything is read (`/dev/zero` would never end), and so are larger files.
+pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| IoError::io(path, e))?;
+    if !meta.is_file() {
+        return Err(IoError::Refused {
+            file: path.to_path_buf(),
+            message: "not a regular file (a device, pipe or folder); give a file".into(),
+        });
     }
+    if meta.len() > max {
+        return Err(IoError::Refused {
+            file: path.to_path_buf(),
+            message: format!(
+                "{} bytes is more than the {max} bytes porospline reads for this kind of file",
+                meta.len()
+            ),
+        });
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(max + 1).read_to_end(&mut bytes))
+        .map_err(|e| IoError::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(IoError::Refused {
+            file: path.to_path_buf(),
+            message: format!("grew past {max} bytes while being read"),
+        });
+    }
+    Ok(bytes)
 }
 
-/// Reads a whole text file.
+/// Reads a whole text file (UTF-8, at most [`MAX_TEXT_BYTES`]).
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))
+    let bytes = read_bounded(path, MAX_TEXT_BYTES)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let before = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = 1 + before.iter().filter(|&&b| b == b'\n').count();
+        IoError::parse(path, line, "text", "not UTF-8 text")
+    })
 }
 
 /// Formats a float so that it reads back to the same bits (Rust's shortest round-trip form).

@@ -43,6 +43,7 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let body = &bytes[end + 11..];
     let mut format = "";
     let mut elements: Vec<(String, usize, Vec<Vec<String>>)> = Vec::new();
+    let mut element_lines = Vec::new();
     for (ln, line) in header.lines().enumerate() {
         let t: Vec<&str> = line.split_whitespace().collect();
         match t.first() {
@@ -57,6 +58,7 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     )
                 })?;
                 elements.push((t[1].to_string(), n, Vec::new()));
+                element_lines.push(ln + 1);
             }
             Some(&"property") => {
                 let scalar = t.len() == 3 && t[1] != "list";
@@ -93,6 +95,31 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             _ => return None,
         })
     };
+    // Counts are checked against the bytes there are before anything is allocated or looped
+    // over: a header may claim 10^18 elements.
+    for ((name, n, props), &ln) in elements.iter().zip(&element_lines) {
+        let min_bytes: usize = match format {
+            "binary_little_endian" => props
+                .iter()
+                .map(|p| size(if p[0] == "list" { &p[1] } else { &p[0] }).unwrap_or(1))
+                .sum(),
+            _ => 2 * usize::from(!props.is_empty()),
+        };
+        let too_many = *n > u32::MAX as usize
+            || (*n > 0 && min_bytes == 0)
+            || n.saturating_mul(min_bytes) > body.len();
+        if too_many {
+            return Err(IoError::parse(
+                path,
+                ln,
+                "element",
+                format!(
+                    "{name}: {n} elements cannot fit in the {} bytes after the header",
+                    body.len()
+                ),
+            ));
+        }
+    }
     let mut mesh = Mesh::default();
     match format {
         "ascii" => {

@@ -1,7 +1,11 @@
-//! 3MF (3D Manufacturing Format): a zip of the model XML, units millimetres.
+//! 3MF (3D Manufacturing Format): a zip of the model XML, units millimetres; writer and reader.
 
 use std::io::Write;
+use std::path::Path;
 
+use glam::DVec3;
+
+use super::{IoError, Result, MAX_MESH_BYTES};
 use crate::mesh::Mesh;
 
 pub(super) fn write_3mf(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
@@ -38,4 +42,126 @@ pub(super) fn write_3mf(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
     zip.write_all(model.as_bytes())?;
     let cursor = zip.finish().map_err(to_io)?;
     w.write_all(cursor.get_ref())
+}
+
+/// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
+/// with the item's transform applied (all objects when there is no build section). Components
+/// (objects made of other objects) are refused.
+pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
+    use std::io::Read;
+    let bad = |field: &str, m: String| IoError::parse(path, 0, field, m);
+    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes))
+        .map_err(|e| bad("3MF", format!("not a 3MF (zip) package: {e}")))?;
+    let name = (0..zip.len())
+        .filter_map(|i| zip.name_for_index(i).and_then(|n| n.ok()).map(|n| n.to_string()))
+        .find(|n| n.to_ascii_lowercase().ends_with(".model"))
+        .ok_or_else(|| bad("3MF", "no 3D/*.model part in the package".into()))?;
+    let mut text = String::new();
+    zip.by_name(&name)
+        .map_err(|e| bad("3MF", e.to_string()))?
+        .take(MAX_MESH_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|e| bad(&name, format!("not UTF-8 XML: {e}")))?;
+    if text.len() as u64 > MAX_MESH_BYTES {
+        return Err(IoError::Refused {
+            file: path.to_path_buf(),
+            message: format!("the model part is larger than {MAX_MESH_BYTES} bytes"),
+        });
+    }
+    let line_of = |pos: usize| 1 + text[..pos].bytes().filter(|&b| b == b'\n').count();
+    let doc = roxmltree::Document::parse(&text).map_err(|source| IoError::Xml {
+        file: path.to_path_buf(),
+        line: source.pos().row as usize,
+        source,
+    })?;
+    let perr = |node: roxmltree::Node, field: &str, m: String| {
+        IoError::parse(path, line_of(node.range().start), field, m)
+    };
+    let mut objects = std::collections::HashMap::new();
+    for obj in doc.descendants().filter(|n| n.has_tag_name("object")) {
+        let id = obj.attribute("id").unwrap_or("").to_string();
+        if obj.descendants().any(|n| n.has_tag_name("components")) {
+            return Err(perr(
+                obj,
+                "object",
+                format!("object {id} is made of components, which porospline does not read"),
+            ));
+        }
+        if let Some(mesh) = obj.children().find(|n| n.has_tag_name("mesh")) {
+            objects.insert(id, mesh);
+        }
+    }
+    let mut placed = Vec::new();
+    let items: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("item")).collect();
+    if items.is_empty() {
+        let mut all: Vec<_> = objects.iter().collect();
+        all.sort_by_key(|(_, m)| m.range().start);
+        placed.extend(all.into_iter().map(|(_, &m)| (m, None)));
+    }
+    for item in items {
+        let id = item.attribute("objectid").unwrap_or("");
+        let mesh = *objects.get(id).ok_or_else(|| {
+            perr(item, "item", format!("objectid '{id}' names no mesh object"))
+        })?;
+        let transform = match item.attribute("transform") {
+            None => None,
+            Some(t) => {
+                let m: Vec<f64> = t
+                    .split_whitespace()
+                    .map(|x| x.parse::<f64>().ok().filter(|x| x.is_finite()))
+                    .collect::<Option<_>>()
+                    .filter(|m: &Vec<f64>| m.len() == 12)
+                    .ok_or_else(|| {
+                        perr(item, "transform", format!("'{t}' is not 12 finite numbers"))
+                    })?;
+                Some(m)
+            }
+        };
+        placed.push((mesh, transform));
+    }
+    let mut out = Mesh::default();
+    for (mesh, transform) in placed {
+        let base = out.positions.len();
+        for v in mesh.descendants().filter(|n| n.has_tag_name("vertex")) {
+            let mut c = [0.0; 3];
+            for (o, a) in c.iter_mut().zip(["x", "y", "z"]) {
+                *o = v
+                    .attribute(a)
+                    .and_then(|x| x.parse::<f64>().ok())
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| perr(v, "vertex", format!("{a} is not a finite number")))?;
+            }
+            let p = match &transform {
+                None => DVec3::from_array(c),
+                Some(m) => DVec3::new(
+                    c[0] * m[0] + c[1] * m[3] + c[2] * m[6] + m[9],
+                    c[0] * m[1] + c[1] * m[4] + c[2] * m[7] + m[10],
+                    c[0] * m[2] + c[1] * m[5] + c[2] * m[8] + m[11],
+                ),
+            };
+            out.positions.push(p);
+        }
+        let n = out.positions.len() - base;
+        for t in mesh.descendants().filter(|n| n.has_tag_name("triangle")) {
+            let mut idx = [0u32; 3];
+            for (o, a) in idx.iter_mut().zip(["v1", "v2", "v3"]) {
+                let i = t
+                    .attribute(a)
+                    .and_then(|x| x.parse::<usize>().ok())
+                    .filter(|&i| i < n)
+                    .ok_or_else(|| {
+                        perr(t, "triangle", format!("{a} is not a vertex index below {n}"))
+                    })?;
+                *o = (base + i) as u32;
+            }
+            out.triangles.push(idx);
+        }
+    }
+    if out.positions.len() > u32::MAX as usize {
+        return Err(IoError::Refused {
+            file: path.to_path_buf(),
+            message: "more than 2^32 vertices".into(),
+        });
+    }
+    Ok(out)
 }

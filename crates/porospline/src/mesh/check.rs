@@ -39,6 +39,32 @@ pub struct MeshCheck {
     pub ok: bool,
 }
 
+impl MeshCheck {
+    /// Why the mesh is not printable, one phrase each (empty when [`MeshCheck::ok`]).
+    pub fn defects(&self) -> Vec<String> {
+        let mut d = Vec::new();
+        let mut count = |n: usize, what: &str| {
+            if n > 0 {
+                d.push(format!("{n} {what}"));
+            }
+        };
+        count(self.boundary_edges, "boundary edges (open)");
+        count(self.nonmanifold_edges, "non-manifold edges");
+        count(self.misoriented_edges, "misoriented edges");
+        count(self.degenerate_triangles, "degenerate triangles");
+        count(self.duplicate_vertices, "duplicate vertices");
+        if self.triangles == 0 {
+            d.push("no triangles (an empty solid)".into());
+        } else if !(self.volume > 0.0) {
+            d.push(format!(
+                "volume {:.3e} is not positive (inverted or flat)",
+                self.volume
+            ));
+        }
+        d
+    }
+}
+
 impl Mesh {
     /// Counts (undirected edges, boundary, non-manifold, misoriented) from the directed edges,
     /// grouped by their source vertex (a compressed adjacency list): each undirected edge is

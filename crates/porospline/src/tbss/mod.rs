@@ -33,6 +33,25 @@ pub enum TbssError {
         /// End of the domain.
         hi: f64,
     },
+    /// A control point is not finite or lies further than [`MAX_COORDINATE`] from the origin:
+    /// the solid's coordinates would overflow in det J and in 32-bit mesh files.
+    #[error("control point {index} is {point:?}: coordinates must be finite and at most {max:e} in size (rescale the solid)")]
+    BadCoordinate {
+        /// Its index (u outermost).
+        index: usize,
+        /// The point.
+        point: [f64; 3],
+        /// The limit.
+        max: f64,
+    },
+    /// The solid has no volume (its control points are all equal, collinear or coplanar).
+    #[error("the solid has no volume (|det J| integrates to {volume:.3e} for a bounding box of size {extent:.3e}): its control points are equal, collinear or coplanar")]
+    Degenerate {
+        /// The integral of |det J|.
+        volume: f64,
+        /// The largest side of the bounding box.
+        extent: f64,
+    },
     /// The name is not a built-in solid: `porospline tbss list` shows them.
     #[error("unknown built-in solid '{0}' (see `porospline tbss list`)")]
     UnknownBuiltin(String),
@@ -48,6 +67,9 @@ pub enum TbssError {
 
 /// Result alias for this module.
 pub type Result<T> = std::result::Result<T, TbssError>;
+
+/// The largest control-point coordinate accepted (in any unit: 10^9 mm is 1000 km).
+pub const MAX_COORDINATE: f64 = 1e9;
 
 /// A trivariate B-spline solid on the unit parameter cube.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,6 +145,18 @@ pub struct VolumeReport {
 impl Tbss {
     /// Wraps a B-spline volume of points; its domain must be the unit cube.
     pub fn new(volume: BSplineVolume<DVec3>) -> Result<Self> {
+        if let Some((index, p)) = volume
+            .control()
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !(p.is_finite() && p.abs().max_element() <= MAX_COORDINATE))
+        {
+            return Err(TbssError::BadCoordinate {
+                index,
+                point: p.to_array(),
+                max: MAX_COORDINATE,
+            });
+        }
         for (axis, b) in ['u', 'v', 'w'].iter().zip(volume.bases()) {
             let (lo, hi) = b.domain();
             if lo.abs() > 1e-9 || (hi - 1.0).abs() > 1e-9 {
@@ -257,6 +291,21 @@ impl Tbss {
             folded_fraction: folded as f64 / det.len() as f64,
             folds,
         }
+    }
+
+    /// The volume report, or [`TbssError::Degenerate`] when the solid has no volume: the
+    /// integral of |det J| is below 1e-12 of its bounding box's largest side cubed.
+    pub fn checked_volume(&self) -> Result<VolumeReport> {
+        let v = self.volume_report();
+        let (lo, hi) = self.bounding_box();
+        let extent = (hi - lo).max_element();
+        if !(v.absolute > 1e-12 * extent.powi(3)) || extent == 0.0 {
+            return Err(TbssError::Degenerate {
+                volume: v.absolute,
+                extent,
+            });
+        }
+        Ok(v)
     }
 
     /// The volume by Gauss-Legendre quadrature on every knot span, with enough points per

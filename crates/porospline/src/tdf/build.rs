@@ -204,6 +204,13 @@ impl TdfSpec {
                     format!("[{lo}, {hi}] is not an increasing pair of numbers"),
                 ));
             }
+            let first = grid.values.first().copied().unwrap_or(0.0);
+            if grid.values.iter().all(|&v| v == first) {
+                return Err(TdfError::value(
+                    "tdf",
+                    format!("the method gives {first} at every grid vertex, and a constant has no range to map onto [{lo}, {hi}]: give the threshold {first} itself (--threshold), or keep the values (--tdf-raw)"),
+                ));
+            }
             map_range(&mut grid.values, lo, hi);
         }
         let degree = self.degree;
