@@ -4,6 +4,7 @@
 //! Layer: the lowest: it uses no other module.
 
 use exmex::prelude::*;
+use exmex::{FloatOpsFactory, MatchLiteral};
 
 /// What can go wrong with an expression.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -30,11 +31,58 @@ pub enum ExprError {
     },
 }
 
-/// A parsed numeric expression over a fixed list of variables.
+/// Number literals with an optional exponent (`2`, `0.5`, `.5`, `1e-3`, `2.5E+2`); exmex's
+/// own matcher stops before the exponent.
+#[derive(Clone, Debug)]
+pub struct SciNumber;
+
+impl MatchLiteral for SciNumber {
+    fn is_literal(text: &str) -> Option<&str> {
+        let b = text.as_bytes();
+        let digits = |mut i: usize| {
+            while i < b.len() && b[i].is_ascii_digit() {
+                i += 1;
+            }
+            i
+        };
+        let int_end = digits(0);
+        let mut end = int_end;
+        if end < b.len() && b[end] == b'.' {
+            end = digits(end + 1);
+        }
+        if end == 0 || (int_end == 0 && end == 1) {
+            return None;
+        }
+        if end < b.len() && (b[end] == b'e' || b[end] == b'E') {
+            let mut i = end + 1;
+            if i < b.len() && (b[i] == b'+' || b[i] == b'-') {
+                i += 1;
+            }
+            let j = digits(i);
+            if j > i {
+                end = j;
+            }
+        }
+        Some(&text[..end])
+    }
+}
+
+type Flat = FlatEx<f64, FloatOpsFactory<f64>, SciNumber>;
+
+static PARSES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many expressions this process has parsed: a long expression is compiled once per
+/// design, never per sample (tests check it).
+pub fn parse_count() -> usize {
+    PARSES.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// A parsed numeric expression over a fixed list of variables, compiled once (exmex's flat
+/// form) and evaluated per sample without parsing again.
 #[derive(Debug, Clone)]
 pub struct Expr {
     text: String,
-    flat: FlatEx<f64>,
+    flat: Flat,
     /// For each of exmex's (alphabetical) variables, its position in the caller's list.
     order: Vec<usize>,
 }
@@ -42,7 +90,8 @@ pub struct Expr {
 impl Expr {
     /// Parses `text`, allowing only the variables in `vars` (in the order `eval` takes them).
     pub fn parse(text: &str, vars: &[&str]) -> Result<Self, ExprError> {
-        let flat = exmex::parse::<f64>(text).map_err(|e| ExprError::Parse {
+        PARSES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let flat = Flat::parse(text).map_err(|e| ExprError::Parse {
             text: text.to_string(),
             message: e.to_string(),
         })?;
@@ -167,6 +216,23 @@ mod test {
             Err(ExprError::Parse { .. })
         ));
         assert!(Expr::parse("0.25", &["u"]).unwrap().is_constant());
+    }
+
+    #[test]
+    fn scientific_notation() {
+        let vars = ["u", "v", "w"];
+        for (text, want) in [
+            ("1e-3*u", 2e-3),
+            ("2.5E+2 + u", 252.0),
+            ("1E1*w", 30.0),
+            (".5e1", 5.0),
+            ("3e2-1", 299.0),
+            ("exp(u)", 2f64.exp()),
+        ] {
+            let e = Expr::parse(text, &vars).unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert!((e.eval(&[2.0, 0.0, 3.0]) - want).abs() < 1e-12, "{text}");
+        }
+        assert!(Expr::parse("1e", &vars).is_err());
     }
 
     #[test]

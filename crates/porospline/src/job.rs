@@ -212,28 +212,28 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
         } else {
             vec![field]
         };
-        let from_layer = layers
-            .iter()
-            .zip(&sets)
-            .rev()
-            .find_map(|(l, set)| {
-                aliases
-                    .iter()
-                    .find(|a| set.iter().any(|s| s == *a))
-                    .map(|a| match (field, *a) {
-                        ("threshold", "porosity") => format!("{} (porosity)", l.label),
-                        ("threshold", "tdf") => format!("{} (TDF method)", l.label),
-                        _ => l.label.clone(),
-                    })
-            });
-        let source = match (from_layer, field) {
-            (Some(s), _) => s,
-            (None, "resolution") => format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell"),
-            (None, "out") => "neutral default".into(),
-            (None, _) => match (base, &merged.from) {
-                (Base::TdfFile, Some(f)) => format!("TDF file {}", f.display()),
-                (b, _) => b.label().into(),
+        let from_layer = layers.iter().zip(&sets).rev().find_map(|(l, set)| {
+            aliases
+                .iter()
+                .find(|a| set.iter().any(|s| s == *a))
+                .map(|a| match (field, *a) {
+                    ("threshold", "porosity") => format!("{} (porosity)", l.label),
+                    ("threshold", "tdf") => format!("{} (TDF method)", l.label),
+                    _ => l.label.clone(),
+                })
+        });
+        let source = match (from_layer, field, base) {
+            (Some(s), _, _) => s,
+            (None, _, Base::Embedded) => base.label().into(),
+            (None, "resolution", _) => {
+                format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell")
+            }
+            (None, "out", _) => Base::Neutral.label().into(),
+            (None, _, Base::TdfFile) => match &merged.from {
+                Some(f) => format!("TDF file {}", f.display()),
+                None => base.label().into(),
             },
+            (None, _, _) => base.label().into(),
         };
         out.insert(field.to_string(), source);
     }
@@ -271,7 +271,10 @@ impl Outputs {
             ("save_tdf", &self.save_tdf),
             ("preview", &self.preview),
         ];
-        v.extend(opt.iter().filter_map(|(n, p)| p.as_deref().map(|p| (*n, p))));
+        v.extend(
+            opt.iter()
+                .filter_map(|(n, p)| p.as_deref().map(|p| (*n, p))),
+        );
         v
     }
 
@@ -284,7 +287,10 @@ impl Outputs {
                 .map(|e| e.to_ascii_lowercase())
                 .unwrap_or_default()
         };
-        for (field, p) in [("out", Some(&self.out)), ("param_out", self.param_out.as_ref())] {
+        for (field, p) in [
+            ("out", Some(&self.out)),
+            ("param_out", self.param_out.as_ref()),
+        ] {
             let Some(p) = p else { continue };
             let format = MeshFormat::from_path(p, self.ascii).map_err(|_| JobError::Value {
                 field,
@@ -428,11 +434,7 @@ impl Job {
         };
         if for_run {
             outputs.check_extensions()?;
-            let tbss_file = spec
-                .tbss
-                .as_deref()
-                .map(Path::new)
-                .filter(|p| p.exists());
+            let tbss_file = spec.tbss.as_deref().map(Path::new).filter(|p| p.exists());
             let mut inputs: Vec<(&str, &Path)> = layers
                 .iter()
                 .filter_map(|l| l.file.as_deref().map(|f| ("design file", f)))
@@ -675,8 +677,12 @@ fn check_limits(
             "report" | "save_tdf" => 1e6,
             _ => 2e6,
         };
-        let dir = std::fs::canonicalize(p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")))
-            .unwrap_or_default();
+        let dir = std::fs::canonicalize(
+            p.parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new(".")),
+        )
+        .unwrap_or_default();
         match per_disk.iter_mut().find(|(d, _)| *d == dir) {
             Some(e) => e.1 += bytes,
             None => per_disk.push((dir, bytes)),

@@ -480,7 +480,11 @@ pub fn generate_with_progress(
         let (i, k) = ((key >> 40) as usize, (key & ((1 << 40) - 1)) as usize);
         let (j, l) = (k / (n2 + 1), k % (n2 + 1));
         return Err(PipelineError::NonFiniteThreshold {
-            at: [i as f64 / n0 as f64, j as f64 / n1 as f64, l as f64 / n2 as f64],
+            at: [
+                i as f64 / n0 as f64,
+                j as f64 / n1 as f64,
+                l as f64 / n2 as f64,
+            ],
             count,
         });
     }

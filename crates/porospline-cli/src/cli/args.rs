@@ -148,3 +148,40 @@ impl TdfArgs {
         Ok(Some(spec))
     }
 }
+
+/// Refuses, before any work, an output `out` (given as `flag`) whose extension is not one of
+/// `exts`, that is one of `inputs` (also through a link), or that cannot be written.
+pub fn check_output(
+    flag: &str,
+    out: &std::path::Path,
+    exts: &[&str],
+    inputs: &[(&str, &std::path::Path)],
+) -> Result<()> {
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    if !exts.contains(&ext.as_str()) {
+        bail!(
+            "{flag}: {} must end in .{} (found '.{ext}')",
+            out.display(),
+            exts.join(" or .")
+        );
+    }
+    porospline::io::atomic::check_outputs(&[(flag, out)], inputs)?;
+    Ok(())
+}
+
+/// A clap parser for whole numbers from `LO` to `HI` (caps on sizes that cost N^3 work).
+pub fn bounded<const LO: usize, const HI: usize>(s: &str) -> std::result::Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    if (LO..=HI).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is outside {LO}..={HI}"))
+    }
+}

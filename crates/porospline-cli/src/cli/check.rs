@@ -9,7 +9,7 @@ use porospline::io::mesh_format::read_mesh;
 
 #[derive(Debug, Args)]
 pub struct CheckArgs {
-    /// An STL, PLY or OBJ file.
+    /// An STL, PLY, OBJ or 3MF file.
     pub file: PathBuf,
     /// Print the result as JSON.
     #[arg(long)]

@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use porospline::io::design_file::DesignSpec;
-use porospline::job::{effective, Job, Layer};
+use porospline::job::{effective, Job, Layer, Outputs};
 use porospline::pipeline::{Design, Report, Stage};
 use porospline::tdf::NumOrExpr;
 
@@ -123,7 +123,7 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
         return Ok(true);
     }
     let job = Job::layered(&layers)?;
-    let out = job.outputs.out.clone();
+    let outputs = job.outputs.clone();
     let show = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let b = ProgressBar::new(job.options.resolution[0] as u64);
@@ -147,12 +147,8 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     bar.finish_and_clear();
     let outcome = outcome?;
     if !args.quiet {
-        print_report(
-            &outcome.design,
-            &outcome.scaffold.report,
-            &out,
-            &outcome.notes,
-        );
+        print_report(&outcome.design, &outcome.scaffold.report);
+        print_written(&outputs, &outcome.scaffold.report, &outcome.notes);
         for w in outcome.scaffold.report.warnings() {
             eprintln!("warning: {w}");
         }
@@ -164,7 +160,7 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     Ok(outcome.defects.is_empty())
 }
 
-fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[String]) {
+fn print_report(design: &Design, r: &Report) {
     let thick = r
         .sheet_thickness
         .map(|t| format!(" (thickness {t})"))
@@ -233,12 +229,27 @@ fn print_report(design: &Design, r: &Report, out: &std::path::Path, notes: &[Str
             )
         })
         .unwrap_or_default();
-    println!(
-        "wrote        {} ({} bytes){tdf}",
-        out.display(),
-        r.bytes.mesh
-    );
+    let param = r
+        .bytes
+        .param_mesh
+        .map(|b| format!(", parameter-cube mesh {b}"))
+        .unwrap_or_default();
+    println!("bytes        mesh {}{param}{tdf}", r.bytes.mesh);
+}
+
+/// What was written, on stderr (messages), after the report.
+fn print_written(outputs: &Outputs, r: &Report, notes: &[String]) {
+    eprintln!("wrote {} ({} bytes)", outputs.out.display(), r.bytes.mesh);
+    if let (Some(p), Some(b)) = (&outputs.param_out, r.bytes.param_mesh) {
+        eprintln!("wrote {} ({b} bytes)", p.display());
+    }
+    if let (Some(p), Some(b)) = (&outputs.save_tdf, r.bytes.tdf) {
+        eprintln!("wrote {} ({b} bytes)", p.display());
+    }
+    if let Some(p) = &outputs.report {
+        eprintln!("wrote {}", p.display());
+    }
     for n in notes {
-        println!("note         {n}");
+        eprintln!("note: {n}");
     }
 }

@@ -23,7 +23,7 @@ pub struct Cli {
 enum Command {
     /// Generate a scaffold (with no arguments: the embedded default design).
     Generate(Box<generate::GenerateArgs>),
-    /// Check that a mesh (STL, PLY, OBJ) is closed, manifold and outward oriented.
+    /// Check that a mesh (STL, PLY, OBJ, 3MF) is closed, manifold and outward oriented.
     Check(check::CheckArgs),
     /// Build, modify and inspect threshold distribution fields (TDF files).
     Tdf {

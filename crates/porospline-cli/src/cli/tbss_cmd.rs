@@ -1,9 +1,9 @@
 //! `porospline tbss ...`: list, info, export, eval.
 
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Subcommand;
 
 use porospline::io::points::parse_uvw_line;
@@ -18,8 +18,8 @@ pub enum TbssCommand {
     Info {
         /// A built-in name (see `tbss list`), a .tdf file or a G+Smo .xml file.
         source: String,
-        /// det J samples per axis.
-        #[arg(long, default_value_t = 101)]
+        /// det J samples per axis (2 to 1001).
+        #[arg(long, default_value_t = 101, value_parser = super::args::bounded::<2, 1001>)]
         samples: usize,
         /// Print the report as JSON.
         #[arg(long)]
@@ -61,6 +61,13 @@ pub fn run(cmd: TbssCommand) -> Result<()> {
             info(&source, &tbss, samples, json)
         }
         TbssCommand::Export { source, out } => {
+            let src = std::path::Path::new(&source);
+            let inputs: Vec<(&str, &std::path::Path)> = src
+                .exists()
+                .then_some(("SOURCE", src))
+                .into_iter()
+                .collect();
+            super::args::check_output("OUT", &out, &["xml"], &inputs)?;
             let tbss = load_tbss(&source)?;
             let bytes = gismo::write(&tbss, &out)?;
             eprintln!("wrote {} ({bytes} bytes)", out.display());
@@ -135,14 +142,35 @@ fn info(source: &str, tbss: &Tbss, samples: usize, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// The longest input line `tbss eval` reads: a `u v w` line is tens of bytes.
+const MAX_LINE: u64 = 4096;
+
 fn eval(tbss: &Tbss) -> Result<()> {
     let stdin = std::io::stdin();
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     let file = std::path::Path::new("<stdin>");
-    for (i, line) in stdin.lock().lines().enumerate() {
-        let line = line.context("reading standard input")?;
-        let Some(p) = parse_uvw_line(file, i + 1, &line)? else {
+    let mut input = stdin.lock();
+    let mut buf = Vec::new();
+    // Line by line in bounded memory: endless input streams, an endless line is refused.
+    for i in 0.. {
+        buf.clear();
+        let n = (&mut input)
+            .take(MAX_LINE + 1)
+            .read_until(b'\n', &mut buf)
+            .context("reading standard input")?;
+        if n == 0 {
+            break;
+        }
+        if buf.len() as u64 > MAX_LINE && buf.last() != Some(&b'\n') {
+            bail!(
+                "<stdin>:{}: longer than {MAX_LINE} bytes; give one `u v w` per line",
+                i + 1
+            );
+        }
+        let line = std::str::from_utf8(&buf)
+            .map_err(|_| anyhow::anyhow!("<stdin>:{}: not UTF-8 text", i + 1))?;
+        let Some(p) = parse_uvw_line(file, i + 1, line.trim_end())? else {
             continue;
         };
         let x = tbss.eval(p[0], p[1], p[2]);

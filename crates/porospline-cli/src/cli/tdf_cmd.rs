@@ -9,6 +9,8 @@ use porospline::bspline::FitOptions;
 use porospline::io::design_file::DesignSpec;
 use porospline::io::tdf_file::TdfFile;
 use porospline::job::{Job, Layer};
+
+use super::args::check_output;
 use porospline::tdf::{modify, Modification, NumOrExpr, Region, TdfReport};
 
 use super::args::{numbers, DesignArgs, TdfArgs};
@@ -55,8 +57,8 @@ pub struct ModifyArgs {
     /// The new threshold there: a number or an expression in u, v, w and c (current value).
     #[arg(long, value_name = "EXPR", allow_hyphen_values = true)]
     value: String,
-    /// TDF grid vertices per axis whose values are edited (default 50).
-    #[arg(long, default_value_t = 50)]
+    /// TDF grid vertices per axis whose values are edited (2 to 1000, default 50).
+    #[arg(long, default_value_t = 50, value_parser = super::args::bounded::<2, 1000>)]
     grid: usize,
     /// Use plain local LSPIA (the paper's) instead of its conjugate-gradient acceleration.
     #[arg(long)]
@@ -76,6 +78,16 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
                 tdf: Some(tdf),
                 ..a.design.spec()?
             };
+            let mut inputs: Vec<(&str, &std::path::Path)> = Vec::new();
+            inputs.extend(spec.from.as_deref().map(|f| ("--from", f)));
+            inputs.extend(
+                spec.tbss
+                    .as_deref()
+                    .map(std::path::Path::new)
+                    .filter(|p| p.exists())
+                    .map(|p| ("--tbss", p)),
+            );
+            check_output("--out", &a.out, &["tdf"], &inputs)?;
             let job = Job::design_only(&[Layer {
                 label: "flag".into(),
                 file: None,
@@ -90,6 +102,7 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             info(&a.out, &file)
         }
         TdfCommand::Modify(a) => {
+            check_output("--out", &a.out, &["tdf"], &[("FILE", &a.file)])?;
             let mut file = TdfFile::read(&a.file)?;
             let region = match (&a.region_box, &a.region) {
                 (Some(b), _) => {

@@ -16,11 +16,11 @@ pub enum TpmsCommand {
     List,
     /// Derive valid ranges from the connectivity of both phases on the periodic unit cell.
     Derive {
-        /// Grid points per axis of one period.
-        #[arg(long, default_value_t = 48)]
+        /// Grid points per axis of one period (4 to 256).
+        #[arg(long, default_value_t = 48, value_parser = super::args::bounded::<4, 256>)]
         samples: usize,
-        /// Thresholds scanned between min and max psi.
-        #[arg(long, default_value_t = 400)]
+        /// Thresholds scanned between min and max psi (2 to 100000).
+        #[arg(long, default_value_t = 400, value_parser = super::args::bounded::<2, 100000>)]
         steps: usize,
     },
     /// Unit-cell porosity against the threshold C over each valid range, with the slope at 0.
@@ -34,8 +34,8 @@ pub enum TpmsCommand {
         /// Sheet thickness.
         #[arg(long, default_value_t = DEFAULT_SHEET_THICKNESS)]
         sheet_thickness: f64,
-        /// Points per curve.
-        #[arg(long, default_value_t = 17)]
+        /// Points per curve (2 to 100000).
+        #[arg(long, default_value_t = 17, value_parser = super::args::bounded::<2, 100000>)]
         steps: usize,
         /// Also draw the curves into an SVG file.
         #[arg(long, value_name = "FILE.svg")]
@@ -99,6 +99,9 @@ pub fn run(cmd: TpmsCommand) -> Result<()> {
             plot,
             json,
         } => {
+            if let Some(p) = &plot {
+                super::args::check_output("--plot", p, &["svg"], &[])?;
+            }
             let structure = Structure::parse(&structure, sheet_thickness)?;
             let kinds: Vec<TpmsKind> = tpms
                 .split(',')

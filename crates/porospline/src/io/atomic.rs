@@ -114,7 +114,9 @@ pub fn check_writable(path: &Path) -> Result<()> {
         if !m.is_file() {
             return Err(IoError::Refused {
                 file: path.to_path_buf(),
-                message: "exists and is not a regular file (a folder or device); choose a file name".into(),
+                message:
+                    "exists and is not a regular file (a folder or device); choose a file name"
+                        .into(),
             });
         }
     }
@@ -439,11 +441,23 @@ mod test {
         let hard = dir.path().join("hard.txt");
         std::fs::hard_link(&p, &hard).unwrap();
         for (outs, ins) in [
-            (vec![("--out", p.as_path())], vec![("input", link.as_path())]),
-            (vec![("--out", hard.as_path())], vec![("input", p.as_path())]),
-            (vec![("--out", q.as_path()), ("--report", q.as_path())], vec![]),
             (
-                vec![("--out", q.as_path()), ("--report", &dir.path().join("./b.txt"))],
+                vec![("--out", p.as_path())],
+                vec![("input", link.as_path())],
+            ),
+            (
+                vec![("--out", hard.as_path())],
+                vec![("input", p.as_path())],
+            ),
+            (
+                vec![("--out", q.as_path()), ("--report", q.as_path())],
+                vec![],
+            ),
+            (
+                vec![
+                    ("--out", q.as_path()),
+                    ("--report", &dir.path().join("./b.txt")),
+                ],
                 vec![],
             ),
         ] {

@@ -198,7 +198,7 @@ impl IoError {
     }
 }
 
-pub use atomic::{write_atomic, check_writable};
+pub use atomic::{check_writable, write_atomic};
 
 /// The largest text input read (TDF, G+Smo XML, design files): 256 MiB. The authors' largest
 /// design is 1.3 MB.

@@ -53,7 +53,11 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes))
         .map_err(|e| bad("3MF", format!("not a 3MF (zip) package: {e}")))?;
     let name = (0..zip.len())
-        .filter_map(|i| zip.name_for_index(i).and_then(|n| n.ok()).map(|n| n.to_string()))
+        .filter_map(|i| {
+            zip.name_for_index(i)
+                .and_then(|n| n.ok())
+                .map(|n| n.to_string())
+        })
         .find(|n| n.to_ascii_lowercase().ends_with(".model"))
         .ok_or_else(|| bad("3MF", "no 3D/*.model part in the package".into()))?;
     let mut text = String::new();
@@ -92,7 +96,10 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         }
     }
     let mut placed = Vec::new();
-    let items: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("item")).collect();
+    let items: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("item"))
+        .collect();
     if items.is_empty() {
         let mut all: Vec<_> = objects.iter().collect();
         all.sort_by_key(|(_, m)| m.range().start);
@@ -101,7 +108,11 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     for item in items {
         let id = item.attribute("objectid").unwrap_or("");
         let mesh = *objects.get(id).ok_or_else(|| {
-            perr(item, "item", format!("objectid '{id}' names no mesh object"))
+            perr(
+                item,
+                "item",
+                format!("objectid '{id}' names no mesh object"),
+            )
         })?;
         let transform = match item.attribute("transform") {
             None => None,
@@ -150,7 +161,11 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     .and_then(|x| x.parse::<usize>().ok())
                     .filter(|&i| i < n)
                     .ok_or_else(|| {
-                        perr(t, "triangle", format!("{a} is not a vertex index below {n}"))
+                        perr(
+                            t,
+                            "triangle",
+                            format!("{a} is not a vertex index below {n}"),
+                        )
                     })?;
                 *o = (base + i) as u32;
             }
