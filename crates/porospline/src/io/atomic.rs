@@ -128,7 +128,9 @@ pub fn check_writable(path: &Path) -> Result<()> {
 
 /// The file a path names, as (device, inode) when it exists, else its folder's canonical path
 /// joined with its name.
-fn identity(path: &Path) -> (Option<(u64, u64)>, PathBuf) {
+type Identity = (Option<(u64, u64)>, PathBuf);
+
+fn identity(path: &Path) -> Identity {
     use std::os::unix::fs::MetadataExt;
     let id = std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()));
     let canonical = std::fs::canonicalize(path).unwrap_or_else(|_| {
@@ -138,7 +140,7 @@ fn identity(path: &Path) -> (Option<(u64, u64)>, PathBuf) {
     (id, canonical)
 }
 
-fn same_file(a: &(Option<(u64, u64)>, PathBuf), b: &(Option<(u64, u64)>, PathBuf)) -> bool {
+fn same_file(a: &Identity, b: &Identity) -> bool {
     match (a.0, b.0) {
         (Some(x), Some(y)) => x == y,
         _ => a.1 == b.1,
@@ -150,7 +152,7 @@ fn same_file(a: &(Option<(u64, u64)>, PathBuf), b: &(Option<(u64, u64)>, PathBuf
 /// `outputs` and `inputs` are (what it is, e.g. "--out", path).
 pub fn check_outputs(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<()> {
     let ins: Vec<_> = inputs.iter().map(|(n, p)| (*n, *p, identity(p))).collect();
-    let mut seen: Vec<(&str, &Path, (Option<(u64, u64)>, PathBuf))> = Vec::new();
+    let mut seen: Vec<(&str, &Path, Identity)> = Vec::new();
     for &(name, path) in outputs {
         let id = identity(path);
         if let Some((other, _, _)) = ins.iter().find(|(_, _, i)| same_file(i, &id)) {

@@ -55,7 +55,7 @@ impl MeshCheck {
         count(self.duplicate_vertices, "duplicate vertices");
         if self.triangles == 0 {
             d.push("no triangles (an empty solid)".into());
-        } else if !(self.volume > 0.0) {
+        } else if self.volume.is_nan() || self.volume <= 0.0 {
             d.push(format!(
                 "volume {:.3e} is not positive (inverted or flat)",
                 self.volume

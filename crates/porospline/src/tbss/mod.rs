@@ -299,7 +299,7 @@ impl Tbss {
         let v = self.volume_report();
         let (lo, hi) = self.bounding_box();
         let extent = (hi - lo).max_element();
-        if !(v.absolute > 1e-12 * extent.powi(3)) || extent == 0.0 {
+        if v.absolute.is_nan() || v.absolute <= 1e-12 * extent.powi(3) || extent == 0.0 {
             return Err(TbssError::Degenerate {
                 volume: v.absolute,
                 extent,
