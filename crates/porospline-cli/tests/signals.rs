@@ -102,7 +102,12 @@ fn signals_while_computing_leave_nothing() {
             !writes_into(child.id(), dir.path()),
             "{name}: already writing after 100 ms"
         );
-        kill_and_check(dir.path(), child, signal, &format!("{name} while computing"));
+        kill_and_check(
+            dir.path(),
+            child,
+            signal,
+            &format!("{name} while computing"),
+        );
     }
 }
 
@@ -128,11 +133,18 @@ fn without_o_tmpfile_the_signal_handler_removes_the_named_temporary() {
         wait_for_writing(&mut child, dir.path());
         // The named temporary is there while it is written.
         assert!(
-            files_in(dir.path()).iter().any(|f| f.starts_with(".a.stl.tmp")),
+            files_in(dir.path())
+                .iter()
+                .any(|f| f.starts_with(".a.stl.tmp")),
             "{:?}",
             files_in(dir.path())
         );
-        kill_and_check(dir.path(), child, signal, &format!("{name}, named temporary"));
+        kill_and_check(
+            dir.path(),
+            child,
+            signal,
+            &format!("{name}, named temporary"),
+        );
     }
 }
 

@@ -18,6 +18,7 @@ use crate::io::{load_tbss, png, IoError};
 use crate::mesh::render;
 use crate::pipeline::{
     check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
+    MIN_SAMPLES_PER_CELL,
 };
 use crate::tdf::{
     NumOrExpr, PerAxis, TdfBuild, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold,
@@ -486,9 +487,28 @@ impl Job {
         }
         let resolution = match &spec.resolution {
             Some(r) => r.get(),
-            None => periods
-                .0
-                .map(|c| ((DEFAULT_SAMPLES_PER_CELL * c).ceil() as usize).max(2)),
+            None => {
+                let max = crate::extract::MAX_CELLS;
+                if let Some((a, c)) = periods
+                    .0
+                    .iter()
+                    .enumerate()
+                    .find(|(_, &c)| MIN_SAMPLES_PER_CELL * c > max as f64)
+                {
+                    return Err(JobError::Value {
+                        field: "cells",
+                        message: format!(
+                            "{c} cells along {} need at least {} grid cells (2 per cell), more than the {max} the extraction takes: give at most {} cells",
+                            ['u', 'v', 'w'][a],
+                            (MIN_SAMPLES_PER_CELL * c).ceil(),
+                            max / 2
+                        ),
+                    });
+                }
+                periods
+                    .0
+                    .map(|c| ((DEFAULT_SAMPLES_PER_CELL * c).ceil() as usize).clamp(2, max))
+            }
         };
         // Before the TDF is built: a grid that cannot work is refused at once.
         check_grid(periods, resolution)?;

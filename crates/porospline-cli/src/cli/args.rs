@@ -28,7 +28,7 @@ pub struct DesignArgs {
     #[arg(long, value_name = "A,B,C")]
     pub cells: Option<String>,
     /// Sheet thickness eps (default 0.2).
-    #[arg(long, value_name = "E")]
+    #[arg(long, value_name = "E", allow_hyphen_values = true)]
     pub sheet_thickness: Option<f64>,
 }
 

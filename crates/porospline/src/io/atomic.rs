@@ -108,6 +108,15 @@ pub fn check_writable(path: &Path) -> Result<()> {
                 message: format!("{} is not a folder", dir.display()),
             })
         }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(IoError::Refused {
+                file: path.to_path_buf(),
+                message: format!(
+                    "the folder {} does not exist; create it first",
+                    dir.display()
+                ),
+            })
+        }
         Err(e) => return Err(IoError::io(&dir, e)),
     }
     if let Ok(m) = std::fs::metadata(path) {

@@ -120,14 +120,18 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             ));
         }
     }
+    let vertex_count = elements.iter().find(|e| e.0 == "vertex").map_or(0, |e| e.1);
     let mut mesh = Mesh::default();
     match format {
         "ascii" => {
             let text = std::str::from_utf8(body)
                 .map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?;
             let mut lines = text.lines();
+            // 1-based line numbers: the header, its end_header line, then one per element.
+            let mut ln = header.lines().count() + 1;
             for (name, n, props) in &elements {
                 for i in 0..*n {
+                    ln += 1;
                     let line = lines.next().ok_or_else(|| {
                         IoError::parse(
                             path,
@@ -142,7 +146,7 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                             s.parse().map_err(|_| {
                                 IoError::parse(
                                     path,
-                                    0,
+                                    ln,
                                     format!("{name} {}", i + 1),
                                     format!("'{s}' is not a number"),
                                 )
@@ -150,14 +154,14 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                         })
                         .collect::<Result<_>>()?;
                     if name == "vertex" {
-                        mesh.positions.push(point(path, i, &vals)?);
+                        mesh.positions.push(point(path, ln, i, &vals)?);
                     } else if name == "face" && !props.is_empty() {
                         // A face line is its vertex count and exactly that many indices.
                         let k = vals.first().copied().unwrap_or(0.0);
                         if vals.len() < 4 || k != (vals.len() - 1) as f64 {
                             return Err(IoError::parse(
                                 path,
-                                0,
+                                ln,
                                 format!("face {}", i + 1),
                                 format!(
                                     "expected a count of at least 3 and that many indices, found {} values",
@@ -167,8 +171,18 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                         }
                         let idx: Vec<u32> = vals[1..]
                             .iter()
-                            .map(|&x| index(path, i, x))
+                            .map(|&x| index(path, ln, i, x))
                             .collect::<Result<_>>()?;
+                        if let Some(&bad) = idx.iter().find(|&&x| x as usize >= vertex_count) {
+                            return Err(IoError::parse(
+                                path,
+                                ln,
+                                format!("face {}", i + 1),
+                                format!(
+                                    "vertex index {bad} is not below the {vertex_count} vertices"
+                                ),
+                            ));
+                        }
                         for m in 1..idx.len().saturating_sub(1) {
                             mesh.triangles.push([idx[0], idx[m], idx[m + 1]]);
                         }
@@ -210,14 +224,14 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                             let k = take(&mut off, &p[1]).ok_or_else(|| truncated(name))? as usize;
                             for _ in 0..k {
                                 let x = take(&mut off, &p[2]).ok_or_else(|| truncated(name))?;
-                                list.push(index(path, i, x)?);
+                                list.push(index(path, 0, i, x)?);
                             }
                         } else {
                             vals.push(take(&mut off, &p[0]).ok_or_else(|| truncated(name))?);
                         }
                     }
                     if name == "vertex" {
-                        mesh.positions.push(point(path, i, &vals)?);
+                        mesh.positions.push(point(path, 0, i, &vals)?);
                     } else if name == "face" {
                         for m in 1..list.len().saturating_sub(1) {
                             mesh.triangles.push([list[0], list[m], list[m + 1]]);
@@ -252,27 +266,32 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
 }
 
 /// Vertex `i` (0-based) from its first three values, which must be finite numbers.
-fn point(path: &Path, i: usize, vals: &[f64]) -> Result<DVec3> {
+fn point(path: &Path, line: usize, i: usize, vals: &[f64]) -> Result<DVec3> {
     let field = || format!("vertex {}", i + 1);
     if vals.len() < 3 {
-        return Err(IoError::parse(path, 0, field(), "fewer than 3 coordinates"));
+        return Err(IoError::parse(
+            path,
+            line,
+            field(),
+            "fewer than 3 coordinates",
+        ));
     }
     let p = DVec3::new(vals[0], vals[1], vals[2]);
     if !p.is_finite() {
-        return Err(IoError::parse(path, 0, field(), "non-finite coordinate"));
+        return Err(IoError::parse(path, line, field(), "non-finite coordinate"));
     }
     Ok(p)
 }
 
 /// A vertex index of face `i` (0-based): a whole number from 0 to 2^32 - 1 (the range against
 /// the vertex count is checked once all are read).
-fn index(path: &Path, i: usize, x: f64) -> Result<u32> {
+fn index(path: &Path, line: usize, i: usize, x: f64) -> Result<u32> {
     if x.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&x) {
         Ok(x as u32)
     } else {
         Err(IoError::parse(
             path,
-            0,
+            line,
             format!("face {}", i + 1),
             format!("{x} is not a vertex index"),
         ))
