@@ -1,0 +1,128 @@
+#!/usr/bin/env python3
+"""Soak test: random valid designs through `porospline generate`, every output checked.
+
+For each design (a built-in solid, a TPMS type, a structure, a constant or graded threshold
+inside the type's valid range, cells and resolution, an output format) this runs `generate`,
+then checks the mesh it wrote with `porospline check` (the library's check) and with trimesh
+(watertight, consistent winding, positive volume, the volume the report gives).
+
+    python3 scripts/soak.py [--count 200] [--seed 1] [--bin target/release/porospline]
+
+Needs numpy and trimesh (pip install numpy trimesh networkx lxml). Prints one line per
+failure and a summary; exits 1 when any design failed. Not part of `cargo test`.
+"""
+
+import argparse
+import json
+import os
+import random
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import trimesh
+
+SOLIDS = ["unit-cube", "box", "bent-beam", "tube", "ball"]
+FORMATS = ["stl", "ply", "obj", "3mf"]
+
+
+def valid_ranges(binary):
+    """{type: {"pore": (lo, hi), "sheet": (lo, hi)}} from `porospline tpms list`."""
+    text = subprocess.run([binary, "tpms", "list"], capture_output=True, text=True, check=True).stdout
+    ranges, kind = {}, None
+    for line in text.splitlines():
+        if line and not line.startswith(" "):
+            kind = line.split()[0]
+        m = re.search(r"pore and rod \[([-\d.]+), ([-\d.]+)\], sheet \[([-\d.]+), ([-\d.]+)\]", line)
+        if m and kind:
+            a, b, c, d = map(float, m.groups())
+            ranges[kind] = {"pore": (a, b), "rod": (a, b), "sheet": (c, d)}
+    return ranges
+
+
+def random_design(rng, ranges):
+    solid = rng.choice(SOLIDS)
+    if solid == "box":
+        solid = "box:%g,%g,%g" % tuple(round(rng.uniform(0.5, 30), 2) for _ in range(3))
+    kind = rng.choice(sorted(ranges))
+    structure = rng.choice(["pore", "rod", "sheet"])
+    lo, hi = ranges[kind][structure]
+    # Inside the valid range, away from its ends by a tenth of its width.
+    m = 0.1 * (hi - lo)
+    lo, hi = lo + m, hi - m
+    cells = [rng.choice([1, 1, 2, 2, 3]) for _ in range(3)]
+    per_cell = rng.randint(8, 20)
+    resolution = [c * per_cell for c in cells]
+    if rng.random() < 0.5 or hi - lo < 1e-9:
+        threshold = "%.4f" % rng.uniform(lo, hi)
+    else:
+        axis = rng.choice("uvw")
+        a, b = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        threshold = "%.4f + %.4f*%s" % (a, b - a, axis)
+    args = [
+        "--tbss", solid, "--tpms", kind, "--structure", structure,
+        "--cells", ",".join(map(str, cells)),
+        "--threshold", threshold,
+        "--resolution", ",".join(map(str, resolution)),
+    ]
+    return args, rng.choice(FORMATS)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--count", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--bin", default="target/release/porospline")
+    opt = ap.parse_args()
+    binary = os.path.abspath(opt.bin)
+    ranges = valid_ranges(binary)
+    rng = random.Random(opt.seed)
+    failures, triangles, start = [], 0, time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(opt.count):
+            args, fmt = random_design(rng, ranges)
+            out = os.path.join(tmp, "s%d.%s" % (i, fmt))
+            rep = os.path.join(tmp, "s%d.json" % i)
+            cmd = [binary, "generate", *args, "-o", out, "--report", rep, "-q"]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            what = " ".join(cmd[2:-5])
+            if r.returncode != 0:
+                failures.append("%d: generate exit %d: %s: %s" % (i, r.returncode, what, r.stderr.strip()))
+                continue
+            report = json.load(open(rep))
+            c = subprocess.run([binary, "check", "--json", out], capture_output=True, text=True)
+            check = json.loads(c.stdout) if c.stdout else {}
+            if c.returncode != 0 or not check.get("ok"):
+                failures.append("%d: porospline check failed: %s: %s" % (i, what, c.stdout + c.stderr))
+                continue
+            mesh = trimesh.load(out, force="mesh", process=fmt != "obj")
+            if fmt == "stl":
+                mesh.merge_vertices()
+            problems = []
+            if not mesh.is_watertight:
+                problems.append("not watertight")
+            if not mesh.is_winding_consistent:
+                problems.append("winding inconsistent")
+            vol = mesh.volume
+            want = report["volume_solid"]
+            if not vol > 0:
+                problems.append("volume %g not positive (inward)" % vol)
+            elif abs(vol - want) > 1e-4 * abs(want):
+                problems.append("trimesh volume %.9g, report %.9g" % (vol, want))
+            if len(mesh.faces) != report["triangles"]:
+                problems.append("trimesh %d faces, report %d" % (len(mesh.faces), report["triangles"]))
+            if problems:
+                failures.append("%d: trimesh: %s: %s" % (i, what, ", ".join(problems)))
+            triangles += report["triangles"]
+            os.remove(out)
+    print("soak: %d designs, %d failed, %d triangles checked, %.0f s (seed %d)" % (
+        opt.count, len(failures), triangles, time.time() - start, opt.seed))
+    for f in failures:
+        print("  " + f)
+    sys.exit(1 if failures else 0)
+
+
+if __name__ == "__main__":
+    main()
