@@ -14,6 +14,10 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(tbss) = gismo::parse(p, text) {
         let once = gismo::to_xml(&tbss);
         let again = gismo::parse(p, &once).expect("written XML parses");
-        assert_eq!(once, gismo::to_xml(&again), "the XML changed on a round trip");
+        assert_eq!(
+            once,
+            gismo::to_xml(&again),
+            "the XML changed on a round trip"
+        );
     }
 });

@@ -14,7 +14,11 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(file) = TdfFile::parse(p, text) {
         let once = file.to_text();
         let again = TdfFile::parse(p, &once).expect("a written TDF file parses");
-        assert_eq!(once, again.to_text(), "the TDF text changed on a round trip");
+        assert_eq!(
+            once,
+            again.to_text(),
+            "the TDF text changed on a round trip"
+        );
         if let Ok(design) = file.to_design() {
             assert!(TdfFile::from_design(&design).is_some());
         }
