@@ -543,3 +543,59 @@ fn a_closed_stdout_ends_quietly() {
     assert!(!err.contains("panicked"), "{err}");
     assert_ne!(out.status.code(), Some(101), "{err}");
 }
+
+#[test]
+fn an_invalid_result_is_refused_or_kept_with_status_1_and_a_warning_that_survives_quiet() {
+    let dir = tempfile::tempdir().unwrap();
+    // A P pore threshold above psi's range: no material at all.
+    let args = [
+        "generate",
+        "--tbss",
+        "box:2,2,2",
+        "--tpms",
+        "p",
+        "--threshold",
+        "5",
+        "-q",
+    ];
+    let out = run(dir.path(), &args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("not a valid solid") && err.contains("--keep-invalid"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    let mut kept = args.to_vec();
+    kept.push("--keep-invalid");
+    let out = run(dir.path(), &kept);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("warning: the result is not a valid solid: no triangles"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty());
+    assert!(dir.path().join("scaffold.stl").exists());
+}
+
+#[test]
+fn the_report_says_where_each_value_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("d.toml"), "tpms = \"d\"\ncells = 2\n").unwrap();
+    let out = run_ok(
+        dir.path(),
+        &["generate", "d.toml", "--cells", "3", "--report", "r.json"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("grid [60, 60, 60]"), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    let s = &r["sources"];
+    assert_eq!(s["tpms"], "design file d.toml");
+    assert_eq!(s["cells"], "flag");
+    assert_eq!(s["tbss"], "neutral default");
+    assert_eq!(s["threshold"], "neutral default");
+    assert_eq!(s["resolution"], "20 grid cells per unit cell");
+    assert_eq!(r["threshold"], "constant 0");
+}
