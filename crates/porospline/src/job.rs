@@ -12,7 +12,7 @@ use std::time::Instant;
 use crate::io::atomic::{check_outputs, commit_all, stage};
 use crate::io::design_file::DesignSpec;
 use crate::io::limits::{available_memory, free_disk, human};
-use crate::io::mesh_format::{encode_mesh, MeshFormat};
+use crate::io::mesh_format::{encode_mesh, encode_mesh_with, MeshFormat, MeshMeta};
 use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, IoError};
 use crate::mesh::render;
@@ -20,6 +20,7 @@ use crate::pipeline::{
     check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
     MIN_SAMPLES_PER_CELL,
 };
+use crate::tbss::Tbss;
 use crate::tdf::{
     NumOrExpr, PerAxis, TdfBuild, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold,
 };
@@ -192,7 +193,8 @@ pub struct Layer {
 }
 
 /// The fields whose source a report gives.
-const SOURCE_FIELDS: [&str; 8] = [
+const SOURCE_FIELDS: [&str; 9] = [
+    "scale",
     "tbss",
     "tpms",
     "structure",
@@ -208,10 +210,11 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
     let sets: Vec<Vec<String>> = layers.iter().map(|l| l.spec.set_fields()).collect();
     let mut out = BTreeMap::new();
     for field in SOURCE_FIELDS {
-        let aliases = if field == "threshold" {
-            vec!["threshold", "porosity", "tdf"]
-        } else {
-            vec![field]
+        let aliases = match field {
+            "threshold" => vec!["threshold", "porosity", "tdf"],
+            "cells" => vec!["cells", "cell_size"],
+            "scale" => vec!["unit", "scale", "size"],
+            f => vec![f],
         };
         let from_layer = layers.iter().zip(&sets).rev().find_map(|(l, set)| {
             aliases
@@ -230,6 +233,7 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
                 format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell")
             }
             (None, "out", _) => Base::Neutral.label().into(),
+            (None, "scale", _) => "none: the coordinates are millimetres".into(),
             (None, _, Base::TdfFile) => match &merged.from {
                 Some(f) => format!("TDF file {}", f.display()),
                 None => base.label().into(),
@@ -362,6 +366,10 @@ pub struct Job {
     pub seconds: f64,
     /// Where each setting came from.
     pub sources: BTreeMap<String, String>,
+    /// The factor applied to the solid's coordinates to give millimetres.
+    pub scale_to_mm: f64,
+    /// The longest side of the mesh's bounding box asked for (`size`), in mm.
+    pub size_mm: Option<f64>,
 }
 
 /// What a finished run produced.
@@ -453,6 +461,7 @@ impl Job {
             (None, Some(b)) => b.tbss.clone(),
             (None, None) => return Err(missing("tbss")),
         };
+        let (tbss, scale_to_mm) = to_millimetres(tbss, &spec)?;
         tbss.checked_volume().map_err(IoError::from)?;
         let tpms = match (&spec.tpms, &base) {
             (Some(s), _) => TpmsKind::parse(s).map_err(|source| JobError::Tpms {
@@ -477,10 +486,17 @@ impl Job {
             },
             (None, None) => return Err(missing("structure")),
         };
-        let periods = match (&spec.cells, &base) {
-            (Some(c), _) => PeriodCoefficients(c.get()),
-            (None, Some(b)) => b.periods,
-            (None, None) => return Err(missing("cells")),
+        let periods = match (&spec.cells, &spec.cell_size, &base) {
+            (Some(_), Some(_), _) if cell_size_given_with_cells(layers) => {
+                return Err(JobError::Value {
+                    field: "cell_size",
+                    message: "give cells or cell_size, not both".into(),
+                })
+            }
+            (_, Some(size), _) => cells_for_size(&tbss, size.get())?,
+            (Some(c), None, _) => PeriodCoefficients(c.get()),
+            (None, None, Some(b)) => b.periods,
+            (None, None, None) => return Err(missing("cells")),
         };
         if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
             return Err(PipelineError::BadPeriods(periods.0).into());
@@ -571,6 +587,8 @@ impl Job {
             tdf: tdf_report,
             seconds: start.elapsed().as_secs_f64(),
             sources,
+            scale_to_mm,
+            size_mm: spec.size,
         })
     }
 
@@ -591,6 +609,18 @@ impl Job {
             self.design.threshold = Threshold::Spline(spline);
         }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
+        scaffold.report.scale_to_mm = Some(self.scale_to_mm);
+        if let Some(size) = self.size_mm {
+            // The solid was scaled by its sampled bounding box; the mesh's own box decides.
+            let [lo, hi] = scaffold.report.bbox_mm;
+            let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
+            if longest > 0.0 && size != longest {
+                let f = size / longest;
+                scaffold.rescale(f);
+                self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
+                self.scale_to_mm *= f;
+            }
+        }
         if let Some(f) = self.outputs.drop_fragments {
             let removed = scaffold.drop_fragments(f);
             notes.push(format!(
@@ -616,7 +646,28 @@ impl Job {
         // Every output is staged (complete, flushed, unnamed) before any is put in place.
         let mut staged = Vec::new();
         let format = MeshFormat::from_path(&out.out, out.ascii)?;
-        staged.push(stage(&out.out, |w| encode_mesh(mesh, format, w))?);
+        let [lo, hi] = report.bbox_mm;
+        let meta = MeshMeta {
+            name: out
+                .out
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            description: format!(
+                "{} {}, cells {:?}, threshold {}, {:.2} x {:.2} x {:.2} mm, porosity {:.4}",
+                report.tpms,
+                report.structure,
+                report.cells,
+                report.threshold,
+                hi[0] - lo[0],
+                hi[1] - lo[1],
+                hi[2] - lo[2],
+                report.porosity
+            ),
+        };
+        staged.push(stage(&out.out, |w| {
+            encode_mesh_with(mesh, format, &meta, w)
+        })?);
         report.bytes.mesh = staged[0].len();
         if let Some(p) = &out.param_out {
             let format = MeshFormat::from_path(p, out.ascii)?;
@@ -658,6 +709,86 @@ impl Job {
             defects,
         })
     }
+}
+
+/// True when the last layer that sets either of cells and cell_size sets both (a later layer
+/// setting one overrides an earlier layer's other).
+fn cell_size_given_with_cells(layers: &[Layer]) -> bool {
+    layers
+        .iter()
+        .rev()
+        .map(|l| (l.spec.cells.is_some(), l.spec.cell_size.is_some()))
+        .find(|(a, b)| *a || *b)
+        .is_some_and(|(a, b)| a && b)
+}
+
+/// Millimetres per unit of the solid's coordinates.
+pub fn unit_in_mm(unit: &str) -> Option<f64> {
+    Some(match unit {
+        "mm" => 1.0,
+        "cm" => 10.0,
+        "m" => 1000.0,
+        "in" => 25.4,
+        _ => return None,
+    })
+}
+
+/// The solid in millimetres: its coordinates times the unit, then the scale, or scaled so the
+/// longest side of its bounding box is `size` mm. Returns the factor applied.
+fn to_millimetres(tbss: Tbss, spec: &DesignSpec) -> Result<(Tbss, f64)> {
+    let unit = match spec.unit.as_deref() {
+        None => 1.0,
+        Some(u) => unit_in_mm(u).ok_or_else(|| JobError::Value {
+            field: "unit",
+            message: format!("'{u}' is not mm, cm, m or in"),
+        })?,
+    };
+    let positive = |field: &'static str, x: Option<f64>| -> Result<Option<f64>> {
+        match x {
+            Some(v) if !(v.is_finite() && v > 0.0) => Err(JobError::Value {
+                field,
+                message: format!("{v} is not a positive number"),
+            }),
+            _ => Ok(x),
+        }
+    };
+    let factor = match (positive("scale", spec.scale)?, positive("size", spec.size)?) {
+        (Some(_), Some(_)) => {
+            return Err(JobError::Value {
+                field: "size",
+                message: "give scale or size, not both".into(),
+            })
+        }
+        (Some(s), None) => unit * s,
+        (None, Some(size)) => {
+            let (lo, hi) = tbss.bounding_box();
+            size / (hi - lo).max_element()
+        }
+        (None, None) => unit,
+    };
+    if factor == 1.0 {
+        return Ok((tbss, 1.0));
+    }
+    let scaled = tbss.scaled(factor).map_err(IoError::from)?;
+    Ok((scaled, factor))
+}
+
+/// The whole cell counts whose cells are closest to `size` mm along each axis (at least 1),
+/// from the mean length of the solid's iso-parameter lines.
+fn cells_for_size(tbss: &Tbss, size: [f64; 3]) -> Result<PeriodCoefficients> {
+    let mut cells = [1.0; 3];
+    for a in 0..3 {
+        if !(size[a].is_finite() && size[a] > 0.0) {
+            return Err(JobError::Value {
+                field: "cell_size",
+                message: format!("{} is not a positive size in mm", size[a]),
+            });
+        }
+        let l = tbss.iso_line_lengths(a, 5, 64);
+        let mean = l.iter().sum::<f64>() / l.len() as f64;
+        cells[a] = (mean / size[a]).round().max(1.0);
+    }
+    Ok(PeriodCoefficients(cells))
 }
 
 /// Refuses, with the figures, a run whose estimated memory or output bytes exceed what the

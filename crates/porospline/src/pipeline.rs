@@ -155,6 +155,32 @@ pub struct Bytes {
     pub stl_equivalent: u64,
 }
 
+/// A unit cell's size per parametric axis, in millimetres.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CellSize {
+    /// Mean over the iso-parameter lines.
+    pub mean: [f64; 3],
+    /// Along the shortest line.
+    pub min: [f64; 3],
+    /// Along the longest line.
+    pub max: [f64; 3],
+}
+
+impl CellSize {
+    /// Of `periods` cells in `tbss`, from 5 x 5 iso-parameter lines per axis of 64 pieces each.
+    pub fn of(tbss: &Tbss, periods: PeriodCoefficients) -> CellSize {
+        let mut c = CellSize::default();
+        for a in 0..3 {
+            let l = tbss.iso_line_lengths(a, 5, 64);
+            let n = periods.0[a];
+            c.mean[a] = l.iter().sum::<f64>() / l.len() as f64 / n;
+            c.min[a] = l.iter().copied().fold(f64::INFINITY, f64::min) / n;
+            c.max[a] = l.iter().copied().fold(0.0, f64::max) / n;
+        }
+        c
+    }
+}
+
 /// The report of one generation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
@@ -169,6 +195,19 @@ pub struct Report {
     pub cells: [f64; 3],
     /// Grid cells per axis.
     pub resolution: [usize; 3],
+    /// Grid cells per unit cell along each axis (resolution / cells).
+    pub samples_per_cell: [f64; 3],
+    /// The unit cell's size in millimetres along u, v, w: the mean length of the iso-parameter
+    /// lines divided by the cell count, with the shortest and longest line's (the solid
+    /// stretches cells unevenly).
+    pub cell_size_mm: CellSize,
+    /// The mesh's bounding box in millimetres, measured on the written vertices
+    /// ([[xmin, ymin, zmin], [xmax, ymax, zmax]]).
+    pub bbox_mm: [[f64; 3]; 2],
+    /// The factor the solid's coordinates were multiplied by to give millimetres (unit, scale
+    /// or size), when the caller applied one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale_to_mm: Option<f64>,
     /// The threshold field.
     pub threshold: String,
     /// Smallest and largest threshold value (control values for a spline).
@@ -245,6 +284,18 @@ impl Report {
                     .into(),
             );
         }
+        let longest = (0..3)
+            .map(|a| self.bbox_mm[1][a] - self.bbox_mm[0][a])
+            .fold(0.0, f64::max);
+        if self.triangles > 0 && longest < 1.0 {
+            w.push(format!(
+                "the part is {longest:.3e} mm long: under 1 mm, too small to print (give --unit, --scale or --size)"
+            ));
+        } else if longest > 1000.0 {
+            w.push(format!(
+                "the part is {longest:.0} mm long: over 1 m (give --unit, --scale or --size)"
+            ));
+        }
         if self.triangles == 0 {
             w.push(
                 "the solid is empty: the threshold leaves no material (see porospline tpms curves)"
@@ -281,6 +332,32 @@ pub struct Scaffold {
 }
 
 impl Scaffold {
+    /// Scales the physical mesh about the origin by `factor` and updates every length, area
+    /// and volume of the report (porosity does not change); the parameter-cube mesh stays.
+    pub fn rescale(&mut self, factor: f64) {
+        for p in &mut self.mesh.positions {
+            *p *= factor;
+        }
+        let (f2, f3) = (factor * factor, factor * factor * factor);
+        let r = &mut self.report;
+        r.volume_solid *= f3;
+        r.volume_tbss *= f3;
+        r.jacobian_min *= f3;
+        r.jacobian_max *= f3;
+        r.check.volume *= f3;
+        r.check.area *= f2;
+        for b in &mut r.bbox_mm {
+            *b = b.map(|x| x * factor);
+        }
+        let c = &mut r.cell_size_mm;
+        for v in [&mut c.mean, &mut c.min, &mut c.max] {
+            *v = v.map(|x| x * factor);
+        }
+        r.scale_to_mm = r.scale_to_mm.map(|s| s * factor);
+        self.jacobian.min *= f3;
+        self.jacobian.max *= f3;
+    }
+
     /// Removes the connected components with fewer than `fraction` of the largest one's
     /// triangles (loose fragments where a sheet or rod is cut by the cube's faces), from both
     /// meshes alike, and updates the report. Returns the number of components removed.
@@ -307,6 +384,7 @@ impl Scaffold {
         r.porosity = 1.0 - check.volume / r.volume_tbss;
         r.porosity_parametric = 1.0 - self.param_mesh.signed_volume();
         r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
+        r.bbox_mm = mesh_bbox(&self.mesh);
         r.check = check;
         removed
     }
@@ -398,6 +476,21 @@ pub fn check_grid(periods: PeriodCoefficients, resolution: [usize; 3]) -> Result
         }
     }
     Ok(())
+}
+
+fn mesh_bbox(mesh: &Mesh) -> [[f64; 3]; 2] {
+    if mesh.positions.is_empty() {
+        return [[0.0; 3]; 2];
+    }
+    let lo = mesh
+        .positions
+        .iter()
+        .fold(glam::DVec3::splat(f64::INFINITY), |a, &b| a.min(b));
+    let hi = mesh
+        .positions
+        .iter()
+        .fold(glam::DVec3::splat(f64::NEG_INFINITY), |a, &b| a.max(b));
+    [lo.to_array(), hi.to_array()]
 }
 
 /// Generates the scaffold of `design`.
@@ -505,6 +598,10 @@ pub fn generate_with_progress(
         sheet_thickness: design.structure.thickness(),
         cells: design.periods.0,
         resolution: options.resolution,
+        samples_per_cell: [0, 1, 2].map(|a| options.resolution[a] as f64 / design.periods.0[a]),
+        cell_size_mm: CellSize::of(&design.tbss, design.periods),
+        bbox_mm: mesh_bbox(&mesh),
+        scale_to_mm: None,
         threshold: design.threshold.describe(),
         threshold_range: [range.range.0, range.range.1],
         valid_range: [range.valid.0, range.valid.1],

@@ -27,6 +27,19 @@ pub struct DesignArgs {
     /// Unit cells along u, v, w: N or A,B,C.
     #[arg(long, value_name = "A,B,C")]
     pub cells: Option<String>,
+    /// Or the unit cell's size in mm along u, v, w: MM or A,B,C (the counts are the solid's
+    /// mean iso-parameter line lengths over MM, rounded to whole cells).
+    #[arg(long, value_name = "MM", conflicts_with = "cells")]
+    pub cell_size: Option<String>,
+    /// What the solid's coordinates mean: mm (default), cm, m or in.
+    #[arg(long, value_name = "mm|cm|m|in")]
+    pub unit: Option<String>,
+    /// Scale the solid by FACTOR (after --unit).
+    #[arg(long, value_name = "FACTOR", conflicts_with = "size")]
+    pub scale: Option<f64>,
+    /// Scale the solid so that the longest side of its bounding box is MM millimetres.
+    #[arg(long, value_name = "MM")]
+    pub size: Option<f64>,
     /// Sheet thickness eps (default 0.2).
     #[arg(long, value_name = "E", allow_hyphen_values = true)]
     pub sheet_thickness: Option<f64>,
@@ -110,6 +123,14 @@ impl DesignArgs {
                 .as_deref()
                 .map(|c| per_axis("cells", c))
                 .transpose()?,
+            cell_size: self
+                .cell_size
+                .as_deref()
+                .map(|c| per_axis("cell-size", c))
+                .transpose()?,
+            unit: self.unit.clone(),
+            scale: self.scale,
+            size: self.size,
             ..DesignSpec::default()
         })
     }

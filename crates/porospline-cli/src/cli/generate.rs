@@ -166,8 +166,37 @@ fn print_report(design: &Design, r: &Report) {
         .map(|t| format!(" (thickness {t})"))
         .unwrap_or_default();
     println!(
-        "design       {} {}{thick}, cells {:?}, grid {:?}",
-        r.tpms, r.structure, r.cells, r.resolution
+        "design       {} {}{thick}, cells {:?}, grid {:?} ({:.1} x {:.1} x {:.1} per cell)",
+        r.tpms,
+        r.structure,
+        r.cells,
+        r.resolution,
+        r.samples_per_cell[0],
+        r.samples_per_cell[1],
+        r.samples_per_cell[2]
+    );
+    let [lo, hi] = r.bbox_mm;
+    let scale = r
+        .scale_to_mm
+        .filter(|&f| f != 1.0)
+        .map(|f| format!(" (coordinates x {f:.6})"))
+        .unwrap_or_default();
+    println!(
+        "size         {:.3} x {:.3} x {:.3} mm{scale}, box [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}]",
+        hi[0] - lo[0],
+        hi[1] - lo[1],
+        hi[2] - lo[2],
+        lo[0],
+        lo[1],
+        lo[2],
+        hi[0],
+        hi[1],
+        hi[2]
+    );
+    let c = &r.cell_size_mm;
+    println!(
+        "cell size    {:.3} x {:.3} x {:.3} mm (u, v, w means; from {:.3}-{:.3}, {:.3}-{:.3}, {:.3}-{:.3})",
+        c.mean[0], c.mean[1], c.mean[2], c.min[0], c.max[0], c.min[1], c.max[1], c.min[2], c.max[2]
     );
     if !r.sources.is_empty() {
         let s: Vec<String> = r.sources.iter().map(|(k, v)| format!("{k}: {v}")).collect();

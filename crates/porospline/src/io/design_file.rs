@@ -28,6 +28,15 @@ pub struct DesignSpec {
     pub sheet_thickness: Option<f64>,
     /// Unit cells along u, v, w (period coefficients).
     pub cells: Option<PerAxis<f64>>,
+    /// Or the unit cell's size in millimetres along u, v, w: the counts follow from the
+    /// solid's mean iso-parameter line lengths, rounded to whole cells.
+    pub cell_size: Option<PerAxis<f64>>,
+    /// What the solid's coordinates mean: mm (default), cm, m or in.
+    pub unit: Option<String>,
+    /// Scale the solid by this factor (after the unit).
+    pub scale: Option<f64>,
+    /// Or scale it so that the longest side of its bounding box is this many millimetres.
+    pub size: Option<f64>,
     /// The threshold C: a number or an expression in u, v, w.
     pub threshold: Option<NumOrExpr>,
     /// Or the unit-cell porosity wanted: a number (a constant threshold) or an expression in
@@ -123,6 +132,10 @@ impl DesignSpec {
             structure,
             sheet_thickness,
             cells,
+            cell_size,
+            unit,
+            scale,
+            size,
             threshold,
             porosity,
             resolution,

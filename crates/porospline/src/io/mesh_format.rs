@@ -66,6 +66,16 @@ impl MeshFormat {
     }
 }
 
+/// What a mesh file says about its mesh, where the format has room for it (3MF: the object's
+/// name and the model's Title and Description metadata).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MeshMeta {
+    /// The object's name.
+    pub name: String,
+    /// A one-line description of the design.
+    pub description: String,
+}
+
 /// Writes `mesh` to `path` in the format of its extension, atomically; returns the bytes written.
 pub fn write_mesh(mesh: &Mesh, path: &Path, ascii: bool) -> Result<u64> {
     let format = MeshFormat::from_path(path, ascii)?;
@@ -74,12 +84,22 @@ pub fn write_mesh(mesh: &Mesh, path: &Path, ascii: bool) -> Result<u64> {
 
 /// Writes `mesh` in `format` to `w`.
 pub fn encode_mesh(mesh: &Mesh, format: MeshFormat, w: &mut dyn Write) -> std::io::Result<()> {
+    encode_mesh_with(mesh, format, &MeshMeta::default(), w)
+}
+
+/// Writes `mesh` in `format` to `w`, with `meta` where the format keeps it.
+pub fn encode_mesh_with(
+    mesh: &Mesh,
+    format: MeshFormat,
+    meta: &MeshMeta,
+    w: &mut dyn Write,
+) -> std::io::Result<()> {
     match format {
         MeshFormat::StlBinary => write_stl_binary(mesh, w),
         MeshFormat::StlAscii => write_stl_ascii(mesh, w),
         MeshFormat::Ply => write_ply(mesh, w),
         MeshFormat::Obj => write_obj(mesh, w),
-        MeshFormat::ThreeMf => write_3mf(mesh, w),
+        MeshFormat::ThreeMf => write_3mf(mesh, meta, w),
     }
 }
 
@@ -105,17 +125,27 @@ pub fn decode_mesh(path: &Path, bytes: &[u8], format: MeshFormat) -> Result<Mesh
     }
 }
 
+/// The largest coordinate a mesh file may hold: mesh files store 32-bit floats (at most
+/// 3.4e38), and a coordinate past this would be written back as infinity.
+pub const MAX_MESH_COORDINATE: f64 = 1e30;
+
+/// True when `x` is finite and at most [`MAX_MESH_COORDINATE`] in size.
+pub(super) fn sane(x: f64) -> bool {
+    x.is_finite() && x.abs() <= MAX_MESH_COORDINATE
+}
+
 /// Three finite coordinates from text tokens.
 pub(super) fn parse_point(path: &Path, line: usize, field: &str, toks: &[&str]) -> Result<DVec3> {
     let mut c = [0.0; 3];
     for (o, t) in c.iter_mut().zip(toks) {
-        *o = t
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| {
-                IoError::parse(path, line, field, format!("'{t}' is not a finite number"))
-            })?;
+        *o = t.parse::<f64>().ok().filter(|&x| sane(x)).ok_or_else(|| {
+            IoError::parse(
+                path,
+                line,
+                field,
+                format!("'{t}' is not a finite number of at most {MAX_MESH_COORDINATE:e}"),
+            )
+        })?;
     }
     Ok(DVec3::from_array(c))
 }
@@ -201,6 +231,21 @@ mod test {
         let p = dir.path().join("b.ply");
         std::fs::write(&p, format!("{head}0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")).unwrap();
         assert_eq!(read_mesh(&p).unwrap().triangles, [[0, 1, 2]]);
+    }
+
+    #[test]
+    fn coordinates_past_32_bit_floats_are_refused() {
+        // Found by the mesh fuzz target: 1e39 parsed as a finite f64 and was written back as
+        // infinity.
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.stl");
+        std::fs::write(
+            &p,
+            "solid x\nouter loop\nvertex 0 0 0\nvertex 1e39 0 0\nvertex 0 1 0\nendloop\n",
+        )
+        .unwrap();
+        let e = read_mesh(&p).unwrap_err();
+        assert_eq!(e.location().map(|l| (l.1, l.2)), Some((4, "vertex")), "{e}");
     }
 
     #[test]

@@ -277,8 +277,13 @@ fn point(path: &Path, line: usize, i: usize, vals: &[f64]) -> Result<DVec3> {
         ));
     }
     let p = DVec3::new(vals[0], vals[1], vals[2]);
-    if !p.is_finite() {
-        return Err(IoError::parse(path, line, field(), "non-finite coordinate"));
+    if !p.to_array().into_iter().all(super::mesh_format::sane) {
+        return Err(IoError::parse(
+            path,
+            line,
+            field(),
+            "a coordinate is not finite or larger than 1e30",
+        ));
     }
     Ok(p)
 }

@@ -5,13 +5,39 @@ use std::path::Path;
 
 use glam::DVec3;
 
+use super::mesh_format::MeshMeta;
 use super::{IoError, Result, MAX_MESH_BYTES};
 use crate::mesh::Mesh;
 
-pub(super) fn write_3mf(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std::io::Result<()> {
     use std::fmt::Write as _;
     let mut model = String::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
-    model.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" xml:lang=\"en-US\" xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">\n <resources>\n  <object id=\"1\" type=\"model\">\n   <mesh>\n    <vertices>\n");
+    model.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" xml:lang=\"en-US\" xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">\n");
+    for (k, v) in [
+        ("Title", meta.name.as_str()),
+        ("Description", meta.description.as_str()),
+        (
+            "Application",
+            concat!("porospline ", env!("CARGO_PKG_VERSION")),
+        ),
+    ] {
+        if !v.is_empty() {
+            let _ = writeln!(model, " <metadata name=\"{k}\">{}</metadata>", escape(v));
+        }
+    }
+    let _ =
+        write!(
+        model,
+        " <resources>\n  <object id=\"1\" name=\"{}\" type=\"model\">\n   <mesh>\n    <vertices>\n",
+        escape(if meta.name.is_empty() { "scaffold" } else { &meta.name })
+    );
     for p in &mesh.positions {
         let _ = writeln!(
             model,
@@ -139,8 +165,14 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 *o = v
                     .attribute(a)
                     .and_then(|x| x.parse::<f64>().ok())
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| perr(v, "vertex", format!("{a} is not a finite number")))?;
+                    .filter(|&x| super::mesh_format::sane(x))
+                    .ok_or_else(|| {
+                        perr(
+                            v,
+                            "vertex",
+                            format!("{a} is not a finite number of at most 1e30"),
+                        )
+                    })?;
             }
             let p = match &transform {
                 None => DVec3::from_array(c),
@@ -150,6 +182,13 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     c[0] * m[2] + c[1] * m[5] + c[2] * m[8] + m[11],
                 ),
             };
+            if !p.to_array().into_iter().all(super::mesh_format::sane) {
+                return Err(perr(
+                    v,
+                    "vertex",
+                    "the item's transform takes it past 1e30".into(),
+                ));
+            }
             out.positions.push(p);
         }
         let n = out.positions.len() - base;

@@ -175,6 +175,44 @@ impl Tbss {
         Self::new(BSplineVolume::new(bases, control)?)
     }
 
+    /// The solid scaled by `factor` about the origin (every control point times `factor`):
+    /// how a change of unit or size is applied.
+    pub fn scaled(&self, factor: f64) -> Result<Tbss> {
+        let mut volume = self.volume.clone();
+        for p in volume.control_mut() {
+            *p *= factor;
+        }
+        Tbss::new(volume)
+    }
+
+    /// The lengths of `n x n` iso-parameter lines along parametric axis `axis` (0, 1, 2 for u,
+    /// v, w), at the midpoints of an `n x n` grid of the other two parameters, each measured
+    /// as a polyline of `segments` pieces.
+    pub fn iso_line_lengths(&self, axis: usize, n: usize, segments: usize) -> Vec<f64> {
+        let across: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
+        let along = unit_grid(segments + 1);
+        let mut out = Vec::with_capacity(n * n);
+        for &a in &across {
+            for &b in &across {
+                let mut len = 0.0;
+                let mut prev: Option<DVec3> = None;
+                for &t in &along {
+                    let p = match axis {
+                        0 => self.eval(t, a, b),
+                        1 => self.eval(a, t, b),
+                        _ => self.eval(a, b, t),
+                    };
+                    if let Some(q) = prev {
+                        len += (p - q).length();
+                    }
+                    prev = Some(p);
+                }
+                out.push(len);
+            }
+        }
+        out
+    }
+
     /// The underlying B-spline volume.
     pub fn volume(&self) -> &BSplineVolume<DVec3> {
         &self.volume

@@ -2,6 +2,7 @@ mod common;
 mod fuzz;
 mod layers;
 mod least_squares;
+mod millimetres;
 mod refusals;
 mod scaffold;
 mod shared_data;
