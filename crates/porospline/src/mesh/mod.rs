@@ -6,6 +6,7 @@
 
 mod check;
 pub mod render;
+pub mod thickness;
 
 pub use check::MeshCheck;
 

@@ -133,3 +133,89 @@ fn a_part_under_a_millimetre_is_warned_about() {
     let w = o.scaffold.report.warnings();
     assert!(w.iter().any(|w| w.contains("under 1 mm")), "{w:?}");
 }
+
+/// A closed polygonal prism (rod) of `sides` sides, radius `r`, along z from 0 to `len`.
+fn rod(r: f64, len: f64, sides: usize) -> porospline::mesh::Mesh {
+    use glam::DVec3;
+    let mut m = porospline::mesh::Mesh::default();
+    for z in [0.0, len] {
+        for s in 0..sides {
+            let a = std::f64::consts::TAU * s as f64 / sides as f64;
+            m.positions.push(DVec3::new(r * a.cos(), r * a.sin(), z));
+        }
+    }
+    m.positions.push(DVec3::new(0.0, 0.0, 0.0));
+    m.positions.push(DVec3::new(0.0, 0.0, len));
+    let (c0, c1) = (2 * sides as u32, 2 * sides as u32 + 1);
+    for s in 0..sides as u32 {
+        let t = (s + 1) % sides as u32;
+        let n = sides as u32;
+        m.triangles.push([s, t, t + n]);
+        m.triangles.push([s, t + n, s + n]);
+        m.triangles.push([c0, t, s]);
+        m.triangles.push([c1, s + n, t + n]);
+    }
+    m
+}
+
+/// A UV sphere of radius `r`.
+fn ball(r: f64, n: usize) -> porospline::mesh::Mesh {
+    use glam::DVec3;
+    let mut m = porospline::mesh::Mesh::default();
+    m.positions.push(DVec3::new(0.0, 0.0, r));
+    for i in 1..n {
+        let th = std::f64::consts::PI * i as f64 / n as f64;
+        for j in 0..2 * n {
+            let ph = std::f64::consts::PI * j as f64 / n as f64;
+            m.positions
+                .push(r * DVec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()));
+        }
+    }
+    m.positions.push(DVec3::new(0.0, 0.0, -r));
+    let ring = |i: usize, j: usize| (1 + (i - 1) * 2 * n + j % (2 * n)) as u32;
+    let last = m.positions.len() as u32 - 1;
+    for j in 0..2 * n {
+        m.triangles.push([0, ring(1, j), ring(1, j + 1)]);
+        m.triangles.push([last, ring(n - 1, j + 1), ring(n - 1, j)]);
+    }
+    for i in 1..n - 1 {
+        for j in 0..2 * n {
+            m.triangles
+                .push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+            m.triangles
+                .push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+        }
+    }
+    m
+}
+
+#[test]
+fn local_thickness_of_rods_and_balls_is_their_diameter() {
+    use porospline::mesh::thickness::measure;
+    // The part: a box just around the shapes (its void is measured too).
+    let part = porospline::mesh::thickness::part_surface(
+        &porospline::tbss::builtin("box:3,3,7").unwrap(),
+        2,
+    );
+    let moved = |mut m: porospline::mesh::Mesh| {
+        for p in &mut m.positions {
+            *p += glam::DVec3::new(1.5, 1.5, 0.5);
+        }
+        m
+    };
+    // The stated accuracy: 1.6 voxels of the diameter, below (a ball centred on a voxel centre
+    // is up to 0.87 voxel off the medial axis). The rod's axis and the ball's centre lie on
+    // voxel corners here: the worst case (measured: rod 0.943 mm, ball 1.855 mm).
+    // A 1 mm rod, 0.05 mm voxels (20 across): every voxel's ball is the rod's cross-section.
+    let t = measure(&moved(rod(0.5, 6.0, 96)), &part, 0.05);
+    assert!((t.wall_mm.median - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
+    assert!((t.wall_mm.p10 - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
+    // A 2 mm ball at 0.1 mm voxels.
+    let mut b = moved(ball(1.0, 48));
+    for p in &mut b.positions {
+        p.z += 1.0;
+    }
+    let t = measure(&b, &part, 0.1);
+    assert!((t.wall_mm.median - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
+    assert!((t.wall_mm.max - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
+}
