@@ -247,6 +247,7 @@ fn bad_inputs() {
             vec!["generate", "--drop-fragments", "2"],
             "",
         ),
+        ("voxel", vec!["generate", "--voxel", "nan"], ""),
         ("output extension", vec!["generate", "-o", "out.xyz"], ""),
         ("ASCII PLY", vec!["generate", "-o", "a.ply", "--ascii"], ""),
         ("JPEG preview", vec!["generate", "--preview", "p.jpg"], ""),

@@ -15,7 +15,10 @@ use crate::io::limits::{available_memory, free_disk, human};
 use crate::io::mesh_format::{encode_mesh, encode_mesh_with, MeshFormat, MeshMeta};
 use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, IoError};
-use crate::mesh::render;
+use crate::mesh::{render, thickness};
+
+/// At most this many voxels for the automatic thickness measure.
+pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
     check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
     MIN_SAMPLES_PER_CELL,
@@ -264,6 +267,8 @@ pub struct Outputs {
     pub drop_fragments: Option<f64>,
     /// Write the outputs even when the result fails its check.
     pub keep_invalid: bool,
+    /// The voxel side for the thickness measure (None: automatic; 0: skip).
+    pub voxel: Option<f64>,
 }
 
 impl Outputs {
@@ -440,7 +445,16 @@ impl Job {
             preview: spec.preview.clone(),
             drop_fragments: spec.drop_fragments,
             keep_invalid: spec.keep_invalid.unwrap_or(false),
+            voxel: spec.voxel,
         };
+        if let Some(v) = outputs.voxel {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(JobError::Value {
+                    field: "voxel",
+                    message: format!("{v} is not a size in mm (0 skips the thickness measure)"),
+                });
+            }
+        }
         if for_run {
             outputs.check_extensions()?;
             let tbss_file = spec.tbss.as_deref().map(Path::new).filter(|p| p.exists());
@@ -631,6 +645,33 @@ impl Job {
         let defects = scaffold.report.check.defects();
         if !defects.is_empty() && !self.outputs.keep_invalid {
             return Err(JobError::Invalid(defects));
+        }
+        if self.outputs.voxel != Some(0.0) && !scaffold.mesh.triangles.is_empty() {
+            let r = &scaffold.report;
+            let [lo, hi] = r.bbox_mm;
+            let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
+            let h = self.outputs.voxel.unwrap_or_else(|| {
+                let cell = r
+                    .cell_size_mm
+                    .mean
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min);
+                (cell / 30.0).max((box_volume / MAX_THICKNESS_VOXELS * 8.0).cbrt())
+            });
+            let part = thickness::part_surface(&self.design.tbss, 64);
+            let mut t = thickness::measure(&scaffold.mesh, &part, h);
+            // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
+            let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
+            let wanted = t.wall_mm.median / 10.0;
+            if self.outputs.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
+                let fine = wanted.max(finest);
+                let (wall, voxels) = thickness::measure_wall(&scaffold.mesh, fine);
+                t.wall_mm = wall;
+                t.wall_voxel_mm = fine;
+                t.voxels = t.voxels.max(voxels);
+            }
+            scaffold.report.thickness = Some(t);
         }
         let Scaffold {
             mesh,

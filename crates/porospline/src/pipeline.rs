@@ -208,6 +208,12 @@ pub struct Report {
     /// or size), when the caller applied one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scale_to_mm: Option<f64>,
+    /// Mesh area over solid volume (mm^2/mm^3).
+    pub specific_surface_per_mm: f64,
+    /// Wall thickness and pore size (local thickness, mm), when the caller measured them
+    /// ([`crate::job`] does).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness: Option<crate::mesh::thickness::Thickness>,
     /// The threshold field.
     pub threshold: String,
     /// Smallest and largest threshold value (control values for a spline).
@@ -296,6 +302,16 @@ impl Report {
                 "the part is {longest:.0} mm long: over 1 m (give --unit, --scale or --size)"
             ));
         }
+        if let Some(t) = &self.thickness {
+            if t.wall_mm.voxels > 0 && t.wall_mm.median < 5.0 * t.wall_voxel_mm {
+                w.push(format!(
+                    "the median wall ({:.3} mm) spans under 5 voxels of {:.3} mm: the thickness figures are coarse (give --voxel {:.3})",
+                    t.wall_mm.median,
+                    t.wall_voxel_mm,
+                    t.wall_mm.median / 10.0
+                ));
+            }
+        }
         if self.triangles == 0 {
             w.push(
                 "the solid is empty: the threshold leaves no material (see porospline tpms curves)"
@@ -346,6 +362,7 @@ impl Scaffold {
         r.jacobian_max *= f3;
         r.check.volume *= f3;
         r.check.area *= f2;
+        r.specific_surface_per_mm /= factor;
         for b in &mut r.bbox_mm {
             *b = b.map(|x| x * factor);
         }
@@ -385,6 +402,7 @@ impl Scaffold {
         r.porosity_parametric = 1.0 - self.param_mesh.signed_volume();
         r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
         r.bbox_mm = mesh_bbox(&self.mesh);
+        r.specific_surface_per_mm = check.area / check.volume;
         r.check = check;
         removed
     }
@@ -602,6 +620,8 @@ pub fn generate_with_progress(
         cell_size_mm: CellSize::of(&design.tbss, design.periods),
         bbox_mm: mesh_bbox(&mesh),
         scale_to_mm: None,
+        specific_surface_per_mm: check.area / check.volume,
+        thickness: None,
         threshold: design.threshold.describe(),
         threshold_range: [range.range.0, range.range.1],
         valid_range: [range.valid.0, range.valid.1],

@@ -58,6 +58,10 @@ pub struct GenerateArgs {
     /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
     #[arg(long)]
     pub strict: bool,
+    /// Voxel side in mm for measuring wall thickness and pore size (default: the smallest
+    /// cell size over 30, at most 8 million voxels; 0 skips the measure).
+    #[arg(long, value_name = "MM")]
+    pub voxel: Option<f64>,
     /// Write the outputs even when the result fails its check (open, non-manifold,
     /// degenerate, inverted or empty); the run still exits with status 1.
     #[arg(long)]
@@ -107,6 +111,7 @@ impl GenerateArgs {
         flags.drop_fragments = self.drop_fragments;
         flags.preview = self.preview.clone();
         flags.keep_invalid = self.keep_invalid.then_some(true);
+        flags.voxel = self.voxel;
         flags.tdf = self.tdf.spec()?;
         Ok(flags)
     }
@@ -241,6 +246,28 @@ fn print_report(design: &Design, r: &Report) {
     println!(
         "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
         r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss
+    );
+    if let Some(t) = &r.thickness {
+        let d = |x: &porospline::mesh::thickness::Distribution| {
+            format!(
+                "min {:.3}, p10 {:.3}, median {:.3}, p90 {:.3}, max {:.3}",
+                x.min, x.p10, x.median, x.p90, x.max
+            )
+        };
+        println!(
+            "wall mm      {} ({:.4} mm voxels)",
+            d(&t.wall_mm),
+            t.wall_voxel_mm
+        );
+        println!(
+            "pore mm      {} ({:.4} mm voxels)",
+            d(&t.pore_mm),
+            t.voxel_mm
+        );
+    }
+    println!(
+        "surface      {:.4} mm^2/mm^3 (area {:.6e} mm^2)",
+        r.specific_surface_per_mm, r.check.area
     );
     let s = &r.seconds;
     let tdf = s.tdf.map(|t| format!("tdf {t:.3}, ")).unwrap_or_default();

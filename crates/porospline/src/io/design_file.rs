@@ -60,6 +60,9 @@ pub struct DesignSpec {
     pub drop_fragments: Option<f64>,
     /// Also write a PNG preview of the scaffold.
     pub preview: Option<PathBuf>,
+    /// The voxel side (mm) for measuring wall thickness and pore size (default: the smallest
+    /// mean cell size over 30, coarsened to at most 8 million voxels); 0 skips the measure.
+    pub voxel: Option<f64>,
     /// Write the outputs even when the result fails its check (the run still fails).
     pub keep_invalid: Option<bool>,
     /// How to build a B-spline TDF (the paper's methods).
@@ -147,6 +150,7 @@ impl DesignSpec {
             save_tdf,
             drop_fragments,
             preview,
+            voxel,
             keep_invalid,
             tdf
         );

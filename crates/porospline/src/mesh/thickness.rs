@@ -394,8 +394,10 @@ impl Distribution {
 /// The wall thickness and pore size of a solid inside a part, measured by local thickness.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Thickness {
-    /// The voxel side used (mm).
+    /// The voxel side used for the pores (mm).
     pub voxel_mm: f64,
+    /// The voxel side used for the walls (mm): finer when the walls are thin.
+    pub wall_voxel_mm: f64,
     /// Voxels of the grid.
     pub voxels: usize,
     /// Local thickness of the solid.
@@ -416,10 +418,21 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64) -> Thickness {
     let pore = local_thickness(&void, grid.dims);
     Thickness {
         voxel_mm: spacing,
+        wall_voxel_mm: spacing,
         voxels: grid.len(),
         wall_mm: Distribution::of(&wall, spacing),
         pore_mm: Distribution::of(&pore, spacing),
     }
+}
+
+/// The wall thickness of `solid` alone on voxels of side `spacing` (thin walls need finer
+/// voxels than pores; the balls of a wall are small, so this is cheap).
+pub fn measure_wall(solid: &Mesh, spacing: f64) -> (Distribution, usize) {
+    let (lo, hi) = solid.bounding_box();
+    let grid = VoxelGrid::around(lo, hi, spacing);
+    let s = voxelize(solid, &grid);
+    let wall = local_thickness(&s, grid.dims);
+    (Distribution::of(&wall, spacing), grid.len())
 }
 
 /// A closed mesh of `tbss`'s outer surface: each face of the parameter cube as an `n x n`
