@@ -246,6 +246,17 @@ mod test {
         .unwrap();
         let e = read_mesh(&p).unwrap_err();
         assert_eq!(e.location().map(|l| (l.1, l.2)), Some((4, "vertex")), "{e}");
+        // Found next: a binary STL's 32-bit 7.3e31 was accepted, and refused once written as
+        // ASCII. Both readers apply the same limit now.
+        let mut bin = vec![0u8; 84];
+        bin[80] = 1;
+        let mut tri = vec![0u8; 50];
+        tri[12..16].copy_from_slice(&7.3e31f32.to_le_bytes());
+        bin.extend_from_slice(&tri);
+        let p = dir.path().join("big_binary.stl");
+        std::fs::write(&p, bin).unwrap();
+        let e = read_mesh(&p).unwrap_err();
+        assert_eq!(e.location().map(|l| l.2), Some("triangle 1"), "{e}");
     }
 
     #[test]

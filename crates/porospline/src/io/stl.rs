@@ -93,12 +93,15 @@ pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                     DVec3::new(f(base + 12 * k), f(base + 12 * k + 4), f(base + 12 * k + 8))
                 };
                 let tri = [v(0), v(1), v(2)];
-                if tri.iter().any(|p| !p.is_finite()) {
+                if tri
+                    .iter()
+                    .any(|p| !p.to_array().into_iter().all(super::mesh_format::sane))
+                {
                     return Err(IoError::parse(
                         path,
                         0,
                         format!("triangle {}", t + 1),
-                        "non-finite coordinate",
+                        "a coordinate is not finite or larger than 1e30",
                     ));
                 }
                 soup.push(tri);
