@@ -79,10 +79,12 @@ pub fn voxelize(mesh: &Mesh, grid: &VoxelGrid) -> Vec<bool> {
         let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
         let lo = a.min(b).min(c);
         let hi = a.max(b).max(c);
-        let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil().max(0.0)) as usize;
-        let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor()) as isize;
-        let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil().max(0.0)) as usize;
-        let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor()) as isize;
+        // One column more on each side than the box covers: rounding must never drop a
+        // column whose nudged ray the triangle does cover (the barycentric test decides).
+        let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+        let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
+        let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+        let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
         if j1 < 0 || k1 < 0 {
             continue;
         }
@@ -125,9 +127,9 @@ pub fn voxelize(mesh: &Mesh, grid: &VoxelGrid) -> Vec<bool> {
     inside
 }
 
-/// Stands for "no feature": large enough that no real squared distance reaches it, small
-/// enough that the parabola intersections stay finite.
-const FAR: f64 = 1e20;
+/// Stands for "no feature": larger than any squared distance in a grid (3 x 4096^2), and small
+/// enough that FAR + q^2 keeps q^2 exactly (at 1e20 it did not, and the envelope broke).
+const FAR: f64 = 1e10;
 
 /// The 1D squared distance transform of `f` (0 on features, [`FAR`] elsewhere) into `d`: the
 /// lower envelope of the parabolas (q - p)^2 + f(p) (Felzenszwalb & Huttenlocher 2012).
@@ -414,6 +416,10 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64) -> Thickness {
     let s = voxelize(solid, &grid);
     let p = voxelize(part, &grid);
     let void: Vec<bool> = p.iter().zip(&s).map(|(&p, &s)| p && !s).collect();
+    if std::env::var_os("POROSPLINE_DEBUG_VOXELS").is_some() {
+        let c = |v: &[bool]| v.iter().filter(|&&x| x).count() as f64 * spacing.powi(3);
+        eprintln!("voxels: solid {} part {} void {} dims {:?}", c(&s), c(&p), c(&void), grid.dims);
+    }
     let wall = local_thickness(&s, grid.dims);
     let pore = local_thickness(&void, grid.dims);
     Thickness {
