@@ -418,7 +418,13 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64) -> Thickness {
     let void: Vec<bool> = p.iter().zip(&s).map(|(&p, &s)| p && !s).collect();
     if std::env::var_os("POROSPLINE_DEBUG_VOXELS").is_some() {
         let c = |v: &[bool]| v.iter().filter(|&&x| x).count() as f64 * spacing.powi(3);
-        eprintln!("voxels: solid {} part {} void {} dims {:?}", c(&s), c(&p), c(&void), grid.dims);
+        eprintln!(
+            "voxels: solid {} part {} void {} dims {:?}",
+            c(&s),
+            c(&p),
+            c(&void),
+            grid.dims
+        );
     }
     let wall = local_thickness(&s, grid.dims);
     let pore = local_thickness(&void, grid.dims);

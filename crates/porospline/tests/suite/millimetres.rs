@@ -219,3 +219,39 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
     assert!((t.wall_mm.median - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
     assert!((t.wall_mm.max - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
 }
+
+#[test]
+fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
+    // All material (P pore with C below psi's minimum): a 4 mm cube whose faces carry
+    // vertices every 0.5 mm, so some rays pass within 1e-7 mm of mesh edges. A rounding slip
+    // once dropped such a column and halved the measured thickness.
+    use porospline::pipeline::{generate, Design, GenerateOptions};
+    let s = generate(
+        &Design {
+            tbss: porospline::tbss::builtin("box:4,4,4").unwrap(),
+            tpms: porospline::tpms::TpmsKind::P,
+            structure: porospline::tpms::Structure::Pore,
+            periods: porospline::tpms::PeriodCoefficients([1.0; 3]),
+            threshold: porospline::tdf::Threshold::Constant(-3.5),
+        },
+        &GenerateOptions {
+            resolution: [8; 3],
+            ..GenerateOptions::default()
+        },
+    )
+    .unwrap();
+    let part = porospline::mesh::thickness::part_surface(
+        &porospline::tbss::builtin("box:4,4,4").unwrap(),
+        4,
+    );
+    for h in [0.08, 0.1, 0.12, 0.2] {
+        let t = porospline::mesh::thickness::measure(&s.mesh, &part, h);
+        let across = (4.0f64 / h).round();
+        assert_eq!(t.wall_mm.voxels as f64, across.powi(3), "{h}");
+        assert!(
+            (t.wall_mm.max - 4.0).abs() <= 1.5 * h,
+            "{h}: {:?}",
+            t.wall_mm
+        );
+    }
+}
