@@ -596,6 +596,9 @@ fn the_report_says_where_each_value_came_from() {
     assert_eq!(s["cells"], "flag");
     assert_eq!(s["tbss"], "neutral default");
     assert_eq!(s["threshold"], "neutral default");
-    assert_eq!(s["resolution"], "20 grid cells per unit cell");
+    assert_eq!(
+        s["resolution"],
+        "20 grid cells per unit cell, at most 200^3 in all"
+    );
     assert_eq!(r["threshold"], "constant 0");
 }

@@ -115,6 +115,10 @@ pub fn neutral_spec() -> DesignSpec {
 /// Grid cells per unit cell when no resolution is given.
 pub const DEFAULT_SAMPLES_PER_CELL: f64 = 20.0;
 
+/// The largest default grid (200^3 nodes): designs of many cells get fewer grid cells per unit
+/// cell, down to 8.
+pub const DEFAULT_MAX_NODES: f64 = 8e6;
+
 /// The fields that say what the scaffold is (as opposed to where it goes and how finely).
 const DESIGN_FIELDS: [&str; 9] = [
     "from",
@@ -233,7 +237,7 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
             (Some(s), _, _) => s,
             (None, _, Base::Embedded) => base.label().into(),
             (None, "resolution", _) => {
-                format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell")
+                format!("{DEFAULT_SAMPLES_PER_CELL} grid cells per unit cell, at most 200^3 in all")
             }
             (None, "out", _) => Base::Neutral.label().into(),
             (None, "scale", _) => "none: the coordinates are millimetres".into(),
@@ -535,9 +539,16 @@ impl Job {
                         ),
                     });
                 }
+                // 20 per cell, but a grid of at most DEFAULT_MAX_NODES (fewer per cell for
+                // designs of many cells, never fewer than the 8 a faithful surface wants).
+                let cells: f64 = periods.0.iter().product();
+                let per_cell = (DEFAULT_MAX_NODES / cells).cbrt().clamp(
+                    crate::pipeline::GOOD_SAMPLES_PER_CELL,
+                    DEFAULT_SAMPLES_PER_CELL,
+                );
                 periods
                     .0
-                    .map(|c| ((DEFAULT_SAMPLES_PER_CELL * c).ceil() as usize).clamp(2, max))
+                    .map(|c| ((per_cell * c).ceil() as usize).clamp(2, max))
             }
         };
         // Before the TDF is built: a grid that cannot work is refused at once.

@@ -371,6 +371,10 @@ impl Scaffold {
             *v = v.map(|x| x * factor);
         }
         r.scale_to_mm = r.scale_to_mm.map(|s| s * factor);
+        for f in r.folds.iter_mut().chain(self.jacobian.folds.iter_mut()) {
+            f.xyz_min = f.xyz_min.map(|x| x * factor);
+            f.xyz_max = f.xyz_max.map(|x| x * factor);
+        }
         self.jacobian.min *= f3;
         self.jacobian.max *= f3;
     }

@@ -220,16 +220,31 @@ fn print_report(design: &Design, r: &Report) {
         d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation
     );
     if r.folded_fraction > 0.0 {
+        // Each place once: the faces it is near, and where it is in mm.
+        let mut near: Vec<&str> = Vec::new();
+        for f in &r.folds {
+            if !near.contains(&f.near.as_str()) {
+                near.push(&f.near);
+            }
+        }
         println!(
             "  folds: {:.3e} of det J samples have the wrong sign, near {}",
             r.folded_fraction,
-            r.folds
-                .iter()
-                .take(4)
-                .map(|f| f.near.as_str())
-                .collect::<Vec<_>>()
-                .join("; ")
+            near.join("; ")
         );
+        for f in r.folds.iter().take(4) {
+            println!(
+                "    {} samples at x,y,z [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}] mm ({})",
+                f.samples,
+                f.xyz_min[0],
+                f.xyz_min[1],
+                f.xyz_min[2],
+                f.xyz_max[0],
+                f.xyz_max[1],
+                f.xyz_max[2],
+                f.near
+            );
+        }
     }
     println!(
         "mesh         {} triangles, {} vertices, closed {}, components {}, Euler {}, degenerate {}",

@@ -106,6 +106,10 @@ pub struct FoldRegion {
     pub max: [f64; 3],
     /// Number of folded samples inside.
     pub samples: usize,
+    /// The physical bounding box of those samples: lower corner (x, y, z).
+    pub xyz_min: [f64; 3],
+    /// Upper corner (x, y, z).
+    pub xyz_max: [f64; 3],
     /// The faces of the parameter cube the box touches, e.g. "u=0, w=1", or "interior".
     pub near: String,
 }
@@ -278,13 +282,20 @@ impl Tbss {
         let sign = orientation.sign();
         let bins = 8usize;
         let mut counts = vec![0usize; bins * bins * bins];
+        let mut boxes = vec![
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            bins * bins * bins
+        ];
         let mut folded = 0usize;
         for (i, &d) in det.iter().enumerate() {
             if d * sign <= 0.0 {
                 folded += 1;
                 let p = at(i);
                 let b = |x: f64| ((x * bins as f64) as usize).min(bins - 1);
-                counts[(b(p[0]) * bins + b(p[1])) * bins + b(p[2])] += 1;
+                let bin = (b(p[0]) * bins + b(p[1])) * bins + b(p[2]);
+                counts[bin] += 1;
+                let x = self.eval(p[0], p[1], p[2]);
+                boxes[bin] = (boxes[bin].0.min(x), boxes[bin].1.max(x));
             }
         }
         let mut folds: Vec<FoldRegion> = counts
@@ -313,6 +324,8 @@ impl Tbss {
                     min,
                     max,
                     samples: c,
+                    xyz_min: boxes[i].0.to_array(),
+                    xyz_max: boxes[i].1.to_array(),
                     near,
                 }
             })

@@ -62,7 +62,10 @@ fn an_explicit_design_takes_neutral_defaults_and_says_where_each_value_came_from
     assert_eq!(s["tpms"], "design file d.toml");
     assert_eq!(s["cells"], "flag");
     assert_eq!(s["threshold"], "neutral default");
-    assert_eq!(s["resolution"], "20 grid cells per unit cell");
+    assert_eq!(
+        s["resolution"],
+        "20 grid cells per unit cell, at most 200^3 in all"
+    );
     let outcome = job.run(&|_, _, _| {}).unwrap();
     assert_eq!(outcome.scaffold.report.sources, s);
     assert!(outcome.defects.is_empty());
