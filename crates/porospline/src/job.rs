@@ -860,7 +860,14 @@ fn check_limits(
         })
     };
     let res = format!("{},{},{}", resolution[0], resolution[1], resolution[2]);
-    let memory = triangles * MEMORY_PER_TRIANGLE;
+    // The thickness measure's voxels (distance, radius and thickness per voxel): at most
+    // MAX_THICKNESS_VOXELS, 48 bytes each.
+    let voxels = if outputs.voxel == Some(0.0) {
+        0.0
+    } else {
+        MAX_THICKNESS_VOXELS * 48.0
+    };
+    let memory = triangles * MEMORY_PER_TRIANGLE + voxels;
     if let Some(have) = available_memory() {
         if let Some(r) = fits(memory, have) {
             return Err(JobError::TooLarge(format!(
