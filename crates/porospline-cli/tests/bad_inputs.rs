@@ -248,6 +248,12 @@ fn bad_inputs() {
             "",
         ),
         ("voxel", vec!["generate", "--voxel", "nan"], ""),
+        ("min wall zero", vec!["generate", "--min-wall", "0"], ""),
+        (
+            "min pore without the measure",
+            vec!["generate", "--min-pore", "0.3", "--voxel", "0"],
+            "",
+        ),
         ("output extension", vec!["generate", "-o", "out.xyz"], ""),
         ("ASCII PLY", vec!["generate", "-o", "a.ply", "--ascii"], ""),
         ("JPEG preview", vec!["generate", "--preview", "p.jpg"], ""),

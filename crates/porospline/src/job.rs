@@ -65,6 +65,9 @@ pub enum JobError {
     /// The work would not fit the machine: the message has the figures and what would fit.
     #[error("{0}")]
     TooLarge(String),
+    /// `strict`: walls or pores fall below the printing minimums; nothing was written.
+    #[error("strict: the design is not printable as asked, so nothing was written: {}", .0.join("; "))]
+    Printability(Vec<String>),
     /// The result failed its check, so nothing was written (`keep_invalid` writes it anyway).
     #[error("the result is not a valid solid, so nothing was written: {}. Rerun with --keep-invalid to write it anyway", .0.join("; "))]
     Invalid(Vec<String>),
@@ -273,6 +276,10 @@ pub struct Outputs {
     pub keep_invalid: bool,
     /// The voxel side for the thickness measure (None: automatic; 0: skip).
     pub voxel: Option<f64>,
+    /// The thinnest printable wall (mm).
+    pub min_wall: Option<f64>,
+    /// The narrowest printable pore (mm).
+    pub min_pore: Option<f64>,
 }
 
 impl Outputs {
@@ -450,7 +457,26 @@ impl Job {
             drop_fragments: spec.drop_fragments,
             keep_invalid: spec.keep_invalid.unwrap_or(false),
             voxel: spec.voxel,
+            min_wall: spec.min_wall,
+            min_pore: spec.min_pore,
         };
+        for (field, v) in [("min_wall", spec.min_wall), ("min_pore", spec.min_pore)] {
+            match v {
+                Some(m) if !(m.is_finite() && m > 0.0) => {
+                    return Err(JobError::Value {
+                        field,
+                        message: format!("{m} is not a positive size in mm"),
+                    })
+                }
+                Some(_) if spec.voxel == Some(0.0) => {
+                    return Err(JobError::Value {
+                        field,
+                        message: "needs the thickness measure, which voxel = 0 skips".into(),
+                    })
+                }
+                _ => {}
+            }
+        }
         if let Some(v) = outputs.voxel {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(JobError::Value {
@@ -671,16 +697,39 @@ impl Job {
                 (cell / 30.0).max((box_volume / MAX_THICKNESS_VOXELS * 8.0).cbrt())
             });
             let part = thickness::part_surface(&self.design.tbss, 64);
-            let mut t = thickness::measure(&scaffold.mesh, &part, h);
+            let mins = thickness::Minimums {
+                wall: self.outputs.min_wall,
+                pore: self.outputs.min_pore,
+            };
+            let mut t = thickness::measure(&scaffold.mesh, &part, h, mins);
             // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
             let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
             let wanted = t.wall_mm.median / 10.0;
             if self.outputs.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
                 let fine = wanted.max(finest);
-                let (wall, voxels) = thickness::measure_wall(&scaffold.mesh, fine);
+                let (wall, voxels, thin) = thickness::measure_wall(&scaffold.mesh, fine, mins.wall);
                 t.wall_mm = wall;
+                t.thin_walls = thin;
                 t.wall_voxel_mm = fine;
                 t.voxels = t.voxels.max(voxels);
+            }
+            if self.options.strict {
+                let bad: Vec<String> = [("walls thinner", t.thin_walls), ("pores narrower", t.narrow_pores)]
+                    .iter()
+                    .filter_map(|(what, v)| v.filter(|v| v.fraction > 0.0).map(|v| {
+                        format!(
+                            "{:.2}% of the {} than {} mm, within x,y,z [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}] mm",
+                            100.0 * v.fraction,
+                            what,
+                            v.min_mm,
+                            v.xyz_min[0], v.xyz_min[1], v.xyz_min[2],
+                            v.xyz_max[0], v.xyz_max[1], v.xyz_max[2]
+                        )
+                    }))
+                    .collect();
+                if !bad.is_empty() {
+                    return Err(JobError::Printability(bad));
+                }
             }
             scaffold.report.thickness = Some(t);
         }

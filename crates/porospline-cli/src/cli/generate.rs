@@ -55,13 +55,21 @@ pub struct GenerateArgs {
     /// Also write a PNG preview of the scaffold.
     #[arg(long, value_name = "FILE.png")]
     pub preview: Option<PathBuf>,
-    /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled).
+    /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled), and walls or
+    /// pores under --min-wall / --min-pore.
     #[arg(long)]
     pub strict: bool,
     /// Voxel side in mm for measuring wall thickness and pore size (default: the smallest
     /// cell size over 30, at most 8 million voxels; 0 skips the measure).
     #[arg(long, value_name = "MM")]
     pub voxel: Option<f64>,
+    /// The thinnest wall the printer makes (mm): the report gives the fraction of thinner wall
+    /// and where it is; with --strict, such a design is refused.
+    #[arg(long, value_name = "MM")]
+    pub min_wall: Option<f64>,
+    /// The narrowest pore the print keeps open (mm), likewise.
+    #[arg(long, value_name = "MM")]
+    pub min_pore: Option<f64>,
     /// Write the outputs even when the result fails its check (open, non-manifold,
     /// degenerate, inverted or empty); the run still exits with status 1.
     #[arg(long)]
@@ -112,6 +120,8 @@ impl GenerateArgs {
         flags.preview = self.preview.clone();
         flags.keep_invalid = self.keep_invalid.then_some(true);
         flags.voxel = self.voxel;
+        flags.min_wall = self.min_wall;
+        flags.min_pore = self.min_pore;
         flags.tdf = self.tdf.spec()?;
         Ok(flags)
     }
@@ -279,6 +289,28 @@ fn print_report(design: &Design, r: &Report) {
             d(&t.pore_mm),
             t.voxel_mm
         );
+        for (what, v) in [("walls", t.thin_walls), ("pores", t.narrow_pores)] {
+            if let Some(v) = v {
+                let place = if v.fraction > 0.0 {
+                    format!(
+                        ", within x,y,z [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}] mm",
+                        v.xyz_min[0],
+                        v.xyz_min[1],
+                        v.xyz_min[2],
+                        v.xyz_max[0],
+                        v.xyz_max[1],
+                        v.xyz_max[2]
+                    )
+                } else {
+                    String::new()
+                };
+                println!(
+                    "printable    {:.2}% of the {what} under {} mm{place}",
+                    100.0 * v.fraction,
+                    v.min_mm
+                );
+            }
+        }
     }
     println!(
         "surface      {:.4} mm^2/mm^3 (area {:.6e} mm^2)",

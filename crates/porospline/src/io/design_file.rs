@@ -63,6 +63,11 @@ pub struct DesignSpec {
     /// The voxel side (mm) for measuring wall thickness and pore size (default: the smallest
     /// mean cell size over 30, coarsened to at most 8 million voxels); 0 skips the measure.
     pub voxel: Option<f64>,
+    /// The thinnest wall the printer makes (mm): the report gives the volume fraction of thinner
+    /// wall and where it is; `strict` refuses it.
+    pub min_wall: Option<f64>,
+    /// The narrowest pore the print keeps open (mm), likewise.
+    pub min_pore: Option<f64>,
     /// Write the outputs even when the result fails its check (the run still fails).
     pub keep_invalid: Option<bool>,
     /// How to build a B-spline TDF (the paper's methods).
@@ -151,6 +156,8 @@ impl DesignSpec {
             drop_fragments,
             preview,
             voxel,
+            min_wall,
+            min_pore,
             keep_invalid,
             tdf
         );

@@ -406,26 +406,72 @@ pub struct Thickness {
     pub wall_mm: Distribution,
     /// Local thickness of the void inside the part.
     pub pore_mm: Distribution,
+    /// Where the walls are thinner than the minimum asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thin_walls: Option<Violation>,
+    /// Where the pores are narrower than the minimum asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub narrow_pores: Option<Violation>,
+}
+
+/// Where a phase is thinner than a printing minimum.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Violation {
+    /// The minimum (mm).
+    pub min_mm: f64,
+    /// The fraction of the phase's volume thinner than it.
+    pub fraction: f64,
+    /// The bounding box of those voxels' centres (x, y, z mm), when there are any.
+    pub xyz_min: [f64; 3],
+    /// Upper corner.
+    pub xyz_max: [f64; 3],
+}
+
+impl Violation {
+    fn of(values: &[f64], grid: &VoxelGrid, min_mm: f64) -> Violation {
+        let h = grid.spacing;
+        let [nx, ny, _] = grid.dims;
+        let (mut n, mut thin) = (0usize, 0usize);
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (i, &t) in values.iter().enumerate() {
+            if t > 0.0 {
+                n += 1;
+                if t * h < min_mm {
+                    thin += 1;
+                    let c = grid.centre(i % nx, (i / nx) % ny, i / (nx * ny));
+                    lo = lo.min(c);
+                    hi = hi.max(c);
+                }
+            }
+        }
+        Violation {
+            min_mm,
+            fraction: if n > 0 { thin as f64 / n as f64 } else { 0.0 },
+            xyz_min: if thin > 0 { lo.to_array() } else { [0.0; 3] },
+            xyz_max: if thin > 0 { hi.to_array() } else { [0.0; 3] },
+        }
+    }
+}
+
+/// Printing minimums to check (mm).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Minimums {
+    /// The thinnest wall the printer makes.
+    pub wall: Option<f64>,
+    /// The narrowest pore it keeps open.
+    pub pore: Option<f64>,
 }
 
 /// Measures `solid`'s wall thickness and the pore size of the void between `solid` and the
-/// part's outer surface `part` (both closed meshes), on voxels of side `spacing`.
-pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64) -> Thickness {
+/// part's outer surface `part` (both closed meshes), on voxels of side `spacing`, and where
+/// they fall below `mins`.
+pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> Thickness {
     let (lo, hi) = part.bounding_box();
     let grid = VoxelGrid::around(lo, hi, spacing);
     let s = voxelize(solid, &grid);
     let p = voxelize(part, &grid);
     let void: Vec<bool> = p.iter().zip(&s).map(|(&p, &s)| p && !s).collect();
-    if std::env::var_os("POROSPLINE_DEBUG_VOXELS").is_some() {
-        let c = |v: &[bool]| v.iter().filter(|&&x| x).count() as f64 * spacing.powi(3);
-        eprintln!(
-            "voxels: solid {} part {} void {} dims {:?}",
-            c(&s),
-            c(&p),
-            c(&void),
-            grid.dims
-        );
-    }
     let wall = local_thickness(&s, grid.dims);
     let pore = local_thickness(&void, grid.dims);
     Thickness {
@@ -434,17 +480,25 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64) -> Thickness {
         voxels: grid.len(),
         wall_mm: Distribution::of(&wall, spacing),
         pore_mm: Distribution::of(&pore, spacing),
+        thin_walls: mins.wall.map(|m| Violation::of(&wall, &grid, m)),
+        narrow_pores: mins.pore.map(|m| Violation::of(&pore, &grid, m)),
     }
 }
 
 /// The wall thickness of `solid` alone on voxels of side `spacing` (thin walls need finer
-/// voxels than pores; the balls of a wall are small, so this is cheap).
-pub fn measure_wall(solid: &Mesh, spacing: f64) -> (Distribution, usize) {
+/// voxels than pores; the balls of a wall are small, so this is cheap), and where it falls
+/// below `min_wall`.
+pub fn measure_wall(
+    solid: &Mesh,
+    spacing: f64,
+    min_wall: Option<f64>,
+) -> (Distribution, usize, Option<Violation>) {
     let (lo, hi) = solid.bounding_box();
     let grid = VoxelGrid::around(lo, hi, spacing);
     let s = voxelize(solid, &grid);
     let wall = local_thickness(&s, grid.dims);
-    (Distribution::of(&wall, spacing), grid.len())
+    let v = min_wall.map(|m| Violation::of(&wall, &grid, m));
+    (Distribution::of(&wall, spacing), grid.len(), v)
 }
 
 /// A closed mesh of `tbss`'s outer surface: each face of the parameter cube as an `n x n`
@@ -548,7 +602,15 @@ mod test {
             &m,
             &box_mesh(DVec3::splat(-1.0), DVec3::new(7.0, 7.0, 2.0)),
             0.05,
+            Minimums {
+                wall: Some(1.2),
+                pore: None,
+            },
         );
+        // All of a 1 mm plate is thinner than 1.2 mm, over the plate's whole extent.
+        let v = t.thin_walls.unwrap();
+        assert_eq!(v.fraction, 1.0);
+        assert!(v.xyz_min[0] < 0.05 && v.xyz_max[0] > 5.95, "{v:?}");
         assert!((t.wall_mm.median - 1.0).abs() <= 1e-9, "{:?}", t.wall_mm);
         assert!((t.wall_mm.max - 1.0).abs() <= 1e-9, "{:?}", t.wall_mm);
     }

@@ -207,7 +207,7 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
     // is up to 0.87 voxel off the medial axis). The rod's axis and the ball's centre lie on
     // voxel corners here: the worst case (measured: rod 0.943 mm, ball 1.855 mm).
     // A 1 mm rod, 0.05 mm voxels (20 across): every voxel's ball is the rod's cross-section.
-    let t = measure(&moved(rod(0.5, 6.0, 96)), &part, 0.05);
+    let t = measure(&moved(rod(0.5, 6.0, 96)), &part, 0.05, Default::default());
     assert!((t.wall_mm.median - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
     assert!((t.wall_mm.p10 - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
     // A 2 mm ball at 0.1 mm voxels.
@@ -215,7 +215,7 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
     for p in &mut b.positions {
         p.z += 1.0;
     }
-    let t = measure(&b, &part, 0.1);
+    let t = measure(&b, &part, 0.1, Default::default());
     assert!((t.wall_mm.median - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
     assert!((t.wall_mm.max - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
 }
@@ -245,7 +245,7 @@ fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
         4,
     );
     for h in [0.08, 0.1, 0.12, 0.2] {
-        let t = porospline::mesh::thickness::measure(&s.mesh, &part, h);
+        let t = porospline::mesh::thickness::measure(&s.mesh, &part, h, Default::default());
         let across = (4.0f64 / h).round();
         assert_eq!(t.wall_mm.voxels as f64, across.powi(3), "{h}");
         assert!(
@@ -254,4 +254,49 @@ fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
             t.wall_mm
         );
     }
+}
+
+#[test]
+fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = DesignSpec {
+        tbss: Some("box:10,10,10".into()),
+        tpms: Some("g".into()),
+        structure: Some("sheet".into()),
+        cells: Some(PerAxis::One(2.0)),
+        threshold: Some(NumOrExpr::Num(0.0)),
+        min_wall: Some(0.8),
+        out: Some(dir.path().join("s.stl")),
+        ..DesignSpec::default()
+    };
+    let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
+    let t = o.scaffold.report.thickness.unwrap();
+    // The default sheet (eps 0.2) of 5 mm cells has walls of about 0.1 to 0.2 mm.
+    assert!(t.wall_mm.p90 < 0.3, "{:?}", t.wall_mm);
+    assert_eq!(t.thin_walls.unwrap().fraction, 1.0);
+    // A P pore structure of the same cells has walls of about 2 mm: hardly any under 0.3 mm.
+    let p = Job::new(&DesignSpec {
+        tpms: Some("p".into()),
+        structure: Some("pore".into()),
+        min_wall: Some(0.3),
+        out: Some(dir.path().join("p.stl")),
+        ..spec.clone()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap();
+    let v = p.scaffold.report.thickness.unwrap().thin_walls.unwrap();
+    assert!(v.fraction < 0.02, "{v:?}");
+    let strict = DesignSpec {
+        strict: Some(true),
+        out: Some(dir.path().join("strict.stl")),
+        ..spec
+    };
+    let e = Job::new(&strict).unwrap().run(&|_, _, _| {}).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("100.00% of the walls thinner than 0.8 mm"),
+        "{e}"
+    );
+    assert!(!dir.path().join("strict.stl").exists());
 }
