@@ -248,6 +248,17 @@ fn bad_inputs() {
             "",
         ),
         ("voxel", vec!["generate", "--voxel", "nan"], ""),
+        (
+            "porosity tolerance",
+            vec![
+                "generate",
+                "--resolution",
+                "auto",
+                "--porosity-tolerance",
+                "0",
+            ],
+            "",
+        ),
         ("min wall zero", vec!["generate", "--min-wall", "0"], ""),
         (
             "min pore without the measure",

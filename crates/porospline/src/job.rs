@@ -20,8 +20,8 @@ use crate::mesh::{render, thickness};
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
-    check_grid, generate_with_progress, Design, GenerateOptions, PipelineError, Progress, Scaffold,
-    MIN_SAMPLES_PER_CELL,
+    check_grid, generate_with_progress, AutoResolution, Design, GenerateOptions, PipelineError,
+    Progress, Scaffold, MIN_SAMPLES_PER_CELL,
 };
 use crate::tbss::Tbss;
 use crate::tdf::{
@@ -223,6 +223,7 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
         let aliases = match field {
             "threshold" => vec!["threshold", "porosity", "tdf"],
             "cells" => vec!["cells", "cell_size"],
+            "resolution" => vec!["resolution", "auto_resolution"],
             "scale" => vec!["unit", "scale", "size"],
             f => vec![f],
         };
@@ -386,6 +387,55 @@ pub struct Job {
     pub scale_to_mm: f64,
     /// The longest side of the mesh's bounding box asked for (`size`), in mm.
     pub size_mm: Option<f64>,
+    /// How the resolution was chosen, when `auto_resolution` asked.
+    pub auto_resolution: Option<AutoResolution>,
+}
+
+/// The porosity error `auto_resolution` aims under when no tolerance is given.
+pub const DEFAULT_POROSITY_TOLERANCE: f64 = 0.005;
+
+/// Chooses the smallest grid whose porosity error, estimated from three trial grids by
+/// Richardson extrapolation, is under `tolerance` (at most 40 grid cells per unit cell).
+fn choose_resolution(design: &Design, tolerance: f64) -> Result<AutoResolution> {
+    let max = crate::extract::MAX_CELLS;
+    let grid = |s: f64| {
+        design
+            .periods
+            .0
+            .map(|c| ((s * c).ceil() as usize).clamp(2, max))
+    };
+    let mut trials = Vec::new();
+    for s in [8.0, 12.0, 18.0] {
+        let options = GenerateOptions {
+            resolution: grid(s),
+            jacobian_samples: 21,
+            ..GenerateOptions::default()
+        };
+        let r = crate::pipeline::generate(design, &options)?.report;
+        trials.push((s, r.porosity));
+    }
+    let (p1, p2, p3) = (trials[0].1, trials[1].1, trials[2].1);
+    let ratio: f64 = 1.5;
+    let (d1, d2) = (p2 - p1, p3 - p2);
+    let order = if d1 != 0.0 && d2 != 0.0 && d1.signum() == d2.signum() {
+        ((d1 / d2).abs().ln() / ratio.ln()).clamp(0.5, 3.0)
+    } else {
+        2.0
+    };
+    let extrapolated = p3 + d2 / (ratio.powf(order) - 1.0);
+    let e3 = (extrapolated - p3).abs();
+    // e(s) = e3 (18 / s)^order: the smallest s with e(s) <= tolerance, 8 to 40 per cell.
+    let s = (18.0 * (e3 / tolerance).powf(1.0 / order)).clamp(8.0, 40.0);
+    let estimated_error = e3 * (18.0 / s).powf(order);
+    Ok(AutoResolution {
+        trials,
+        order,
+        extrapolated_porosity: extrapolated,
+        tolerance,
+        samples_per_cell: s,
+        estimated_error,
+        resolution: grid(s),
+    })
 }
 
 /// What a finished run produced.
@@ -626,6 +676,27 @@ impl Job {
             periods,
             threshold,
         };
+        let mut auto_resolution = None;
+        let resolution = if spec.auto_resolution == Some(true) {
+            let tolerance = spec
+                .porosity_tolerance
+                .unwrap_or(DEFAULT_POROSITY_TOLERANCE);
+            if !(tolerance.is_finite() && tolerance > 0.0) {
+                return Err(JobError::Value {
+                    field: "porosity_tolerance",
+                    message: format!("{tolerance} is not a positive porosity error"),
+                });
+            }
+            let a = choose_resolution(&design, tolerance)?;
+            let r = a.resolution;
+            if for_run {
+                check_limits(periods, r, &outputs)?;
+            }
+            auto_resolution = Some(a);
+            r
+        } else {
+            resolution
+        };
         let options = GenerateOptions {
             resolution,
             strict: spec.strict.unwrap_or(false),
@@ -640,6 +711,7 @@ impl Job {
             sources,
             scale_to_mm,
             size_mm: spec.size,
+            auto_resolution,
         })
     }
 
@@ -742,6 +814,7 @@ impl Job {
         report.seconds.tdf = self.tdf.as_ref().map(|t| t.seconds);
         report.tdf = self.tdf;
         report.sources = self.sources;
+        report.auto_resolution = self.auto_resolution;
         let t = Instant::now();
         let out = &self.outputs;
         // Every output is staged (complete, flushed, unnamed) before any is put in place.

@@ -155,6 +155,27 @@ pub struct Bytes {
     pub stl_equivalent: u64,
 }
 
+/// How `auto_resolution` chose the grid: three trial grids (8, 12 and 18 grid cells per unit
+/// cell), the order of convergence of their porosities (Richardson), the extrapolated
+/// porosity, and the smallest grid whose estimated error is under the tolerance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AutoResolution {
+    /// (grid cells per unit cell, physical porosity) of the trials.
+    pub trials: Vec<(f64, f64)>,
+    /// The observed order of convergence (clamped to 0.5..3).
+    pub order: f64,
+    /// The porosity extrapolated to an infinitely fine grid.
+    pub extrapolated_porosity: f64,
+    /// The tolerance asked for.
+    pub tolerance: f64,
+    /// Grid cells per unit cell chosen.
+    pub samples_per_cell: f64,
+    /// The estimated porosity error at the chosen grid.
+    pub estimated_error: f64,
+    /// The grid chosen.
+    pub resolution: [usize; 3],
+}
+
 /// A unit cell's size per parametric axis, in millimetres.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct CellSize {
@@ -256,6 +277,9 @@ pub struct Report {
     /// TDF file size as a fraction saved against the binary STL (when a TDF was written).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub storage_saving: Option<f64>,
+    /// How the resolution was chosen, when the caller chose it by porosity error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auto_resolution: Option<AutoResolution>,
     /// Where each setting came from (flag, design file, TDF file, a default), when the caller
     /// knows ([`crate::job`] fills it in).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
@@ -657,6 +681,7 @@ pub fn generate_with_progress(
         storage_saving: None,
         tdf: None,
         sources: Default::default(),
+        auto_resolution: None,
         check,
     };
     Ok(Scaffold {

@@ -29,9 +29,14 @@ pub struct GenerateArgs {
     pub porosity: Option<String>,
     #[command(flatten)]
     pub tdf: TdfArgs,
-    /// Grid cells per axis: N or A,B,C (default 100).
+    /// Grid cells per axis: N or A,B,C, or `auto`: the smallest grid whose porosity error,
+    /// estimated from three trial grids, is under --porosity-tolerance (default: 20 per unit
+    /// cell, at most 200^3).
     #[arg(long, value_name = "N")]
     pub resolution: Option<String>,
+    /// The porosity error `--resolution auto` aims under (default 0.005).
+    #[arg(long, value_name = "E")]
+    pub porosity_tolerance: Option<f64>,
     /// Output mesh: .stl (binary), .ply, .obj or .3mf (default scaffold.stl).
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -105,11 +110,13 @@ impl GenerateArgs {
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(NumOrExpr::parse);
         flags.porosity = self.porosity.as_deref().map(NumOrExpr::parse);
-        flags.resolution = self
-            .resolution
-            .as_deref()
-            .map(|r| per_axis("resolution", r))
-            .transpose()?;
+        match self.resolution.as_deref() {
+            Some("auto") => flags.auto_resolution = Some(true),
+            r => {
+                flags.resolution = r.map(|r| per_axis("resolution", r)).transpose()?;
+            }
+        }
+        flags.porosity_tolerance = self.porosity_tolerance;
         flags.out = self.out.clone();
         flags.ascii = self.ascii.then_some(true);
         flags.param_out = self.param_out.clone();
@@ -213,6 +220,22 @@ fn print_report(design: &Design, r: &Report) {
         "cell size    {:.3} x {:.3} x {:.3} mm (u, v, w means; from {:.3}-{:.3}, {:.3}-{:.3}, {:.3}-{:.3})",
         c.mean[0], c.mean[1], c.mean[2], c.min[0], c.max[0], c.min[1], c.max[1], c.min[2], c.max[2]
     );
+    if let Some(a) = &r.auto_resolution {
+        let t: Vec<String> = a
+            .trials
+            .iter()
+            .map(|(s, p)| format!("{s}/cell {p:.4}"))
+            .collect();
+        println!(
+            "auto grid    {:.1} per cell: estimated porosity error {:.1e} (tolerance {}), extrapolated {:.4}, order {:.2}, from trials {}",
+            a.samples_per_cell,
+            a.estimated_error,
+            a.tolerance,
+            a.extrapolated_porosity,
+            a.order,
+            t.join(", ")
+        );
+    }
     if !r.sources.is_empty() {
         let s: Vec<String> = r.sources.iter().map(|(k, v)| format!("{k}: {v}")).collect();
         println!("sources      {}", s.join(", "));

@@ -44,6 +44,11 @@ pub struct DesignSpec {
     pub porosity: Option<NumOrExpr>,
     /// Grid cells per axis.
     pub resolution: Option<PerAxis<usize>>,
+    /// Choose the resolution: the smallest grid whose porosity error (estimated from three
+    /// trial grids) is under `porosity_tolerance`.
+    pub auto_resolution: Option<bool>,
+    /// The porosity error `auto_resolution` aims under (default 0.005).
+    pub porosity_tolerance: Option<f64>,
     /// Output mesh (.stl, .ply, .obj, .3mf).
     pub out: Option<PathBuf>,
     /// ASCII STL.
@@ -147,6 +152,8 @@ impl DesignSpec {
             threshold,
             porosity,
             resolution,
+            auto_resolution,
+            porosity_tolerance,
             out,
             ascii,
             param_out,

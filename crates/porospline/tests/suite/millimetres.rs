@@ -300,3 +300,50 @@ fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
     );
     assert!(!dir.path().join("strict.stl").exists());
 }
+
+#[test]
+fn auto_resolution_meets_its_tolerance_against_a_fine_grid() {
+    // The embedded default (a graded gyroid sheet in the tube), whose porosity moves with the
+    // grid (0.9278, 0.9319, 0.9338 at 8, 12, 18 per cell); the reference is 40 grid cells per
+    // unit cell (measured: auto picks 15.8 per cell and 0.9334, the reference is 0.9348).
+    let dir = tempfile::tempdir().unwrap();
+    let spec = DesignSpec {
+        tbss: Some("tube".into()),
+        tpms: Some("g".into()),
+        structure: Some("sheet".into()),
+        cells: Some(PerAxis::Three([2.0, 8.0, 2.0])),
+        threshold: Some(NumOrExpr::Expr("-0.5 + 1.2*v".into())),
+        voxel: Some(0.0),
+        out: Some(dir.path().join("a.stl")),
+        ..DesignSpec::default()
+    };
+    let tolerance = 0.002;
+    let auto = Job::new(&DesignSpec {
+        auto_resolution: Some(true),
+        porosity_tolerance: Some(tolerance),
+        ..spec.clone()
+    })
+    .unwrap();
+    let a = auto.auto_resolution.clone().unwrap();
+    assert!(a.estimated_error <= tolerance * 1.0001, "{a:?}");
+    assert!((1.0..3.0).contains(&a.order), "{a:?}");
+    let p_auto = auto.run(&|_, _, _| {}).unwrap().scaffold.report.porosity;
+    let reference = Job::new(&DesignSpec {
+        resolution: Some(PerAxis::Three([80, 320, 80])),
+        out: Some(dir.path().join("r.stl")),
+        ..spec
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap()
+    .scaffold
+    .report
+    .porosity;
+    assert!(
+        (p_auto - reference).abs() <= tolerance,
+        "auto {p_auto} at {:?}, reference {reference}",
+        a.resolution
+    );
+    assert!(a.samples_per_cell > 12.0, "{a:?}");
+    assert!((a.extrapolated_porosity - reference).abs() < (p_auto - reference).abs());
+}
