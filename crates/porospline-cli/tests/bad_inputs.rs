@@ -249,6 +249,11 @@ fn bad_inputs() {
         ),
         ("voxel", vec!["generate", "--voxel", "nan"], ""),
         (
+            "preview colour",
+            vec!["generate", "--preview-color", "rainbow"],
+            "",
+        ),
+        (
             "porosity tolerance",
             vec![
                 "generate",

@@ -277,6 +277,8 @@ pub struct Outputs {
     pub keep_invalid: bool,
     /// The voxel side for the thickness measure (None: automatic; 0: skip).
     pub voxel: Option<f64>,
+    /// Colour the preview by local wall thickness.
+    pub preview_thickness: bool,
     /// The thinnest printable wall (mm).
     pub min_wall: Option<f64>,
     /// The narrowest printable pore (mm).
@@ -509,6 +511,16 @@ impl Job {
             voxel: spec.voxel,
             min_wall: spec.min_wall,
             min_pore: spec.min_pore,
+            preview_thickness: match spec.preview_color.as_deref() {
+                None | Some("plain") => false,
+                Some("thickness") => true,
+                Some(o) => {
+                    return Err(JobError::Value {
+                        field: "preview_color",
+                        message: format!("'{o}' is not plain or thickness"),
+                    })
+                }
+            },
         };
         for (field, v) in [("min_wall", spec.min_wall), ("min_pore", spec.min_pore)] {
             match v {
@@ -861,7 +873,30 @@ impl Job {
         }
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
-            let png = png::encode_png(&render::preview(mesh, eye, up, 800), p)?;
+            let image = if out.preview_thickness {
+                let h = report
+                    .thickness
+                    .map(|t| t.wall_voxel_mm)
+                    .unwrap_or_else(|| report.cell_size_mm.mean[0] / 30.0);
+                let t = thickness::per_triangle(mesh, h);
+                let lo = t
+                    .iter()
+                    .copied()
+                    .filter(|&x| x > 0.0)
+                    .fold(f64::INFINITY, f64::min);
+                let hi = t.iter().copied().fold(0.0, f64::max);
+                let colors: Vec<[u8; 3]> = t
+                    .iter()
+                    .map(|&x| render::ramp((x - lo) / (hi - lo).max(1e-12)))
+                    .collect();
+                notes.push(format!(
+                    "preview coloured by wall thickness: purple {lo:.3} mm to yellow {hi:.3} mm ({h:.4} mm voxels)"
+                ));
+                render::preview_colored(mesh, eye, up, 800, &colors)
+            } else {
+                render::preview(mesh, eye, up, 800)
+            };
+            let png = png::encode_png(&image, p)?;
             let s = stage(p, |w| w.write_all(&png))?;
             notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));
             staged.push(s);

@@ -60,6 +60,10 @@ pub struct GenerateArgs {
     /// Also write a PNG preview of the scaffold.
     #[arg(long, value_name = "FILE.png")]
     pub preview: Option<PathBuf>,
+    /// Colour the preview: plain (default) or thickness (local wall thickness, purple thin to
+    /// yellow thick; back faces stay red).
+    #[arg(long, value_name = "plain|thickness")]
+    pub preview_color: Option<String>,
     /// Refuse a TBSS with folds (det J of the wrong sign anywhere sampled), and walls or
     /// pores under --min-wall / --min-pore.
     #[arg(long)]
@@ -127,6 +131,7 @@ impl GenerateArgs {
         flags.preview = self.preview.clone();
         flags.keep_invalid = self.keep_invalid.then_some(true);
         flags.voxel = self.voxel;
+        flags.preview_color = self.preview_color.clone();
         flags.min_wall = self.min_wall;
         flags.min_pore = self.min_pore;
         flags.tdf = self.tdf.spec()?;

@@ -65,6 +65,8 @@ pub struct DesignSpec {
     pub drop_fragments: Option<f64>,
     /// Also write a PNG preview of the scaffold.
     pub preview: Option<PathBuf>,
+    /// What colours the preview: plain (default) or thickness (local wall thickness).
+    pub preview_color: Option<String>,
     /// The voxel side (mm) for measuring wall thickness and pore size (default: the smallest
     /// mean cell size over 30, coarsened to at most 8 million voxels); 0 skips the measure.
     pub voxel: Option<f64>,
@@ -162,6 +164,7 @@ impl DesignSpec {
             save_tdf,
             drop_fragments,
             preview,
+            preview_color,
             voxel,
             min_wall,
             min_pore,

@@ -54,8 +54,53 @@ pub fn preview(mesh: &Mesh, eye: DVec3, up: DVec3, size: usize) -> Image {
     render(mesh, -eye, up, size, size)
 }
 
+/// [`preview`] with the front faces of triangle `t` coloured `colors[t]` (shaded); back faces
+/// stay red.
+pub fn preview_colored(
+    mesh: &Mesh,
+    eye: DVec3,
+    up: DVec3,
+    size: usize,
+    colors: &[[u8; 3]],
+) -> Image {
+    let size = size.clamp(16, 8192);
+    render_with(mesh, -eye, up, size, size, Some(colors))
+}
+
+/// A colour for `x` in 0..=1 on a blue (0) to green to yellow (1) ramp, like viridis; red is
+/// kept for back faces.
+pub fn ramp(x: f64) -> [u8; 3] {
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let stops = [
+        (0.0, [68.0, 1.0, 84.0]),
+        (0.25, [59.0, 82.0, 139.0]),
+        (0.5, [33.0, 145.0, 140.0]),
+        (0.75, [94.0, 201.0, 98.0]),
+        (1.0, [253.0, 231.0, 37.0]),
+    ];
+    let k = stops.iter().rposition(|s| s.0 <= x).unwrap_or(0).min(3);
+    let (a, b) = (stops[k], stops[k + 1]);
+    let t = (x - a.0) / (b.0 - a.0);
+    [0, 1, 2].map(|c| (a.1[c] + t * (b.1[c] - a.1[c])) as u8)
+}
+
 /// Renders `mesh` seen along `view` (from the eye towards the mesh), `up` roughly up.
 pub fn render(mesh: &Mesh, view: DVec3, up: DVec3, width: usize, height: usize) -> Image {
+    render_with(mesh, view, up, width, height, None)
+}
+
+fn render_with(
+    mesh: &Mesh,
+    view: DVec3,
+    up: DVec3,
+    width: usize,
+    height: usize,
+    colors: Option<&[[u8; 3]]>,
+) -> Image {
     let mut rgb = vec![255u8; width * height * 3];
     let mut depth = vec![f64::INFINITY; width * height];
     let (lo, hi) = mesh.bounding_box();
@@ -75,7 +120,7 @@ pub fn render(mesh: &Mesh, view: DVec3, up: DVec3, width: usize, height: usize) 
         )
     };
     let light = (-f + 0.6 * u - 0.4 * r).normalize();
-    for t in &mesh.triangles {
+    for (ti, t) in mesh.triangles.iter().enumerate() {
         let (a, b, c) = (
             mesh.positions[t[0] as usize],
             mesh.positions[t[1] as usize],
@@ -89,7 +134,11 @@ pub fn render(mesh: &Mesh, view: DVec3, up: DVec3, width: usize, height: usize) 
         let n = n / len;
         let front = n.dot(f) < 0.0;
         let shade = 0.25 + 0.75 * n.dot(light).abs();
-        let color = if front {
+        let color = if let (true, Some(cs)) = (front, colors) {
+            let c = cs.get(ti).copied().unwrap_or([200, 200, 200]);
+            let k = 0.35 + 0.65 * shade;
+            c.map(|x| (x as f64 * k) as u8)
+        } else if front {
             [
                 (150.0 * shade + 40.0) as u8,
                 (170.0 * shade + 40.0) as u8,

@@ -501,6 +501,46 @@ pub fn measure_wall(
     (Distribution::of(&wall, spacing), grid.len(), v)
 }
 
+/// The local wall thickness (mm) at each triangle of `solid`: the largest thickness among
+/// the inside voxels within a voxel of its centroid, on voxels of side `spacing`.
+pub fn per_triangle(solid: &Mesh, spacing: f64) -> Vec<f64> {
+    let (lo, hi) = solid.bounding_box();
+    let grid = VoxelGrid::around(lo, hi, spacing);
+    let s = voxelize(solid, &grid);
+    let wall = local_thickness(&s, grid.dims);
+    let [nx, ny, nz] = grid.dims;
+    solid
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let c = (solid.positions[t[0] as usize]
+                + solid.positions[t[1] as usize]
+                + solid.positions[t[2] as usize])
+                / 3.0;
+            let g = (c - grid.origin) / spacing - DVec3::splat(0.5);
+            let (i, j, k) = (g.x.round() as i64, g.y.round() as i64, g.z.round() as i64);
+            let mut best = 0.0f64;
+            for dk in -1..=1 {
+                for dj in -1..=1 {
+                    for di in -1..=1 {
+                        let (a, b, e) = (i + di, j + dj, k + dk);
+                        if a >= 0
+                            && b >= 0
+                            && e >= 0
+                            && (a as usize) < nx
+                            && (b as usize) < ny
+                            && (e as usize) < nz
+                        {
+                            best = best.max(wall[grid.index(a as usize, b as usize, e as usize)]);
+                        }
+                    }
+                }
+            }
+            best * spacing
+        })
+        .collect()
+}
+
 /// A closed mesh of `tbss`'s outer surface: each face of the parameter cube as an `n x n`
 /// grid of quads, mapped (for voxelizing the part; orientation is not made consistent).
 pub fn part_surface(tbss: &crate::tbss::Tbss, n: usize) -> Mesh {

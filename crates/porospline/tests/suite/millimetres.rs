@@ -347,3 +347,31 @@ fn auto_resolution_meets_its_tolerance_against_a_fine_grid() {
     assert!(a.samples_per_cell > 12.0, "{a:?}");
     assert!((a.extrapolated_porosity - reference).abs() < (p_auto - reference).abs());
 }
+
+#[test]
+fn the_preview_can_be_coloured_by_wall_thickness() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Job::new(&DesignSpec {
+        tbss: Some("box:20,10,10".into()),
+        tpms: Some("p".into()),
+        structure: Some("pore".into()),
+        cells: Some(PerAxis::Three([4.0, 2.0, 2.0])),
+        threshold: Some(NumOrExpr::Expr("-0.6 + 1.2*u".into())),
+        preview: Some(dir.path().join("p.png")),
+        preview_color: Some("thickness".into()),
+        out: Some(dir.path().join("a.stl")),
+        ..DesignSpec::default()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap();
+    let note = o
+        .notes
+        .iter()
+        .find(|n| n.contains("coloured by wall thickness"))
+        .unwrap();
+    assert!(note.contains("purple") && note.contains("yellow"), "{note}");
+    assert!(dir.path().join("p.png").metadata().unwrap().len() > 10_000);
+    assert_eq!(porospline::mesh::render::ramp(0.0), [68, 1, 84]);
+    assert_eq!(porospline::mesh::render::ramp(1.0), [253, 231, 37]);
+}
