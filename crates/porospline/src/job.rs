@@ -873,7 +873,7 @@ impl Job {
         }
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
-            let image = if out.preview_thickness {
+            let colors = if out.preview_thickness {
                 let h = report
                     .thickness
                     .map(|t| t.wall_voxel_mm)
@@ -885,17 +885,38 @@ impl Job {
                     .filter(|&x| x > 0.0)
                     .fold(f64::INFINITY, f64::min);
                 let hi = t.iter().copied().fold(0.0, f64::max);
-                let colors: Vec<[u8; 3]> = t
-                    .iter()
-                    .map(|&x| render::ramp((x - lo) / (hi - lo).max(1e-12)))
-                    .collect();
                 notes.push(format!(
                     "preview coloured by wall thickness: purple {lo:.3} mm to yellow {hi:.3} mm ({h:.4} mm voxels)"
                 ));
-                render::preview_colored(mesh, eye, up, 800, &colors)
+                Some(
+                    t.iter()
+                        .map(|&x| render::ramp((x - lo) / (hi - lo).max(1e-12)))
+                        .collect::<Vec<_>>(),
+                )
             } else {
-                render::preview(mesh, eye, up, 800)
+                None
             };
+            // The TBSS's folds, as boxes around their folded samples (padded so that a single
+            // sample still shows).
+            let [blo, bhi] = report.bbox_mm;
+            let pad = 0.01 * (0..3).map(|a| bhi[a] - blo[a]).fold(0.0, f64::max);
+            let marks: Vec<(glam::DVec3, glam::DVec3)> = report
+                .folds
+                .iter()
+                .map(|f| {
+                    (
+                        glam::DVec3::from_array(f.xyz_min) - pad,
+                        glam::DVec3::from_array(f.xyz_max) + pad,
+                    )
+                })
+                .collect();
+            if !marks.is_empty() {
+                notes.push(format!(
+                    "preview marks {} fold regions of the TBSS in magenta",
+                    marks.len()
+                ));
+            }
+            let image = render::preview_marked(mesh, eye, up, 800, colors.as_deref(), &marks);
             let png = png::encode_png(&image, p)?;
             let s = stage(p, |w| w.write_all(&png))?;
             notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));

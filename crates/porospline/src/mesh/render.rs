@@ -64,7 +64,21 @@ pub fn preview_colored(
     colors: &[[u8; 3]],
 ) -> Image {
     let size = size.clamp(16, 8192);
-    render_with(mesh, -eye, up, size, size, Some(colors))
+    render_with(mesh, -eye, up, size, size, Some(colors), &[])
+}
+
+/// [`preview`] (coloured by `colors` when given) with the edges of the boxes `marks` (x, y, z
+/// corners, e.g. where the solid folds) drawn over it in magenta.
+pub fn preview_marked(
+    mesh: &Mesh,
+    eye: DVec3,
+    up: DVec3,
+    size: usize,
+    colors: Option<&[[u8; 3]]>,
+    marks: &[(DVec3, DVec3)],
+) -> Image {
+    let size = size.clamp(16, 8192);
+    render_with(mesh, -eye, up, size, size, colors, marks)
 }
 
 /// A colour for `x` in 0..=1 on a blue (0) to green to yellow (1) ramp, like viridis; red is
@@ -90,7 +104,7 @@ pub fn ramp(x: f64) -> [u8; 3] {
 
 /// Renders `mesh` seen along `view` (from the eye towards the mesh), `up` roughly up.
 pub fn render(mesh: &Mesh, view: DVec3, up: DVec3, width: usize, height: usize) -> Image {
-    render_with(mesh, view, up, width, height, None)
+    render_with(mesh, view, up, width, height, None, &[])
 }
 
 fn render_with(
@@ -100,6 +114,7 @@ fn render_with(
     width: usize,
     height: usize,
     colors: Option<&[[u8; 3]]>,
+    marks: &[(DVec3, DVec3)],
 ) -> Image {
     let mut rgb = vec![255u8; width * height * 3];
     let mut depth = vec![f64::INFINITY; width * height];
@@ -181,6 +196,45 @@ fn render_with(
             }
         }
     }
+    // Marks: box edges, 2 pixels wide, over everything.
+    for &(lo, hi) in marks {
+        let corner = |i: usize| {
+            DVec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            )
+        };
+        for (a, b) in [
+            (0, 1),
+            (2, 3),
+            (4, 5),
+            (6, 7),
+            (0, 2),
+            (1, 3),
+            (4, 6),
+            (5, 7),
+            (0, 4),
+            (1, 5),
+            (2, 6),
+            (3, 7),
+        ] {
+            let (p, q) = (project(corner(a)), project(corner(b)));
+            let steps = ((q.0 - p.0).abs().max((q.1 - p.1).abs()).ceil() as usize)
+                .clamp(1, 4 * (width + height));
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let (x, y) = (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));
+                for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                    let (px, py) = ((x + dx).floor(), (y + dy).floor());
+                    if px >= 0.0 && py >= 0.0 && (px as usize) < width && (py as usize) < height {
+                        let i = py as usize * width + px as usize;
+                        rgb[3 * i..3 * i + 3].copy_from_slice(&[230, 0, 230]);
+                    }
+                }
+            }
+        }
+    }
     Image { width, height, rgb }
 }
 
@@ -221,6 +275,44 @@ mod test {
             .filter(|p| p[0] > 150 && p[1] < 60)
             .count();
         assert!(red > 500);
+    }
+
+    #[test]
+    fn marks_and_colours_are_drawn() {
+        let mut out = crate::extract::ExtractBuffer::default();
+        crate::extract::extract(
+            &crate::extract::FnField {
+                cells: [4, 4, 4],
+                f: |_, _, _| 1.0,
+            },
+            [4, 4, 4],
+            &[(1.0, 0.0)],
+            &|_, _| {},
+            &mut out,
+        )
+        .unwrap();
+        let m = Mesh::from(out);
+        let magenta = |img: &Image| img.rgb.chunks(3).filter(|p| p == &[230, 0, 230]).count();
+        let plain = preview(&m, DVec3::new(1.0, 0.8, 0.6), DVec3::Z, 64);
+        assert_eq!(magenta(&plain), 0);
+        let box_ = (DVec3::splat(0.2), DVec3::splat(0.4));
+        let colors = vec![ramp(1.0); m.triangles.len()];
+        let img = preview_marked(
+            &m,
+            DVec3::new(1.0, 0.8, 0.6),
+            DVec3::Z,
+            64,
+            Some(&colors),
+            &[box_],
+        );
+        assert!(magenta(&img) > 20, "{}", magenta(&img));
+        // Front faces take the ramp's yellow (shaded): more red and green than blue.
+        let yellow = img
+            .rgb
+            .chunks(3)
+            .filter(|p| p[0] > 100 && p[1] > 100 && p[2] < 60)
+            .count();
+        assert!(yellow > 500, "{yellow}");
     }
 
     #[test]
