@@ -767,6 +767,8 @@ impl Job {
         if !defects.is_empty() && !self.outputs.keep_invalid {
             return Err(JobError::Invalid(defects));
         }
+        // The wall field of the measure, kept for a thickness-coloured preview.
+        let mut wall_field = None;
         if self.outputs.voxel != Some(0.0) && !scaffold.mesh.triangles.is_empty() {
             let r = &scaffold.report;
             let [lo, hi] = r.bbox_mm;
@@ -785,18 +787,19 @@ impl Job {
                 wall: self.outputs.min_wall,
                 pore: self.outputs.min_pore,
             };
-            let mut t = thickness::measure(&scaffold.mesh, &part, h, mins);
+            let (mut t, mut field) = thickness::measure(&scaffold.mesh, &part, h, mins);
             // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
             let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
             let wanted = t.wall_mm.median / 10.0;
             if self.outputs.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
                 let fine = wanted.max(finest);
-                let (wall, voxels, thin) = thickness::measure_wall(&scaffold.mesh, fine, mins.wall);
-                t.wall_mm = wall;
-                t.thin_walls = thin;
+                field = thickness::WallField::of(&scaffold.mesh, fine);
+                t.wall_mm = field.distribution();
+                t.thin_walls = mins.wall.map(|m| field.violation(m));
                 t.wall_voxel_mm = fine;
-                t.voxels = t.voxels.max(voxels);
+                t.voxels = t.voxels.max(field.grid.len());
             }
+            wall_field = Some(field);
             if self.options.strict {
                 let bad: Vec<String> = [("walls thinner", t.thin_walls), ("pores narrower", t.narrow_pores)]
                     .iter()
@@ -874,11 +877,11 @@ impl Job {
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
             let colors = if out.preview_thickness {
-                let h = report
-                    .thickness
-                    .map(|t| t.wall_voxel_mm)
-                    .unwrap_or_else(|| report.cell_size_mm.mean[0] / 30.0);
-                let t = thickness::per_triangle(mesh, h);
+                let field = wall_field.unwrap_or_else(|| {
+                    thickness::WallField::of(mesh, report.cell_size_mm.mean[0] / 30.0)
+                });
+                let h = field.grid.spacing;
+                let t = field.per_triangle(mesh);
                 let lo = t
                     .iter()
                     .copied()

@@ -463,82 +463,98 @@ pub struct Minimums {
     pub pore: Option<f64>,
 }
 
+/// The local thickness of a solid on a voxel grid (diameters in voxels, 0 outside).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallField {
+    /// The grid.
+    pub grid: VoxelGrid,
+    /// Local thickness per voxel, in voxels.
+    pub values: Vec<f64>,
+}
+
+impl WallField {
+    /// `solid`'s local thickness on voxels of side `spacing` around its own bounding box (thin
+    /// walls need finer voxels than pores; the balls of a wall are small, so this is cheap).
+    pub fn of(solid: &Mesh, spacing: f64) -> WallField {
+        let (lo, hi) = solid.bounding_box();
+        let grid = VoxelGrid::around(lo, hi, spacing);
+        let values = local_thickness(&voxelize(solid, &grid), grid.dims);
+        WallField { grid, values }
+    }
+
+    /// The distribution in mm.
+    pub fn distribution(&self) -> Distribution {
+        Distribution::of(&self.values, self.grid.spacing)
+    }
+
+    /// Where it is thinner than `min_mm`.
+    pub fn violation(&self, min_mm: f64) -> Violation {
+        Violation::of(&self.values, &self.grid, min_mm)
+    }
+
+    /// The local thickness (mm) at each triangle of `mesh`: the largest among the voxels within
+    /// a voxel of its centroid (a surface voxel's centre may lie just outside).
+    pub fn per_triangle(&self, mesh: &Mesh) -> Vec<f64> {
+        let grid = &self.grid;
+        let [nx, ny, nz] = grid.dims;
+        mesh.triangles
+            .par_iter()
+            .map(|t| {
+                let c = (mesh.positions[t[0] as usize]
+                    + mesh.positions[t[1] as usize]
+                    + mesh.positions[t[2] as usize])
+                    / 3.0;
+                let g = (c - grid.origin) / grid.spacing - DVec3::splat(0.5);
+                let (i, j, k) = (g.x.round() as i64, g.y.round() as i64, g.z.round() as i64);
+                let mut best = 0.0f64;
+                for dk in -1..=1 {
+                    for dj in -1..=1 {
+                        for di in -1..=1 {
+                            let (a, b, e) = (i + di, j + dj, k + dk);
+                            let inside = a >= 0
+                                && b >= 0
+                                && e >= 0
+                                && (a as usize) < nx
+                                && (b as usize) < ny
+                                && (e as usize) < nz;
+                            if inside {
+                                let v = self.values[grid.index(a as usize, b as usize, e as usize)];
+                                best = best.max(v);
+                            }
+                        }
+                    }
+                }
+                best * grid.spacing
+            })
+            .collect()
+    }
+}
+
 /// Measures `solid`'s wall thickness and the pore size of the void between `solid` and the
 /// part's outer surface `part` (both closed meshes), on voxels of side `spacing`, and where
-/// they fall below `mins`.
-pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> Thickness {
+/// they fall below `mins`. Also returns the wall field, for colouring a preview without
+/// measuring again.
+pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> (Thickness, WallField) {
     let (lo, hi) = part.bounding_box();
     let grid = VoxelGrid::around(lo, hi, spacing);
     let s = voxelize(solid, &grid);
     let p = voxelize(part, &grid);
     let void: Vec<bool> = p.iter().zip(&s).map(|(&p, &s)| p && !s).collect();
-    let wall = local_thickness(&s, grid.dims);
     let pore = local_thickness(&void, grid.dims);
-    Thickness {
+    let wall = WallField {
+        values: local_thickness(&s, grid.dims),
+        grid,
+    };
+    let t = Thickness {
         voxel_mm: spacing,
         wall_voxel_mm: spacing,
-        voxels: grid.len(),
-        wall_mm: Distribution::of(&wall, spacing),
+        voxels: wall.grid.len(),
+        wall_mm: wall.distribution(),
         pore_mm: Distribution::of(&pore, spacing),
-        thin_walls: mins.wall.map(|m| Violation::of(&wall, &grid, m)),
-        narrow_pores: mins.pore.map(|m| Violation::of(&pore, &grid, m)),
-    }
-}
-
-/// The wall thickness of `solid` alone on voxels of side `spacing` (thin walls need finer
-/// voxels than pores; the balls of a wall are small, so this is cheap), and where it falls
-/// below `min_wall`.
-pub fn measure_wall(
-    solid: &Mesh,
-    spacing: f64,
-    min_wall: Option<f64>,
-) -> (Distribution, usize, Option<Violation>) {
-    let (lo, hi) = solid.bounding_box();
-    let grid = VoxelGrid::around(lo, hi, spacing);
-    let s = voxelize(solid, &grid);
-    let wall = local_thickness(&s, grid.dims);
-    let v = min_wall.map(|m| Violation::of(&wall, &grid, m));
-    (Distribution::of(&wall, spacing), grid.len(), v)
-}
-
-/// The local wall thickness (mm) at each triangle of `solid`: the largest thickness among
-/// the inside voxels within a voxel of its centroid, on voxels of side `spacing`.
-pub fn per_triangle(solid: &Mesh, spacing: f64) -> Vec<f64> {
-    let (lo, hi) = solid.bounding_box();
-    let grid = VoxelGrid::around(lo, hi, spacing);
-    let s = voxelize(solid, &grid);
-    let wall = local_thickness(&s, grid.dims);
-    let [nx, ny, nz] = grid.dims;
-    solid
-        .triangles
-        .par_iter()
-        .map(|t| {
-            let c = (solid.positions[t[0] as usize]
-                + solid.positions[t[1] as usize]
-                + solid.positions[t[2] as usize])
-                / 3.0;
-            let g = (c - grid.origin) / spacing - DVec3::splat(0.5);
-            let (i, j, k) = (g.x.round() as i64, g.y.round() as i64, g.z.round() as i64);
-            let mut best = 0.0f64;
-            for dk in -1..=1 {
-                for dj in -1..=1 {
-                    for di in -1..=1 {
-                        let (a, b, e) = (i + di, j + dj, k + dk);
-                        if a >= 0
-                            && b >= 0
-                            && e >= 0
-                            && (a as usize) < nx
-                            && (b as usize) < ny
-                            && (e as usize) < nz
-                        {
-                            best = best.max(wall[grid.index(a as usize, b as usize, e as usize)]);
-                        }
-                    }
-                }
-            }
-            best * spacing
-        })
-        .collect()
+        thin_walls: mins.wall.map(|m| wall.violation(m)),
+        narrow_pores: mins.pore.map(|m| Violation::of(&pore, &wall.grid, m)),
+    };
+    (t, wall)
 }
 
 /// A closed mesh of `tbss`'s outer surface: each face of the parameter cube as an `n x n`
@@ -638,7 +654,7 @@ mod test {
     fn a_plate_is_as_thick_as_it_is() {
         // 1 mm plate, 0.05 mm voxels: 20 voxels across.
         let m = box_mesh(DVec3::ZERO, DVec3::new(6.0, 6.0, 1.0));
-        let t = measure(
+        let (t, _) = measure(
             &m,
             &box_mesh(DVec3::splat(-1.0), DVec3::new(7.0, 7.0, 2.0)),
             0.05,

@@ -207,7 +207,7 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
     // is up to 0.87 voxel off the medial axis). The rod's axis and the ball's centre lie on
     // voxel corners here: the worst case (measured: rod 0.943 mm, ball 1.855 mm).
     // A 1 mm rod, 0.05 mm voxels (20 across): every voxel's ball is the rod's cross-section.
-    let t = measure(&moved(rod(0.5, 6.0, 96)), &part, 0.05, Default::default());
+    let (t, _) = measure(&moved(rod(0.5, 6.0, 96)), &part, 0.05, Default::default());
     assert!((t.wall_mm.median - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
     assert!((t.wall_mm.p10 - 1.0).abs() <= 0.08, "{:?}", t.wall_mm);
     // A 2 mm ball at 0.1 mm voxels.
@@ -215,7 +215,7 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
     for p in &mut b.positions {
         p.z += 1.0;
     }
-    let t = measure(&b, &part, 0.1, Default::default());
+    let (t, _) = measure(&b, &part, 0.1, Default::default());
     assert!((t.wall_mm.median - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
     assert!((t.wall_mm.max - 2.0).abs() <= 0.16, "{:?}", t.wall_mm);
 }
@@ -245,7 +245,7 @@ fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
         4,
     );
     for h in [0.08, 0.1, 0.12, 0.2] {
-        let t = porospline::mesh::thickness::measure(&s.mesh, &part, h, Default::default());
+        let (t, _) = porospline::mesh::thickness::measure(&s.mesh, &part, h, Default::default());
         let across = (4.0f64 / h).round();
         assert_eq!(t.wall_mm.voxels as f64, across.powi(3), "{h}");
         assert!(
