@@ -7,27 +7,9 @@ use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use porospline::io::tdf_file::TdfFile;
+mod common;
 
-fn small_tdf() -> String {
-    let tbss = porospline::tbss::builtin("box:2,3,4").unwrap();
-    let b = porospline::bspline::KnotVector::clamped_uniform(3, 5).unwrap();
-    let tdf = porospline::bspline::BSplineVolume::new(
-        [b.clone(), b.clone(), b],
-        (0..125).map(|i| (i as f64 / 124.0) - 0.5).collect(),
-    )
-    .unwrap();
-    TdfFile {
-        tpms_code: 0,
-        structure_code: 1,
-        periods: [2.0, 2.0, 2.0],
-        tdf,
-        tbss,
-        table1_conventions: false,
-        sheet_thickness: None,
-    }
-    .to_text()
-}
+use common::small_tdf;
 
 /// The input files the cases read.
 fn inputs(dir: &Path) {

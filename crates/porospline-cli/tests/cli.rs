@@ -4,7 +4,9 @@
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-use porospline::io::tdf_file::TdfFile;
+mod common;
+
+use common::small_tdf;
 
 /// A file of the shared data folder (`../shared/data` beside the repository); the tests that
 /// need it are listed as ignored when build.rs does not find it, so here it must exist.
@@ -34,26 +36,6 @@ fn run_ok(dir: &Path, args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
-}
-
-fn small_tdf() -> String {
-    let tbss = porospline::tbss::builtin("box:2,3,4").unwrap();
-    let b = porospline::bspline::KnotVector::clamped_uniform(3, 5).unwrap();
-    let tdf = porospline::bspline::BSplineVolume::new(
-        [b.clone(), b.clone(), b],
-        (0..125).map(|i| (i as f64 / 124.0) - 0.5).collect(),
-    )
-    .unwrap();
-    TdfFile {
-        tpms_code: 0,
-        structure_code: 1,
-        periods: [2.0, 2.0, 2.0],
-        tdf,
-        tbss,
-        table1_conventions: false,
-        sheet_thickness: None,
-    }
-    .to_text()
 }
 
 /// Replaces the first data line after the comment `comment` by `new`.

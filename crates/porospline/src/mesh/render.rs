@@ -242,8 +242,8 @@ fn render_with(
 mod test {
     use super::*;
 
-    #[test]
-    fn a_closed_outward_box_shows_no_back_faces() {
+    /// The closed, outward unit cube of an all-material field.
+    fn solid_cube() -> Mesh {
         let mut out = crate::extract::ExtractBuffer::default();
         crate::extract::extract(
             &crate::extract::FnField {
@@ -256,7 +256,12 @@ mod test {
             &mut out,
         )
         .unwrap();
-        let m = Mesh::from(out);
+        Mesh::from(out)
+    }
+
+    #[test]
+    fn a_closed_outward_box_shows_no_back_faces() {
+        let m = solid_cube();
         let img = render(&m, DVec3::new(-1.0, -0.8, -0.6), DVec3::Z, 64, 64);
         let red = img
             .rgb
@@ -279,19 +284,7 @@ mod test {
 
     #[test]
     fn marks_and_colours_are_drawn() {
-        let mut out = crate::extract::ExtractBuffer::default();
-        crate::extract::extract(
-            &crate::extract::FnField {
-                cells: [4, 4, 4],
-                f: |_, _, _| 1.0,
-            },
-            [4, 4, 4],
-            &[(1.0, 0.0)],
-            &|_, _| {},
-            &mut out,
-        )
-        .unwrap();
-        let m = Mesh::from(out);
+        let m = solid_cube();
         let magenta = |img: &Image| img.rgb.chunks(3).filter(|p| p == &[230, 0, 230]).count();
         let plain = preview(&m, DVec3::new(1.0, 0.8, 0.6), DVec3::Z, 64);
         assert_eq!(magenta(&plain), 0);
