@@ -21,15 +21,15 @@ use crate::mesh::{render, thickness};
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
     check_grid, generate_with_progress, AutoResolution, Design, GenerateOptions, PipelineError,
-    Progress, Scaffold, MIN_SAMPLES_PER_CELL,
+    Progress, Scaffold, SizeTargetReport, MIN_SAMPLES_PER_CELL,
 };
 use crate::tbss::Tbss;
 use crate::tdf::{
     NumOrExpr, PerAxis, TdfBuild, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold,
 };
 use crate::tpms::{
-    PeriodCoefficients, PorosityCurve, Structure, TpmsError, TpmsKind, CURVE_SAMPLES,
-    DEFAULT_SHEET_THICKNESS,
+    design_at, PeriodCoefficients, PorosityCurve, SizeCurve, SizeQuantity, Structure, TpmsError,
+    TpmsKind, CURVE_SAMPLES, DEFAULT_SHEET_THICKNESS,
 };
 
 /// What can go wrong turning a specification into files. Each variant names the field.
@@ -123,7 +123,7 @@ pub const DEFAULT_SAMPLES_PER_CELL: f64 = 20.0;
 pub const DEFAULT_MAX_NODES: f64 = 8e6;
 
 /// The fields that say what the scaffold is (as opposed to where it goes and how finely).
-const DESIGN_FIELDS: [&str; 9] = [
+const DESIGN_FIELDS: [&str; 11] = [
     "from",
     "tbss",
     "tpms",
@@ -132,6 +132,8 @@ const DESIGN_FIELDS: [&str; 9] = [
     "cells",
     "threshold",
     "porosity",
+    "pore_size",
+    "wall_thickness",
     "tdf",
 ];
 
@@ -184,7 +186,11 @@ pub fn effective(spec: &DesignSpec) -> DesignSpec {
         }
         .overlay(spec),
     };
-    if (spec.tdf.is_some() || spec.porosity.is_some()) && spec.threshold.is_none() {
+    let target = spec.tdf.is_some()
+        || spec.porosity.is_some()
+        || spec.pore_size.is_some()
+        || spec.wall_thickness.is_some();
+    if target && spec.threshold.is_none() {
         s.threshold = None;
     }
     s
@@ -221,7 +227,13 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     for field in SOURCE_FIELDS {
         let aliases = match field {
-            "threshold" => vec!["threshold", "porosity", "tdf"],
+            "threshold" => vec![
+                "threshold",
+                "porosity",
+                "pore_size",
+                "wall_thickness",
+                "tdf",
+            ],
             "cells" => vec!["cells", "cell_size"],
             "resolution" => vec!["resolution", "auto_resolution"],
             "scale" => vec!["unit", "scale", "size"],
@@ -233,6 +245,8 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
                 .find(|a| set.iter().any(|s| s == *a))
                 .map(|a| match (field, *a) {
                     ("threshold", "porosity") => format!("{} (porosity)", l.label),
+                    ("threshold", "pore_size") => format!("{} (pore size)", l.label),
+                    ("threshold", "wall_thickness") => format!("{} (wall thickness)", l.label),
                     ("threshold", "tdf") => format!("{} (TDF method)", l.label),
                     _ => l.label.clone(),
                 })
@@ -391,6 +405,8 @@ pub struct Job {
     pub size_mm: Option<f64>,
     /// How the resolution was chosen, when `auto_resolution` asked.
     pub auto_resolution: Option<AutoResolution>,
+    /// The pore size or wall thickness asked for (its achieved value is filled in by the run).
+    pub size_target: Option<SizeTargetReport>,
 }
 
 /// The porosity error `auto_resolution` aims under when no tolerance is given.
@@ -490,13 +506,31 @@ impl Job {
             spec.threshold.is_some(),
             spec.tdf.is_some(),
             spec.porosity.is_some(),
+            spec.pore_size.is_some(),
+            spec.wall_thickness.is_some(),
         ];
         if given.iter().filter(|&&g| g).count() > 1 {
             return Err(JobError::Value {
                 field: "threshold",
-                message: "give one of a threshold, a porosity or a TDF method (tdf)".into(),
+                message: "give one of a threshold, a porosity, a pore size, a wall thickness or a TDF method (tdf)".into(),
             });
         }
+        let size_target = match (&spec.pore_size, &spec.wall_thickness) {
+            (Some(t), _) => Some((SizeQuantity::PoreSize, t.clone())),
+            (_, Some(t)) => Some((SizeQuantity::WallThickness, t.clone())),
+            _ => None,
+        };
+        if let Some((q, _)) = &size_target {
+            if spec.voxel == Some(0.0) {
+                return Err(JobError::Value {
+                    field: q.field(),
+                    message:
+                        "is measured on the mesh by the thickness measure, which voxel = 0 skips"
+                            .into(),
+                });
+            }
+        }
+        let thickness_given = spec.sheet_thickness.is_some();
         let sources = sources(layers, spec);
         let spec = effective(spec);
         let outputs = Outputs {
@@ -652,9 +686,82 @@ impl Job {
                 });
             }
         }
+        // A pore size or wall thickness: thresholds from the type's size curve at the
+        // design's cell size (for a sheet, its thickness and a centred band).
+        let mut structure = structure;
+        let mut size_threshold = None;
+        let mut size_report = None;
+        let size_tdf = match &size_target {
+            None => None,
+            Some((q, target)) => {
+                let cell_mm = mean_cell_mm(&tbss, periods);
+                let curve = SizeCurve::cached(tpms, structure);
+                let (a, b) = curve.reach(*q);
+                let is_sheet = matches!(structure, Structure::Sheet { .. });
+                if is_sheet && thickness_given {
+                    return Err(JobError::Value {
+                        field: q.field(),
+                        message: "sets a sheet's thickness: give it or sheet_thickness, not both"
+                            .into(),
+                    });
+                }
+                let (target_mm, tdf) = match target {
+                    NumOrExpr::Num(x) => {
+                        let Some(p) = curve.parameter_for(*q, x / cell_mm) else {
+                            return Err(JobError::Value {
+                                field: q.field(),
+                                message: format!(
+                                    "{x} mm is outside what {} {} reaches with {cell_mm:.3} mm cells ({:.3} to {:.3} mm): change the cell size (cell_size) or the target",
+                                    tpms.name(),
+                                    structure.name(),
+                                    a * cell_mm,
+                                    b * cell_mm
+                                ),
+                            });
+                        };
+                        let (s, c) = design_at(structure, p);
+                        structure = s;
+                        size_threshold = Some(c);
+                        ([*x, *x], None)
+                    }
+                    NumOrExpr::Expr(e) => {
+                        let spec = TdfSpec::new(TdfMethod::Size {
+                            quantity: *q,
+                            expr: e.clone(),
+                            cell_mm,
+                        });
+                        let expr = crate::expr::Expr::parse(e, &["u", "v", "w"])
+                            .map_err(TdfError::expr(q.field()))?;
+                        // The target's range over the TDF's grid, for the report.
+                        let n = spec.grid;
+                        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                        let t = |i: usize, a: usize| i as f64 / (n[a] - 1) as f64;
+                        for i in 0..n[0] {
+                            for j in 0..n[1] {
+                                for k in 0..n[2] {
+                                    let v = expr.eval(&[t(i, 0), t(j, 1), t(k, 2)]);
+                                    lo = lo.min(v);
+                                    hi = hi.max(v);
+                                }
+                            }
+                        }
+                        ([lo, hi], Some(spec))
+                    }
+                };
+                size_report = Some(SizeTargetReport {
+                    quantity: *q,
+                    target_mm,
+                    cell_mm,
+                    curve_reach_mm: [a * cell_mm, b * cell_mm],
+                    achieved_mm: None,
+                    relative_error: None,
+                });
+                tdf
+            }
+        };
         let porosity_tdf = match &spec.porosity {
             Some(NumOrExpr::Expr(e)) => Some(TdfSpec::new(TdfMethod::Porosity(e.clone()))),
-            _ => None,
+            _ => size_tdf,
         };
         let mut tdf_report = None;
         let threshold = match (spec.tdf.as_ref().or(porosity_tdf.as_ref()), &spec.porosity) {
@@ -665,6 +772,9 @@ impl Job {
             }
             (None, Some(NumOrExpr::Num(p))) => {
                 Threshold::Constant(constant_for_porosity(tpms, structure, *p)?)
+            }
+            (None, None) if size_threshold.is_some() => {
+                Threshold::Constant(size_threshold.unwrap_or_default())
             }
             (None, _) => match (&spec.threshold, &base) {
                 (Some(NumOrExpr::Num(c)), _) if !c.is_finite() => {
@@ -724,6 +834,7 @@ impl Job {
             scale_to_mm,
             size_mm: spec.size,
             auto_resolution,
+            size_target: size_report,
         })
     }
 
@@ -817,6 +928,18 @@ impl Job {
                 if !bad.is_empty() {
                     return Err(JobError::Printability(bad));
                 }
+            }
+            if let Some(mut target) = self.size_target.take() {
+                let achieved = match target.quantity {
+                    SizeQuantity::PoreSize => t.pore_mm.median,
+                    SizeQuantity::WallThickness => t.wall_mm.median,
+                };
+                target.achieved_mm = Some(achieved);
+                let [lo, hi] = target.target_mm;
+                if lo == hi && lo > 0.0 {
+                    target.relative_error = Some((achieved - lo) / lo);
+                }
+                scaffold.report.size_target = Some(target);
             }
             scaffold.report.thickness = Some(t);
         }
@@ -1004,6 +1127,18 @@ fn to_millimetres(tbss: Tbss, spec: &DesignSpec) -> Result<(Tbss, f64)> {
     }
     let scaled = tbss.scaled(factor).map_err(IoError::from)?;
     Ok((scaled, factor))
+}
+
+/// The geometric mean of the unit cell's mean sizes along u, v, w (mm): the length a size
+/// curve is scaled by.
+fn mean_cell_mm(tbss: &Tbss, periods: PeriodCoefficients) -> f64 {
+    (0..3)
+        .map(|a| {
+            let l = tbss.iso_line_lengths(a, 5, 64);
+            l.iter().sum::<f64>() / l.len() as f64 / periods.0[a]
+        })
+        .product::<f64>()
+        .cbrt()
 }
 
 /// The whole cell counts whose cells are closest to `size` mm along each axis (at least 1),

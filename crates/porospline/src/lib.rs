@@ -10,9 +10,11 @@
 //! modules above it in this list (a test, `tests/suite/layers.rs`, holds the code to it):
 //!
 //! 1. [`bspline`]: knot vectors, basis functions, [`bspline::BSplineVolume`] and fitting (LSPIA).
-//!    [`expr`]: user expressions in u, v, w.
+//!    [`expr`]: user expressions in u, v, w. [`voxel`]: distance transforms and local
+//!    thickness on voxel grids.
 //! 2. [`tbss`]: the solid: Jacobian, orientation and folds, volume, curvature, built-in solids.
-//!    [`tpms`]: the TPMS types, valid threshold ranges, porosity curves; pore, rod, sheet.
+//!    [`tpms`]: the TPMS types, valid threshold ranges, porosity, pore size and wall thickness
+//!    curves; pore, rod, sheet.
 //! 3. [`tdf`]: threshold fields and the paper's three ways to design a TDF, with local edits.
 //! 4. [`extract`]: marching tetrahedra and face capping: a closed solid in the parameter cube.
 //! 5. [`mesh`]: the mesh, mapping through the TBSS, checks (closed, manifold, oriented), previews.
@@ -59,3 +61,4 @@ pub mod pipeline;
 pub mod tbss;
 pub mod tdf;
 pub mod tpms;
+pub mod voxel;

@@ -155,6 +155,24 @@ pub struct Bytes {
     pub stl_equivalent: u64,
 }
 
+/// A pore size or wall thickness the design was asked for, and what the mesh measures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SizeTargetReport {
+    /// Pore size or wall thickness.
+    pub quantity: crate::tpms::SizeQuantity,
+    /// The target's smallest and largest value over the solid (mm; equal for a number).
+    pub target_mm: [f64; 2],
+    /// The unit cell's size the size curve was scaled by: the geometric mean of the mean cell
+    /// sizes along u, v, w (mm).
+    pub cell_mm: f64,
+    /// What the type's size curve reaches at that cell size (mm).
+    pub curve_reach_mm: [f64; 2],
+    /// The median measured on the mesh (mm).
+    pub achieved_mm: Option<f64>,
+    /// (achieved - target) / target, for a number.
+    pub relative_error: Option<f64>,
+}
+
 /// How `auto_resolution` chose the grid: three trial grids (8, 12 and 18 grid cells per unit
 /// cell), the order of convergence of their porosities (Richardson), the extrapolated
 /// porosity, and the smallest grid whose estimated error is under the tolerance.
@@ -280,6 +298,9 @@ pub struct Report {
     /// How the resolution was chosen, when the caller chose it by porosity error.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub auto_resolution: Option<AutoResolution>,
+    /// The pore size or wall thickness asked for, against the measured one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub size_target: Option<SizeTargetReport>,
     /// Where each setting came from (flag, design file, TDF file, a default), when the caller
     /// knows ([`crate::job`] fills it in).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
@@ -682,6 +703,7 @@ pub fn generate_with_progress(
         tdf: None,
         sources: Default::default(),
         auto_resolution: None,
+        size_target: None,
         check,
     };
     Ok(Scaffold {

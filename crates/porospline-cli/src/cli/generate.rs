@@ -27,6 +27,16 @@ pub struct GenerateArgs {
     /// into a B-spline TDF from the type's porosity curve, see `porospline tpms curves`).
     #[arg(long, value_name = "P|EXPR")]
     pub porosity: Option<String>,
+    /// Or the pore size wanted in mm (the median local thickness of the void): a number, or
+    /// an expression in u, v, w (graded: a B-spline TDF from the type's size curve at the
+    /// design's cell size, see `porospline tpms sizes`). A sheet takes a number, which sets
+    /// its thickness.
+    #[arg(long, value_name = "MM|EXPR")]
+    pub pore_size: Option<String>,
+    /// Or the wall thickness wanted in mm (the median local thickness of the solid), as
+    /// --pore-size.
+    #[arg(long, value_name = "MM|EXPR")]
+    pub wall_thickness: Option<String>,
     #[command(flatten)]
     pub tdf: TdfArgs,
     /// Grid cells per axis: N or A,B,C, or `auto`: the smallest grid whose porosity error,
@@ -114,6 +124,8 @@ impl GenerateArgs {
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(NumOrExpr::parse);
         flags.porosity = self.porosity.as_deref().map(NumOrExpr::parse);
+        flags.pore_size = self.pore_size.as_deref().map(NumOrExpr::parse);
+        flags.wall_thickness = self.wall_thickness.as_deref().map(NumOrExpr::parse);
         match self.resolution.as_deref() {
             Some("auto") => flags.auto_resolution = Some(true),
             r => {
@@ -239,6 +251,26 @@ fn print_report(design: &Design, r: &Report) {
             a.extrapolated_porosity,
             a.order,
             t.join(", ")
+        );
+    }
+    if let Some(t) = &r.size_target {
+        let words = match t.quantity {
+            porospline::tpms::SizeQuantity::PoreSize => "pore size",
+            porospline::tpms::SizeQuantity::WallThickness => "wall thickness",
+        };
+        let target = if t.target_mm[0] == t.target_mm[1] {
+            format!("{:.3} mm", t.target_mm[0])
+        } else {
+            format!("{:.3} to {:.3} mm", t.target_mm[0], t.target_mm[1])
+        };
+        let achieved = match (t.achieved_mm, t.relative_error) {
+            (Some(a), Some(e)) => format!("achieved median {a:.3} mm ({:+.1}%)", 100.0 * e),
+            (Some(a), None) => format!("achieved median {a:.3} mm"),
+            _ => "not measured".into(),
+        };
+        println!(
+            "target       {words} {target}: {achieved}; size curve at {:.3} mm cells reaches {:.3} to {:.3} mm",
+            t.cell_mm, t.curve_reach_mm[0], t.curve_reach_mm[1]
         );
     }
     if !r.sources.is_empty() {

@@ -1,4 +1,4 @@
-//! `porospline tpms ...`: the TPMS types, their valid ranges and porosity curves.
+//! `porospline tpms ...`: the TPMS types, their valid ranges, porosity curves and size curves.
 
 use std::path::PathBuf;
 
@@ -6,8 +6,8 @@ use anyhow::{bail, Result};
 use clap::Subcommand;
 
 use porospline::tpms::{
-    derive_valid_range, CurveSummary, PorosityCurve, RangeOrigin, Structure, TpmsKind,
-    CURVE_SAMPLES, DEFAULT_SHEET_THICKNESS, DERIVED_MARGIN,
+    derive_valid_range, CurveSummary, PorosityCurve, RangeOrigin, SizeCurve, Structure, TpmsKind,
+    CURVE_SAMPLES, DEFAULT_SHEET_THICKNESS, DERIVED_MARGIN, SIZE_STEPS, SIZE_VOXELS,
 };
 
 #[derive(Debug, Subcommand)]
@@ -37,6 +37,32 @@ pub enum TpmsCommand {
         /// Points per curve (2 to 100000).
         #[arg(long, default_value_t = 17, value_parser = super::args::bounded::<2, 100000>)]
         steps: usize,
+        /// Also draw the curves into an SVG file.
+        #[arg(long, value_name = "FILE.svg")]
+        plot: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Median wall thickness and pore size of a unit cell against the threshold C (for a
+    /// sheet, its thickness, the band centred on the surface): what --pore-size and
+    /// --wall-thickness invert. Per unit cell size, or in mm with --cell-size.
+    Sizes {
+        /// The type.
+        #[arg(long, default_value = "g")]
+        tpms: String,
+        /// pore, rod or sheet.
+        #[arg(long, default_value = "pore")]
+        structure: String,
+        /// Give the sizes in mm for cells of this size.
+        #[arg(long, value_name = "MM")]
+        cell_size: Option<f64>,
+        /// Points on the curve (2 to 200).
+        #[arg(long, default_value_t = SIZE_STEPS, value_parser = super::args::bounded::<2, 200>)]
+        steps: usize,
+        /// Voxels per period (8 to 128).
+        #[arg(long, default_value_t = SIZE_VOXELS, value_parser = super::args::bounded::<8, 128>)]
+        voxels: usize,
         /// Also draw the curves into an SVG file.
         #[arg(long, value_name = "FILE.svg")]
         plot: Option<PathBuf>,
@@ -144,7 +170,150 @@ pub fn run(cmd: TpmsCommand) -> Result<()> {
             }
             Ok(())
         }
+        TpmsCommand::Sizes {
+            tpms,
+            structure,
+            cell_size,
+            steps,
+            voxels,
+            plot,
+            json,
+        } => sizes(&tpms, &structure, cell_size, steps, voxels, plot, json),
     }
+}
+
+fn sizes(
+    tpms: &str,
+    structure: &str,
+    cell_size: Option<f64>,
+    steps: usize,
+    voxels: usize,
+    plot: Option<PathBuf>,
+    json: bool,
+) -> Result<()> {
+    if let Some(p) = &plot {
+        super::args::check_output("--plot", p, &["svg"], &[])?;
+    }
+    if let Some(c) = cell_size {
+        if !(c.is_finite() && c > 0.0) {
+            bail!("--cell-size: {c} is not a positive size in mm");
+        }
+    }
+    let kind = TpmsKind::parse(tpms.trim())?;
+    let structure = Structure::parse(structure, DEFAULT_SHEET_THICKNESS)?;
+    let curve = SizeCurve::new(kind, structure, voxels, steps);
+    let (scale, unit) = match cell_size {
+        Some(c) => (c, "mm"),
+        None => (1.0, "cells"),
+    };
+    if json {
+        let points: Vec<_> = curve
+            .points
+            .iter()
+            .map(|p| {
+                serde_json::json!({
+                    curve.parameter: p.parameter,
+                    "porosity": p.porosity,
+                    "wall": p.wall * scale,
+                    "pore": p.pore * scale,
+                })
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "tpms": kind.name(),
+            "structure": structure.name(),
+            "unit": unit,
+            "cell_size_mm": cell_size,
+            "voxels_per_cell": voxels,
+            "points": points,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} {}: median wall thickness and pore size (local thickness, {voxels}^3 voxels per period) in {unit}",
+            kind.name(),
+            structure.name()
+        );
+        for p in &curve.points {
+            println!(
+                "   {} {:>7.3}  porosity {:.4}  wall {:.4}  pore {:.4}",
+                if curve.parameter == "threshold" {
+                    "C"
+                } else {
+                    "t"
+                },
+                p.parameter,
+                p.porosity,
+                p.wall * scale,
+                p.pore * scale
+            );
+        }
+    }
+    if let Some(path) = plot {
+        draw_sizes(&path, &curve, scale, unit)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn draw_sizes(path: &std::path::Path, curve: &SizeCurve, scale: f64, unit: &str) -> Result<()> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let xs: Vec<f64> = curve.points.iter().map(|p| p.parameter).collect();
+        let ymax = curve
+            .points
+            .iter()
+            .map(|p| p.wall.max(p.pore) * scale)
+            .fold(0.0, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{} {}: median wall and pore ({unit})",
+                    curve.tpms.name(),
+                    curve.structure
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(xs[0]..xs[xs.len() - 1], 0.0..ymax.max(1e-9))?;
+        chart
+            .configure_mesh()
+            .x_desc(if curve.parameter == "threshold" {
+                "threshold C"
+            } else {
+                "sheet thickness t (band centred on the surface)"
+            })
+            .y_desc(unit)
+            .draw()?;
+        for (label, color, pick) in [("wall thickness", RED, 0usize), ("pore size", BLUE, 1usize)] {
+            chart
+                .draw_series(LineSeries::new(
+                    curve
+                        .points
+                        .iter()
+                        .map(|p| (p.parameter, [p.wall, p.pore][pick] * scale)),
+                    color.stroke_width(2),
+                ))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+    }
+    porospline::io::write_atomic(path, |w| w.write_all(svg.as_bytes()))?;
+    Ok(())
 }
 
 fn draw(path: &std::path::Path, structure: Structure, curves: &[CurveSummary]) -> Result<()> {

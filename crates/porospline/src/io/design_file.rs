@@ -42,6 +42,13 @@ pub struct DesignSpec {
     /// Or the unit-cell porosity wanted: a number (a constant threshold) or an expression in
     /// u, v, w (a B-spline TDF by the prescribed-porosity method).
     pub porosity: Option<NumOrExpr>,
+    /// Or the pore size wanted (mm; the median local thickness of the void): a number or an
+    /// expression in u, v, w, turned into thresholds by the type's size curve at the design's
+    /// cell size. A sheet takes a number, which sets its thickness.
+    pub pore_size: Option<NumOrExpr>,
+    /// Or the wall thickness wanted (mm; the median local thickness of the solid), as
+    /// `pore_size`.
+    pub wall_thickness: Option<NumOrExpr>,
     /// Grid cells per axis.
     pub resolution: Option<PerAxis<usize>>,
     /// Choose the resolution: the smallest grid whose porosity error (estimated from three
@@ -153,6 +160,8 @@ impl DesignSpec {
             size,
             threshold,
             porosity,
+            pore_size,
+            wall_thickness,
             resolution,
             auto_resolution,
             porosity_tolerance,

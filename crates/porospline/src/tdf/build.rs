@@ -19,7 +19,7 @@ use crate::bspline::{
 use crate::expr::{Condition, Expr};
 use crate::tbss::curvature::Face;
 use crate::tbss::{unit_grid, Tbss};
-use crate::tpms::{PorosityCurve, Structure, TpmsKind, CURVE_SAMPLES};
+use crate::tpms::{PorosityCurve, SizeCurve, SizeQuantity, Structure, TpmsKind, CURVE_SAMPLES};
 
 /// A built TDF: the fitted spline, the grid values it was fitted to, and what was done.
 #[derive(Debug, Clone)]
@@ -129,6 +129,51 @@ impl TdfSpec {
                 }
                 Ok((g, None))
             }
+            TdfMethod::Size {
+                quantity,
+                expr,
+                cell_mm,
+            } => {
+                let field = match quantity {
+                    SizeQuantity::PoreSize => "tdf.pore_size",
+                    SizeQuantity::WallThickness => "tdf.wall_thickness",
+                };
+                if let Structure::Sheet { .. } = structure {
+                    return Err(TdfError::value(
+                        field,
+                        "a sheet's thickness is one number for the whole sheet, so its sizes cannot vary: give a number",
+                    ));
+                }
+                let e = Expr::parse(expr, &["u", "v", "w"]).map_err(TdfError::expr(field))?;
+                let curve = SizeCurve::cached(tpms, structure);
+                let g = fill_grid(n, |u, v, w, _, _, _| {
+                    curve
+                        .parameter_for(*quantity, e.eval(&[u, v, w]) / cell_mm)
+                        .unwrap_or(f64::NAN)
+                });
+                if let Some(i) = g.values.iter().position(|x| x.is_nan()) {
+                    let (a, b) = curve.reach(*quantity);
+                    let [_, nb, nc] = n;
+                    let at = [
+                        g.params[0][i / (nb * nc)],
+                        g.params[1][i / nc % nb],
+                        g.params[2][i % nc],
+                    ];
+                    return Err(TdfError::value(
+                        field,
+                        format!(
+                            "{} {} mm at u,v,w = {at:?} is outside what {} {} reaches with {cell_mm:.3} mm cells ({:.3} to {:.3} mm): change the cell size or the target",
+                            quantity.words(),
+                            e.eval(&at),
+                            tpms.name(),
+                            structure.name(),
+                            a * cell_mm,
+                            b * cell_mm
+                        ),
+                    ));
+                }
+                Ok((g, None))
+            }
             TdfMethod::Function(f) => Ok((function_grid(f, n)?, None)),
             TdfMethod::Layers(l) => Ok((layers(l, n)?, None)),
             TdfMethod::Fill(kind) => {
@@ -173,7 +218,11 @@ impl TdfSpec {
         let start = Instant::now();
         let (grid, laplace) = self.grid_values(tbss, tpms, structure)?;
         let valid = tpms.valid_range(structure);
+        // A porosity or size target's grid values are already the thresholds that give it:
+        // they are clamped into the valid range, not stretched onto it.
+        let thresholds = self.method.gives_thresholds();
         let (map_to, clamp_to) = match self.range {
+            RangeMap::Valid if thresholds => (None, Some(valid)),
             RangeMap::Valid => (Some(valid), Some(valid)),
             RangeMap::Onto(r) => (Some((r[0], r[1])), None),
             RangeMap::Raw => (None, None),

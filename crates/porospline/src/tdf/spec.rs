@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::{NumOrExpr, PerAxis, TdfError};
 use crate::bspline::FitOptions;
 use crate::tbss::curvature::{CurvatureKind, Face};
+use crate::tpms::SizeQuantity;
 
 /// How the grid values of a TDF are made: the paper's three methods, or a porosity target.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,6 +25,16 @@ pub enum TdfMethod {
     /// Prescribed porosity: an expression in u, v, w of the unit-cell porosity wanted there;
     /// the grid values are the thresholds that give it (from the type's porosity curve).
     Porosity(String),
+    /// Prescribed pore size or wall thickness: an expression in u, v, w of the length wanted
+    /// there (mm), turned into thresholds by the type's size curve at `cell_mm` mm cells.
+    Size {
+        /// Pore size or wall thickness.
+        quantity: SizeQuantity,
+        /// The expression (mm).
+        expr: String,
+        /// The unit cell's size (mm) the curve is scaled by.
+        cell_mm: f64,
+    },
 }
 
 impl TdfMethod {
@@ -34,7 +45,14 @@ impl TdfMethod {
             TdfMethod::Layers(_) => "layers",
             TdfMethod::Fill(_) => "fill",
             TdfMethod::Porosity(_) => "porosity",
+            TdfMethod::Size { quantity, .. } => quantity.field(),
         }
+    }
+
+    /// True for a method whose grid values are thresholds already (a porosity or size
+    /// target): the default range map keeps them, clamped into the valid range.
+    pub fn gives_thresholds(&self) -> bool {
+        matches!(self, TdfMethod::Porosity(_) | TdfMethod::Size { .. })
     }
 }
 
@@ -263,6 +281,16 @@ pub struct TdfSpecFile {
     /// Prescribed porosity: an expression in u, v, w.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub porosity: Option<String>,
+    /// Prescribed pore size (mm): an expression in u, v, w; needs `cell_mm`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pore_size: Option<String>,
+    /// Prescribed wall thickness (mm): an expression in u, v, w; needs `cell_mm`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_thickness: Option<String>,
+    /// The unit cell's size (mm) a pore size or wall thickness is relative to (the top-level
+    /// `pore_size` and `wall_thickness` compute it from the solid).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cell_mm: Option<f64>,
     /// Filling method: mean or gauss.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fill: Option<CurvatureKind>,
@@ -431,10 +459,38 @@ impl TryFrom<TdfSpecFile> for TdfSpec {
         if let Some(p) = f.porosity {
             methods.push(TdfMethod::Porosity(p));
         }
+        for (quantity, e) in [
+            (SizeQuantity::PoreSize, f.pore_size),
+            (SizeQuantity::WallThickness, f.wall_thickness),
+        ] {
+            if let Some(expr) = e {
+                let cell_mm = match f.cell_mm {
+                    Some(c) if c.is_finite() && c > 0.0 => c,
+                    other => {
+                        return Err(TdfError::value(
+                            "tdf.cell_mm",
+                            format!(
+                                "{} needs the unit cell's size in mm (cell_mm), {}",
+                                quantity.field(),
+                                match other {
+                                    Some(c) => format!("not {c}"),
+                                    None => "which is missing".into(),
+                                }
+                            ),
+                        ));
+                    }
+                };
+                methods.push(TdfMethod::Size {
+                    quantity,
+                    expr,
+                    cell_mm,
+                });
+            }
+        }
         if methods.len() != 1 {
             return Err(TdfError::value(
                 "tdf",
-                "give exactly one of function, layers, fill, porosity",
+                "give exactly one of function, layers, fill, porosity, pore_size, wall_thickness",
             ));
         }
         let mut spec = TdfSpec::new(methods.remove(0));
@@ -494,6 +550,17 @@ impl From<TdfSpec> for TdfSpecFile {
             TdfMethod::Layers(l) => f.layers = Some(l.into()),
             TdfMethod::Fill(k) => f.fill = Some(k),
             TdfMethod::Porosity(p) => f.porosity = Some(p),
+            TdfMethod::Size {
+                quantity,
+                expr,
+                cell_mm,
+            } => {
+                match quantity {
+                    SizeQuantity::PoreSize => f.pore_size = Some(expr),
+                    SizeQuantity::WallThickness => f.wall_thickness = Some(expr),
+                }
+                f.cell_mm = Some(cell_mm);
+            }
         }
         match s.range {
             RangeMap::Valid => {}

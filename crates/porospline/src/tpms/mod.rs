@@ -2,10 +2,12 @@
 //! valid threshold ranges, and the structure types (pore, rod, sheet); the connectivity scans
 //! that derive valid ranges, and unit-cell porosity curves.
 //!
-//! Layer: beside [`crate::tbss`]; it uses no other module.
+//! Layer: beside [`crate::tbss`]; it uses only [`crate::voxel`] (the size curves' local
+//! thickness).
 
 mod connectivity;
 mod porosity;
+mod sizes;
 
 /// Connectivity of both phases on the periodic cell, and the ranges derived from it.
 pub use connectivity::{
@@ -14,6 +16,11 @@ pub use connectivity::{
 };
 /// Unit-cell porosity against the threshold, and its inverse.
 pub use porosity::{CurveSummary, InverseTable, PorosityCurve, CURVE_SAMPLES};
+/// Unit-cell pore size and wall thickness against the design parameter, and their inverse.
+pub use sizes::{
+    cell_sizes, design_at, parameter_range, SizeCurve, SizePoint, SizeQuantity, SIZE_STEPS,
+    SIZE_VOXELS,
+};
 
 use std::f64::consts::TAU;
 

@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 
 /// The library's modules, lowest layer first; a module may use only modules of lower layers.
-const LAYERS: [(&str, usize); 10] = [
+const LAYERS: [(&str, usize); 11] = [
     ("bspline", 0),
     ("expr", 0),
+    ("voxel", 0),
     ("tbss", 1),
     ("tpms", 1),
     ("tdf", 2),

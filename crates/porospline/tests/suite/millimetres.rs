@@ -1,5 +1,7 @@
-//! Sizes in millimetres (issue 9, the parts done): unit, scale and size give the requested
-//! bounding box measured on the written mesh; cell size gives the expected cell counts.
+//! Sizes in millimetres (issue 9): unit, scale and size give the requested bounding box
+//! measured on the written mesh; cell size gives the expected cell counts; the thickness
+//! measure against closed forms; pore size and wall thickness targets; printability minimums;
+//! the resolution chosen by porosity error.
 
 use porospline::io::design_file::DesignSpec;
 use porospline::io::mesh_format::read_mesh;
@@ -374,4 +376,146 @@ fn the_preview_can_be_coloured_by_wall_thickness() {
     assert!(dir.path().join("p.png").metadata().unwrap().len() > 10_000);
     assert_eq!(porospline::mesh::render::ramp(0.0), [68, 1, 84]);
     assert_eq!(porospline::mesh::render::ramp(1.0), [253, 231, 37]);
+}
+
+/// A 10 mm box of 2.5 mm cells with the design `spec` adds, run; the size target's report.
+fn size_run(spec: DesignSpec) -> Result<porospline::pipeline::SizeTargetReport, String> {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = DesignSpec {
+        tbss: Some("box:10,10,10".into()),
+        tpms: Some("g".into()),
+        cell_size: Some(PerAxis::One(2.5)),
+        out: Some(dir.path().join("s.stl")),
+        ..spec
+    };
+    let job = Job::new(&spec).map_err(|e| e.to_string())?;
+    let o = job.run(&|_, _, _| {}).map_err(|e| e.to_string())?;
+    Ok(o.scaffold.report.size_target.expect("a size target"))
+}
+
+#[test]
+fn pore_size_and_wall_thickness_targets_are_met_within_ten_percent_on_a_box() {
+    // Measured: pore -0.2 %, wall +0.3 %, sheet pore -0.1 %, sheet wall -2.8 % (0.04 mm voxels).
+    for (structure, pore, wall) in [
+        ("pore", Some(0.9), None),
+        ("pore", None, Some(1.0)),
+        ("rod", Some(1.2), None),
+        ("sheet", Some(0.8), None),
+        ("sheet", None, Some(0.3)),
+    ] {
+        let t = size_run(DesignSpec {
+            structure: Some(structure.into()),
+            pore_size: pore.map(NumOrExpr::Num),
+            wall_thickness: wall.map(NumOrExpr::Num),
+            ..DesignSpec::default()
+        })
+        .unwrap();
+        let target = pore.or(wall).unwrap();
+        assert_eq!(t.target_mm, [target, target]);
+        assert!((t.cell_mm - 2.5).abs() < 1e-9, "{t:?}");
+        let achieved = t.achieved_mm.unwrap();
+        let e = t.relative_error.unwrap();
+        assert!((achieved - target) / target == e);
+        assert!(e.abs() <= 0.10, "{structure}: {t:?}");
+    }
+}
+
+#[test]
+fn a_graded_pore_size_grades_the_threshold_and_targets_out_of_reach_are_refused() {
+    // 0.8 mm pores at u = 0 growing to 1.3 mm at u = 1: the measured median lies between.
+    let t = size_run(DesignSpec {
+        structure: Some("pore".into()),
+        pore_size: Some(NumOrExpr::Expr("0.8 + 0.5*u".into())),
+        ..DesignSpec::default()
+    })
+    .unwrap();
+    assert_eq!(t.target_mm, [0.8, 1.3]);
+    assert!(t.relative_error.is_none());
+    let a = t.achieved_mm.unwrap();
+    assert!(a > 0.85 && a < 1.25, "{t:?}");
+    // Out of reach: the message gives what the type reaches at this cell size.
+    let e = size_run(DesignSpec {
+        structure: Some("pore".into()),
+        pore_size: Some(NumOrExpr::Num(0.3)),
+        ..DesignSpec::default()
+    })
+    .unwrap_err();
+    assert!(
+        e.contains("outside what g pore reaches with 2.500 mm cells"),
+        "{e}"
+    );
+    let e = size_run(DesignSpec {
+        structure: Some("pore".into()),
+        pore_size: Some(NumOrExpr::Expr("0.3 + u".into())),
+        ..DesignSpec::default()
+    })
+    .unwrap_err();
+    assert!(
+        e.contains("pore size 0.3 mm at u,v,w = [0.0, 0.0, 0.0]"),
+        "{e}"
+    );
+    // A sheet's sizes are one number; a target with a threshold, or a sheet thickness, or
+    // without the measure that checks it, is refused.
+    for (spec, words) in [
+        (
+            DesignSpec {
+                structure: Some("sheet".into()),
+                wall_thickness: Some(NumOrExpr::Expr("0.2 + 0.1*u".into())),
+                ..DesignSpec::default()
+            },
+            "cannot vary",
+        ),
+        (
+            DesignSpec {
+                structure: Some("sheet".into()),
+                sheet_thickness: Some(0.3),
+                wall_thickness: Some(NumOrExpr::Num(0.3)),
+                ..DesignSpec::default()
+            },
+            "not both",
+        ),
+        (
+            DesignSpec {
+                structure: Some("pore".into()),
+                threshold: Some(NumOrExpr::Num(0.1)),
+                pore_size: Some(NumOrExpr::Num(0.9)),
+                ..DesignSpec::default()
+            },
+            "give one of",
+        ),
+        (
+            DesignSpec {
+                structure: Some("pore".into()),
+                voxel: Some(0.0),
+                pore_size: Some(NumOrExpr::Num(0.9)),
+                ..DesignSpec::default()
+            },
+            "voxel = 0",
+        ),
+    ] {
+        let e = size_run(spec).unwrap_err();
+        assert!(e.contains(words), "{e}");
+    }
+}
+
+#[test]
+fn a_graded_porosity_target_is_kept_not_stretched_over_the_valid_range() {
+    // 0.65 to 0.70 along u: the mean is 0.675 (before the fix the thresholds were mapped onto
+    // the whole valid range, and the porosity came out 0.5).
+    let dir = tempfile::tempdir().unwrap();
+    let o = Job::new(&DesignSpec {
+        tbss: Some("box:10,10,10".into()),
+        tpms: Some("g".into()),
+        structure: Some("pore".into()),
+        cells: Some(PerAxis::One(3.0)),
+        porosity: Some(NumOrExpr::Expr("0.65 + 0.05*u".into())),
+        voxel: Some(0.0),
+        out: Some(dir.path().join("p.stl")),
+        ..DesignSpec::default()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap();
+    let p = o.scaffold.report.porosity;
+    assert!((p - 0.675).abs() < 0.01, "{p}");
 }

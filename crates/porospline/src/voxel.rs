@@ -1,0 +1,336 @@
+//! Distance transforms and local thickness on voxel grids (x fastest), the measuring core of
+//! [`crate::mesh::thickness`] (on voxelized meshes) and of [`crate::tpms`]'s size curves (on
+//! voxelized unit cells).
+//!
+//! Layer: the lowest: it uses no other module.
+
+use rayon::prelude::*;
+
+/// Stands for "no feature": larger than any squared distance in a grid (3 x 4096^2), and small
+/// enough that FAR + q^2 keeps q^2 exactly (at 1e20 it did not, and the envelope broke).
+pub(crate) const FAR: f64 = 1e10;
+
+/// The 1D squared distance transform of `f` (0 on features, [`FAR`] elsewhere) into `d`: the
+/// lower envelope of the parabolas (q - p)^2 + f(p) (Felzenszwalb & Huttenlocher 2012).
+fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    let sq = |q: usize| (q * q) as f64;
+    for q in 1..n {
+        let mut s;
+        loop {
+            let p = v[k];
+            s = ((f[q] + sq(q)) - (f[p] + sq(p))) / (2.0 * (q - p) as f64);
+            if s <= z[k] && k > 0 {
+                k -= 1;
+            } else {
+                break;
+            }
+        }
+        if s <= z[k] {
+            // k == 0 and the new parabola is lower everywhere.
+            v[0] = q;
+            z[0] = f64::NEG_INFINITY;
+            z[1] = f64::INFINITY;
+            continue;
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    let mut k = 0;
+    for (q, out) in d.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        *out = ((q as f64 - p as f64).powi(2) + f[p]).min(FAR);
+    }
+}
+
+/// What lies beyond a grid's faces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Boundary {
+    /// Nothing: distances and balls are those of the voxels in the grid (give the grid a
+    /// margin of outside voxels to measure a closed shape).
+    Open,
+    /// The grid repeats: one period of a periodic structure (every distance and ball is
+    /// shorter than a period).
+    Periodic,
+}
+
+/// Squared Euclidean distance (in voxels) from each voxel to the nearest voxel where
+/// `inside` is false.
+pub fn squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
+    squared_distance_with(inside, dims, Boundary::Open)
+}
+
+/// [`squared_distance`] with the given boundary.
+pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
+    let [nx, ny, nz] = dims;
+    let mut g: Vec<f64> = inside.iter().map(|&i| if i { FAR } else { 0.0 }).collect();
+    // A periodic line is transformed three times over and its middle kept.
+    let copies = match boundary {
+        Boundary::Open => 1,
+        Boundary::Periodic => 3,
+    };
+    // One axis at a time: gather each line, transform it, scatter it back.
+    let pass = |g: &mut Vec<f64>, len: usize, stride: usize, lines: Vec<usize>| {
+        let results: Vec<(usize, Vec<f64>)> = lines
+            .into_par_iter()
+            .map(|start| {
+                let n = len * copies;
+                let f: Vec<f64> = (0..n).map(|i| g[start + (i % len) * stride]).collect();
+                let mut d = vec![0.0; n];
+                let mut v = vec![0usize; n];
+                let mut z = vec![0.0; n + 1];
+                dt1(&f, &mut d, &mut v, &mut z);
+                let from = (copies / 2) * len;
+                (start, d[from..from + len].to_vec())
+            })
+            .collect();
+        for (start, d) in results {
+            for (i, x) in d.into_iter().enumerate() {
+                g[start + i * stride] = x;
+            }
+        }
+    };
+    let lines_x: Vec<usize> = (0..ny * nz).map(|l| l * nx).collect();
+    pass(&mut g, nx, 1, lines_x);
+    let lines_y: Vec<usize> = (0..nz)
+        .flat_map(|k| (0..nx).map(move |i| i + nx * ny * k))
+        .collect();
+    pass(&mut g, ny, nx, lines_y);
+    let lines_z: Vec<usize> = (0..nx * ny).collect();
+    pass(&mut g, nz, nx * ny, lines_z);
+    g
+}
+
+/// The local thickness (a diameter, in voxels) of every voxel where `inside` is true (0
+/// elsewhere).
+pub fn local_thickness(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
+    local_thickness_with(inside, dims, Boundary::Open)
+}
+
+/// [`local_thickness`] with the given boundary.
+pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
+    let [nx, ny, nz] = dims;
+    let periodic = boundary == Boundary::Periodic;
+    let d2 = squared_distance_with(inside, dims, boundary);
+    let radius: Vec<f64> = d2
+        .iter()
+        .map(|&d| {
+            if d > 0.0 && d < FAR {
+                d.sqrt() - 0.5
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let idx = |i: usize, j: usize, k: usize| i + nx * (j + ny * k);
+    // The neighbour of (i, j, k) at offset (di, dj, dk): wrapped when periodic, none past an
+    // open face.
+    let step = move |i: usize, j: usize, k: usize, di: i64, dj: i64, dk: i64| {
+        let wrap = |x: usize, d: i64, n: usize| -> Option<usize> {
+            let y = x as i64 + d;
+            if periodic {
+                Some(y.rem_euclid(n as i64) as usize)
+            } else if y < 0 || y >= n as i64 {
+                None
+            } else {
+                Some(y as usize)
+            }
+        };
+        Some(idx(wrap(i, di, nx)?, wrap(j, dj, ny)?, wrap(k, dk, nz)?))
+    };
+    // The ridge: balls that no neighbour's ball contains (r_q >= r_p + |p - q|).
+    let ridge: Vec<usize> = (0..nz)
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let radius = &radius;
+            (0..ny).flat_map(move |j| {
+                (0..nx).filter_map(move |i| {
+                    let r = radius[idx(i, j, k)];
+                    if r <= 0.0 {
+                        return None;
+                    }
+                    for dk in -1i64..=1 {
+                        for dj in -1i64..=1 {
+                            for di in -1i64..=1 {
+                                if di == 0 && dj == 0 && dk == 0 {
+                                    continue;
+                                }
+                                let Some(q) = step(i, j, k, di, dj, dk) else {
+                                    continue;
+                                };
+                                let s = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                                if radius[q] >= r + s {
+                                    return None;
+                                }
+                            }
+                        }
+                    }
+                    Some(idx(i, j, k))
+                })
+            })
+        })
+        .collect();
+    // A ridge voxel is up to 0.87 voxel off the medial axis. Where the distance is a cone
+    // about the axis (rods, balls, plates), a neighbour q across the axis gives the axis's
+    // distance as (d_p + d_q + |p - q|) / 2: the ball is centred on p but sized for the axis.
+    let d: Vec<f64> = d2
+        .iter()
+        .map(|&x| if x > 0.0 && x < FAR { x.sqrt() } else { 0.0 })
+        .collect();
+    let mut radius = radius;
+    let corrected: Vec<(usize, f64)> = ridge
+        .par_iter()
+        .map(|&c| {
+            let (i, j, k) = (c % nx, (c / nx) % ny, c / (nx * ny));
+            let mut best = d[c];
+            // Face neighbours only: along a diagonal step the distance to the axis is not the
+            // step's length (a plate's mid-plane is half a voxel from p, whatever the step).
+            for (di, dj, dk) in [
+                (1, 0, 0),
+                (-1, 0, 0),
+                (0, 1, 0),
+                (0, -1, 0),
+                (0, 0, 1),
+                (0, 0, -1),
+            ] {
+                let Some(n) = step(i, j, k, di, dj, dk) else {
+                    continue;
+                };
+                let q = d[n];
+                if q > 0.0 {
+                    best = best.max((0.5 * (d[c] + q + 1.0)).min(d[c] + 0.5));
+                }
+            }
+            (c, best - 0.5)
+        })
+        .collect();
+    for &(c, r) in &corrected {
+        radius[c] = r;
+    }
+    let mut order = ridge;
+    order.sort_by(|&a, &b| radius[a].total_cmp(&radius[b]).then(a.cmp(&b)));
+    // Paint, smallest first, by z slabs in parallel: each slab takes every ball that reaches it.
+    let mut thick = vec![0.0f64; inside.len()];
+    let centres: Vec<(usize, usize, usize, f64)> = order
+        .iter()
+        .map(|&c| (c % nx, (c / nx) % ny, c / (nx * ny), radius[c]))
+        .collect();
+    // The offsets of a voxel from a centre along an axis of n voxels: the plain difference,
+    // or the nearest image when periodic.
+    let offset = move |x: usize, c: usize, n: usize| -> f64 {
+        let d = x as f64 - c as f64;
+        if periodic {
+            let n = n as f64;
+            d - n * (d / n).round()
+        } else {
+            d
+        }
+    };
+    thick
+        .par_chunks_mut(nx * ny)
+        .enumerate()
+        .for_each(|(k, slab)| {
+            for &(ci, cj, ck, r) in &centres {
+                let dz = offset(k, ck, nz);
+                // Voxel centres within r + 1/2 of the centre: the ball reaches the voxel's
+                // inside half.
+                let reach = r + 0.5;
+                if dz.abs() > reach {
+                    continue;
+                }
+                let rr = reach * reach - dz * dz;
+                let ry = rr.sqrt();
+                let (j0, j1) = span(cj, ry, ny, periodic);
+                for jj in j0..=j1 {
+                    let j = jj.rem_euclid(ny as i64) as usize;
+                    let dy = jj as f64 - cj as f64;
+                    let rx = (rr - dy * dy).max(0.0).sqrt();
+                    let (i0, i1) = span(ci, rx, nx, periodic);
+                    for ii in i0..=i1 {
+                        slab[ii.rem_euclid(nx as i64) as usize + nx * j] = 2.0 * r;
+                    }
+                }
+            }
+        });
+    thick.iter_mut().zip(inside).for_each(|(t, &i)| {
+        if !i {
+            *t = 0.0;
+        }
+    });
+    thick
+}
+
+/// The voxel indices (unwrapped) within `reach` of centre `c` along an axis of `n` voxels:
+/// clipped to the grid when open, at most one period when periodic.
+fn span(c: usize, reach: f64, n: usize, periodic: bool) -> (i64, i64) {
+    let lo = (c as f64 - reach).ceil() as i64;
+    let hi = (c as f64 + reach).floor() as i64;
+    if periodic {
+        (
+            lo.max(c as i64 - (n as i64 - 1) / 2),
+            hi.min(c as i64 + n as i64 / 2),
+        )
+    } else {
+        (lo.max(0), hi.min(n as i64 - 1))
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn a_periodic_slab_is_as_thick_as_one_tile_of_a_repeated_grid() {
+        // A plate 6 voxels thick crossing a periodic 16^3 grid at its edge (voxels 13..=2 in
+        // z, wrapped): thickness 6 everywhere in it.
+        let n = 16;
+        let inside: Vec<bool> = (0..n * n * n)
+            .map(|a| {
+                let k = a / (n * n);
+                !(3..13).contains(&k)
+            })
+            .collect();
+        let t = local_thickness_with(&inside, [n, n, n], Boundary::Periodic);
+        for (a, &x) in t.iter().enumerate() {
+            if inside[a] {
+                assert_eq!(x, 6.0, "voxel {a}");
+            } else {
+                assert_eq!(x, 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn periodic_distances_match_brute_force_over_the_nearest_images() {
+        let dims = [7, 6, 5];
+        let inside: Vec<bool> = (0..210).map(|i| (i * 7919) % 13 != 0).collect();
+        let d = squared_distance_with(&inside, dims, Boundary::Periodic);
+        let at = |a: usize| [a % 7, (a / 7) % 6, a / 42];
+        for (a, &da) in d.iter().enumerate() {
+            let p = at(a);
+            let mut best = f64::INFINITY;
+            for (b, &ib) in inside.iter().enumerate() {
+                if !ib {
+                    let q = at(b);
+                    let s: f64 = (0..3)
+                        .map(|k| {
+                            let x = (p[k] as f64 - q[k] as f64).abs();
+                            x.min(dims[k] as f64 - x).powi(2)
+                        })
+                        .sum();
+                    best = best.min(s);
+                }
+            }
+            assert_eq!(da, best, "voxel {p:?}");
+        }
+    }
+}
