@@ -210,6 +210,24 @@ fn default_generate_writes_a_closed_mesh_and_report() {
         );
     }
     assert!(r["closed"].as_bool().unwrap());
+    // A part of printable size (40 x 20 x 10 mm) whose measured porosity grades from one end
+    // to the other (designed 0.30 to 0.75; measured 0.69, 0.64, 0.51, 0.44, 0.34 in slabs).
+    let b = &r["bbox_mm"];
+    let side = |a: usize| b[1][a].as_f64().unwrap() - b[0][a].as_f64().unwrap();
+    assert!(
+        (side(0) - 40.0).abs() < 0.01 && (side(2) - 10.0).abs() < 0.01,
+        "{b}"
+    );
+    let slabs: Vec<f64> = r["thickness"]["porosity_profile"]["slabs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s[2].as_f64().unwrap())
+        .collect();
+    assert_eq!(slabs.len(), 5);
+    assert!(slabs.windows(2).all(|w| w[1] < w[0]), "{slabs:?}");
+    assert!(slabs[0] - slabs[4] > 0.25, "{slabs:?}");
+    assert!(stdout.contains("grading      porosity along x"), "{stdout}");
     let size = std::fs::metadata(dir.path().join("scaffold.stl"))
         .unwrap()
         .len();
@@ -231,7 +249,7 @@ fn default_generate_writes_a_closed_mesh_and_report() {
             "--from",
             "d.tdf",
             "--resolution",
-            "40,160,40",
+            "40,200,40",
             "--out",
             "again.stl",
         ],

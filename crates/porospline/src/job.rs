@@ -83,17 +83,21 @@ fn missing(field: &'static str) -> JobError {
     }
 }
 
-/// The embedded default design: a half ring (`tube`) holding a gyroid sheet whose threshold
-/// grows along the ring, so the walls thicken from one end to the other.
+/// The embedded default design's porosity: 0.30 at one end of the ring to 0.75 at the other.
+pub const DEFAULT_POROSITY: &str = "0.30 + 0.45*v";
+
+/// The embedded default design: a half ring (`tube`: radii 10 to 20 mm, 10 mm high, 40 mm
+/// across) holding a gyroid pore structure of 10 cells along the ring (4.7 mm cells) whose
+/// porosity grades from 0.30 at one end to 0.75 at the other ([`DEFAULT_POROSITY`]).
 pub fn default_spec() -> DesignSpec {
     DesignSpec {
         tbss: Some("tube".into()),
         tpms: Some("g".into()),
-        structure: Some("sheet".into()),
+        structure: Some("pore".into()),
         sheet_thickness: Some(DEFAULT_SHEET_THICKNESS),
-        cells: Some(PerAxis::Three([2.0, 8.0, 2.0])),
-        threshold: Some(NumOrExpr::Expr("-0.5 + 1.2*v".into())),
-        resolution: Some(PerAxis::Three([40, 160, 40])),
+        cells: Some(PerAxis::Three([2.0, 10.0, 2.0])),
+        porosity: Some(NumOrExpr::Expr(DEFAULT_POROSITY.into())),
+        resolution: Some(PerAxis::Three([40, 200, 40])),
         out: Some("scaffold.stl".into()),
         ..DesignSpec::default()
     }

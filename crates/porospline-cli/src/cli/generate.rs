@@ -349,6 +349,18 @@ fn print_report(design: &Design, r: &Report) {
             d(&t.pore_mm),
             t.voxel_mm
         );
+        let p = &t.porosity_profile;
+        if let (Some(first), Some(last)) = (p.slabs.first(), p.slabs.last()) {
+            let values: Vec<String> = p.slabs.iter().map(|s| format!("{:.3}", s.2)).collect();
+            println!(
+                "grading      porosity along {} from {:.1} to {:.1} mm in {} slabs: {} (voxels of the mesh)",
+                ["x", "y", "z"][p.axis],
+                first.0,
+                last.1,
+                p.slabs.len(),
+                values.join(", ")
+            );
+        }
         for (what, v) in [("walls", t.thin_walls), ("pores", t.narrow_pores)] {
             if let Some(v) = v {
                 let place = if v.fraction > 0.0 {

@@ -146,9 +146,13 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
 pub fn describe(t: &TdfReport) -> String {
     let g = t.grid;
     let c = t.control;
+    let method = match &t.expression {
+        Some(e) => format!("{} {e}", t.method),
+        None => t.method.clone(),
+    };
     let mut s = format!(
         "{} on a {}x{}x{} grid -> {}x{}x{} degree-{} spline by {}: {} iterations, rms {:.3e}, max {:.3e}",
-        t.method, g[0], g[1], g[2], c[0], c[1], c[2], t.degree, t.fit_method.name(), t.fit.iterations, t.fit.rms_error, t.fit.max_error
+        method, g[0], g[1], g[2], c[0], c[1], c[2], t.degree, t.fit_method.name(), t.fit.iterations, t.fit.rms_error, t.fit.max_error
     );
     if t.clamped > 0 {
         s += &format!(

@@ -175,7 +175,7 @@ impl Distribution {
 }
 
 /// The wall thickness and pore size of a solid inside a part, measured by local thickness.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Thickness {
     /// The voxel side used for the pores (mm).
     pub voxel_mm: f64,
@@ -193,6 +193,69 @@ pub struct Thickness {
     /// Where the pores are narrower than the minimum asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub narrow_pores: Option<Violation>,
+    /// The porosity of slabs across the part's longest side, from the same voxels: how the
+    /// design grades.
+    pub porosity_profile: Profile,
+}
+
+/// Porosity in equal slabs along one axis (measured on voxels of the mesh).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Profile {
+    /// 0, 1, 2 for x, y, z.
+    pub axis: usize,
+    /// Each slab: from and to (mm along the axis), and the porosity of the part in it.
+    pub slabs: Vec<(f64, f64, f64)>,
+}
+
+impl Profile {
+    /// The porosity of `slabs` slabs along the longest side of `grid`, from the solid's
+    /// voxels `solid` and the part's `part`.
+    pub fn of(solid: &[bool], part: &[bool], grid: &VoxelGrid, slabs: usize) -> Profile {
+        let [nx, ny, _] = grid.dims;
+        let axis = (0..3).max_by_key(|&a| grid.dims[a]).unwrap_or(0);
+        // The part's extent along the axis, in voxels.
+        let coord = |i: usize| [i % nx, (i / nx) % ny, i / (nx * ny)][axis];
+        let (mut lo, mut hi) = (usize::MAX, 0usize);
+        for (i, &p) in part.iter().enumerate() {
+            if p {
+                lo = lo.min(coord(i));
+                hi = hi.max(coord(i));
+            }
+        }
+        if lo > hi || slabs == 0 {
+            return Profile::default();
+        }
+        let span = (hi - lo + 1) as f64;
+        let mut counts = vec![(0usize, 0usize); slabs];
+        for (i, (&p, &s)) in part.iter().zip(solid).enumerate() {
+            if p {
+                let k = (((coord(i) - lo) as f64 / span * slabs as f64) as usize).min(slabs - 1);
+                counts[k].0 += 1;
+                counts[k].1 += usize::from(s);
+            }
+        }
+        let h = grid.spacing;
+        let origin = grid.origin[axis] + lo as f64 * h;
+        let width = span * h / slabs as f64;
+        Profile {
+            axis,
+            slabs: counts
+                .iter()
+                .enumerate()
+                .map(|(k, &(n, s))| {
+                    (
+                        origin + k as f64 * width,
+                        origin + (k + 1) as f64 * width,
+                        if n > 0 {
+                            1.0 - s as f64 / n as f64
+                        } else {
+                            0.0
+                        },
+                    )
+                })
+                .collect(),
+        }
+    }
 }
 
 /// Where a phase is thinner than a printing minimum.
@@ -234,6 +297,9 @@ impl Violation {
         }
     }
 }
+
+/// Slabs of the measured porosity profile.
+pub const PROFILE_SLABS: usize = 5;
 
 /// Printing minimums to check (mm).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -334,6 +400,7 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> (Thic
         pore_mm: Distribution::of(&pore, spacing),
         thin_walls: mins.wall.map(|m| wall.violation(m)),
         narrow_pores: mins.pore.map(|m| Violation::of(&pore, &wall.grid, m)),
+        porosity_profile: Profile::of(&s, &p, &wall.grid, PROFILE_SLABS),
     };
     (t, wall)
 }

@@ -35,8 +35,11 @@ pub struct TdfBuild {
 /// What a TDF construction did, for reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TdfReport {
-    /// function, layers, fill or porosity.
+    /// function, layers, fill, porosity, pore_size or wall_thickness.
     pub method: String,
+    /// The method's expression in u, v, w (function, porosity and size targets).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expression: Option<String>,
     /// Parametric grid vertices per axis.
     pub grid: [usize; 3],
     /// Control values per axis.
@@ -317,6 +320,11 @@ impl TdfSpec {
         }
         let report = TdfReport {
             method: self.method.name().into(),
+            expression: match &self.method {
+                TdfMethod::Function(e) | TdfMethod::Porosity(e) => Some(e.clone()),
+                TdfMethod::Size { expr, .. } => Some(format!("{expr} mm")),
+                _ => None,
+            },
             grid: grid.dims(),
             control: spline.dims(),
             degree,

@@ -305,7 +305,7 @@ fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
 
 #[test]
 fn auto_resolution_meets_its_tolerance_against_a_fine_grid() {
-    // The embedded default (a graded gyroid sheet in the tube), whose porosity moves with the
+    // A graded gyroid sheet in the tube (the embedded default before), whose porosity moves with the
     // grid (0.9278, 0.9319, 0.9338 at 8, 12, 18 per cell); the reference is 40 grid cells per
     // unit cell (measured: auto picks 15.8 per cell and 0.9334, the reference is 0.9348).
     let dir = tempfile::tempdir().unwrap();

@@ -55,7 +55,7 @@ fn an_explicit_design_takes_neutral_defaults_and_says_where_each_value_came_from
         },
     ];
     let job = Job::layered(&layers).unwrap();
-    // Not the embedded default's graded threshold and 40x160x40 grid.
+    // Not the embedded default's graded porosity and 40x200x40 grid.
     assert!(matches!(job.design.threshold, Threshold::Constant(c) if c == 0.0));
     assert_eq!(job.options.resolution, [40, 60, 20]);
     let s = job.sources.clone();
@@ -76,7 +76,7 @@ fn an_explicit_design_takes_neutral_defaults_and_says_where_each_value_came_from
         ..DesignSpec::default()
     })
     .unwrap();
-    assert_eq!(job.options.resolution, [40, 160, 40]);
+    assert_eq!(job.options.resolution, [40, 200, 40]);
     assert_eq!(job.sources["threshold"], "embedded default design");
 }
 
