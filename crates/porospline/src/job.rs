@@ -885,6 +885,7 @@ impl Job {
         // The wall field of the measure, kept for a thickness-coloured preview.
         let mut wall_field = None;
         if self.outputs.voxel != Some(0.0) && !scaffold.mesh.triangles.is_empty() {
+            let measuring = Instant::now();
             let r = &scaffold.report;
             let [lo, hi] = r.bbox_mm;
             let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
@@ -946,6 +947,7 @@ impl Job {
                 scaffold.report.size_target = Some(target);
             }
             scaffold.report.thickness = Some(t);
+            scaffold.report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
         }
         let Scaffold {
             mesh,
@@ -1053,6 +1055,7 @@ impl Job {
             staged.push(s);
         }
         report.seconds.write = t.elapsed().as_secs_f64();
+        report.seconds.design = Some(self.seconds);
         report.seconds.total = self.seconds + start.elapsed().as_secs_f64();
         if let Some(p) = &out.report {
             let json = serde_json::to_string_pretty(&*report).map_err(|e| JobError::Value {

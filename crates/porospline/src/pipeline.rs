@@ -136,6 +136,13 @@ pub struct Seconds {
     pub write: f64,
     /// The Jacobian sampling and TBSS volume.
     pub jacobian: f64,
+    /// Turning the specification into a design before generating: reading inputs, size
+    /// curves, the TDF, trial grids (set by callers).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub design: Option<f64>,
+    /// The wall and pore thickness measure (set by callers that measure).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness: Option<f64>,
     /// Everything.
     pub total: f64,
 }
@@ -693,6 +700,8 @@ pub fn generate_with_progress(
             map,
             write: 0.0,
             jacobian: jac_seconds,
+            design: None,
+            thickness: None,
             total: start.elapsed().as_secs_f64(),
         },
         bytes: Bytes {

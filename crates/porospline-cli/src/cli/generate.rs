@@ -389,9 +389,18 @@ fn print_report(design: &Design, r: &Report) {
         r.specific_surface_per_mm, r.check.area
     );
     let s = &r.seconds;
-    let tdf = s.tdf.map(|t| format!("tdf {t:.3}, ")).unwrap_or_default();
+    let design = match (s.design, s.tdf) {
+        (Some(d), Some(t)) => format!("design {d:.3} (tdf {t:.3}), "),
+        (Some(d), None) => format!("design {d:.3}, "),
+        (None, Some(t)) => format!("tdf {t:.3}, "),
+        (None, None) => String::new(),
+    };
+    let thickness = s
+        .thickness
+        .map(|t| format!("thickness {t:.3}, "))
+        .unwrap_or_default();
     println!(
-        "seconds      {tdf}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, write {:.3}, total {:.3}",
+        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
         s.sample, s.extract, s.map, s.jacobian, s.write, s.total
     );
     let tdf = r

@@ -58,7 +58,10 @@ pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std:
     let rels = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\"><Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>\n";
     let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated);
+        .compression_method(zip::CompressionMethod::Deflated)
+        // Level 3: measured on the default scaffold (470k triangles), the write takes 0.29 s
+        // against level 6's 0.72 s, for a file 6.6 % larger (5.47 MB against 5.13 MB).
+        .compression_level(Some(3));
     let to_io = |e: zip::result::ZipError| std::io::Error::other(e);
     zip.start_file("[Content_Types].xml", opts).map_err(to_io)?;
     zip.write_all(content_types.as_bytes())?;
