@@ -209,7 +209,7 @@ const MIN_WALL_VOXELS: f64 = 6.0;
 /// Wall and pore medians (per cell size) and porosity of one unit cell of `structure` at
 /// threshold `c`, voxelized at `n` voxels per period. A sheet's wall is voxelized at 2.5 `n`
 /// per period, or where even that leaves under 6 voxels across, is its normal chord (see
-/// [`sheet_wall`], sampled at `n` per period).
+/// `sheet_wall`, sampled at `n` per period).
 pub fn cell_sizes(kind: TpmsKind, structure: Structure, c: f64, n: usize) -> SizePoint {
     let n = n.max(8);
     let solid = voxelize(kind, structure, c, n);
