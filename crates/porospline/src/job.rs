@@ -411,6 +411,11 @@ pub struct Job {
     pub auto_resolution: Option<AutoResolution>,
     /// The pore size or wall thickness asked for (its achieved value is filled in by the run).
     pub size_target: Option<SizeTargetReport>,
+    /// The porosity of each region of the part against the target, when the target was
+    /// corrected for the part's volume.
+    pub porosity_regions: Option<crate::tdf::RegionPorosity>,
+    /// What the design stage has to say (printed with the run's notes).
+    pub notes: Vec<String>,
 }
 
 /// The porosity error `auto_resolution` aims under when no tolerance is given.
@@ -763,12 +768,54 @@ impl Job {
                 tdf
             }
         };
+        // A porosity target holds in the part (each region weighted by det J) unless asked
+        // for in the parameter cube; a solid of constant det J needs no correction.
+        let physical = match spec.porosity_space.as_deref() {
+            None | Some("physical") => true,
+            Some("parametric") => false,
+            Some(o) => {
+                return Err(JobError::Value {
+                    field: "porosity_space",
+                    message: format!("'{o}' is not physical or parametric"),
+                })
+            }
+        };
+        let mut notes = Vec::new();
+        let mut porosity_regions = None;
+        let physical_tdf = match &spec.porosity {
+            Some(p) if physical && !uniform_det_j(&tbss) => {
+                if let Structure::Sheet { .. } = structure {
+                    notes.push("a sheet's porosity is held in the parameter cube (porosity_space = parametric): its correction in the part is not supported yet".to_string());
+                    None
+                } else {
+                    let text = match p {
+                        NumOrExpr::Num(x) => {
+                            constant_for_porosity(tpms, structure, *x)?;
+                            format!("{x}")
+                        }
+                        NumOrExpr::Expr(e) => e.clone(),
+                    };
+                    let tdf = TdfSpec::new(TdfMethod::Porosity(text.clone()));
+                    let (b, r) =
+                        crate::tdf::build_physical(&tdf, &text, &tbss, tpms, structure, periods)?;
+                    porosity_regions = Some(r);
+                    Some(b)
+                }
+            }
+            _ => None,
+        };
         let porosity_tdf = match &spec.porosity {
             Some(NumOrExpr::Expr(e)) => Some(TdfSpec::new(TdfMethod::Porosity(e.clone()))),
             _ => size_tdf,
         };
         let mut tdf_report = None;
         let threshold = match (spec.tdf.as_ref().or(porosity_tdf.as_ref()), &spec.porosity) {
+            _ if physical_tdf.is_some() => {
+                let TdfBuild { spline, report, .. } =
+                    physical_tdf.unwrap_or_else(|| unreachable!());
+                tdf_report = Some(report);
+                Threshold::Spline(spline)
+            }
             (Some(t), _) => {
                 let TdfBuild { spline, report, .. } = t.build(&tbss, tpms, structure)?;
                 tdf_report = Some(report);
@@ -839,6 +886,8 @@ impl Job {
             size_mm: spec.size,
             auto_resolution,
             size_target: size_report,
+            porosity_regions,
+            notes,
         })
     }
 
@@ -847,7 +896,7 @@ impl Job {
     /// the file regenerates the same mesh.
     pub fn run(mut self, progress: &dyn Progress) -> Result<Outcome> {
         let start = Instant::now();
-        let mut notes = Vec::new();
+        let mut notes = std::mem::take(&mut self.notes);
         if self.outputs.save_tdf.is_some() {
             let (spline, fit) = self.design.threshold.to_spline()?;
             if let Some(f) = fit {
@@ -959,6 +1008,7 @@ impl Job {
         report.tdf = self.tdf;
         report.sources = self.sources;
         report.auto_resolution = self.auto_resolution;
+        report.porosity_regions = self.porosity_regions;
         let t = Instant::now();
         let out = &self.outputs;
         // Every output is staged (complete, flushed, unnamed) before any is put in place.
@@ -1134,6 +1184,18 @@ fn to_millimetres(tbss: Tbss, spec: &DesignSpec) -> Result<(Tbss, f64)> {
     }
     let scaled = tbss.scaled(factor).map_err(IoError::from)?;
     Ok((scaled, factor))
+}
+
+/// True when det J is the same everywhere (a box): the cube's porosity is the part's.
+fn uniform_det_j(tbss: &Tbss) -> bool {
+    let g = crate::tbss::unit_grid(5);
+    let d = tbss.det_j_grid(&g, &g, &g);
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    hi - lo <= 1e-9 * hi.abs().max(lo.abs())
 }
 
 /// The geometric mean of the unit cell's mean sizes along u, v, w (mm): the length a size

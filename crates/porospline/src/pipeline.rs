@@ -308,6 +308,10 @@ pub struct Report {
     /// The pore size or wall thickness asked for, against the measured one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub size_target: Option<SizeTargetReport>,
+    /// The porosity of each region of the part against the target, before and after the
+    /// correction for the part's volume (when a porosity target was corrected).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub porosity_regions: Option<crate::tdf::RegionPorosity>,
     /// Where each setting came from (flag, design file, TDF file, a default), when the caller
     /// knows ([`crate::job`] fills it in).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
@@ -713,6 +717,7 @@ pub fn generate_with_progress(
         sources: Default::default(),
         auto_resolution: None,
         size_target: None,
+        porosity_regions: None,
         check,
     };
     Ok(Scaffold {

@@ -27,6 +27,10 @@ pub struct GenerateArgs {
     /// into a B-spline TDF from the type's porosity curve, see `porospline tpms curves`).
     #[arg(long, value_name = "P|EXPR")]
     pub porosity: Option<String>,
+    /// Where --porosity holds: physical (default: in the part, each region of about two
+    /// cells weighted by its volume) or parametric (in every cell of the parameter cube).
+    #[arg(long, value_name = "SPACE")]
+    pub porosity_space: Option<String>,
     /// Or the pore size wanted in mm (the median local thickness of the void): a number, or
     /// an expression in u, v, w (graded: a B-spline TDF from the type's size curve at the
     /// design's cell size, see `porospline tpms sizes`). A sheet takes a number, which sets
@@ -70,6 +74,10 @@ pub struct GenerateArgs {
     /// Also write a PNG preview of the scaffold.
     #[arg(long, value_name = "FILE.png")]
     pub preview: Option<PathBuf>,
+    /// Also plot each region's porosity in the part against its target, before and after
+    /// the correction (needs a porosity target held in the part), as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    pub regions_plot: Option<PathBuf>,
     /// Colour the preview: plain (default) or thickness (local wall thickness, purple thin to
     /// yellow thick; back faces stay red).
     #[arg(long, value_name = "plain|thickness")]
@@ -124,6 +132,7 @@ impl GenerateArgs {
         let mut flags = self.design_args.spec()?;
         flags.threshold = self.threshold.as_deref().map(NumOrExpr::parse);
         flags.porosity = self.porosity.as_deref().map(NumOrExpr::parse);
+        flags.porosity_space = self.porosity_space.clone();
         flags.pore_size = self.pore_size.as_deref().map(NumOrExpr::parse);
         flags.wall_thickness = self.wall_thickness.as_deref().map(NumOrExpr::parse);
         match self.resolution.as_deref() {
@@ -163,6 +172,19 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     }
     let job = Job::layered(&layers)?;
     let outputs = job.outputs.clone();
+    if let Some(p) = &args.regions_plot {
+        let files = outputs.files();
+        let mut taken: Vec<(&str, &std::path::Path)> = files.to_vec();
+        taken.extend(
+            layers
+                .iter()
+                .filter_map(|l| l.file.as_deref().map(|f| ("design file", f))),
+        );
+        super::args::check_output("--regions-plot", p, &["svg"], &taken)?;
+        if job.porosity_regions.is_none() {
+            anyhow::bail!("--regions-plot: no porosity target is corrected in the part here (give --porosity on a solid whose det J varies, not --porosity-space parametric)");
+        }
+    }
     let show = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let b = ProgressBar::new(job.options.resolution[0] as u64);
@@ -185,6 +207,15 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     let outcome = job.run(&progress);
     bar.finish_and_clear();
     let outcome = outcome?;
+    if let (Some(path), Some(r)) = (
+        &args.regions_plot,
+        &outcome.scaffold.report.porosity_regions,
+    ) {
+        draw_regions(path, r)?;
+        if !args.quiet {
+            eprintln!("wrote {}", path.display());
+        }
+    }
     if !args.quiet {
         print_report(&outcome.design, &outcome.scaffold.report);
         print_written(&outputs, &outcome.scaffold.report, &outcome.notes);
@@ -251,6 +282,20 @@ fn print_report(design: &Design, r: &Report) {
             a.extrapolated_porosity,
             a.order,
             t.join(", ")
+        );
+    }
+    if let Some(p) = &r.porosity_regions {
+        println!(
+            "regions      {}x{}x{} regions of the part: porosity within {:.4} of the target (before the correction {:.4}; whole part {:.4}, before {:.4}; {} rounds, {:.2} s)",
+            p.regions[0],
+            p.regions[1],
+            p.regions[2],
+            p.max_error_after,
+            p.max_error_before,
+            p.whole_after,
+            p.whole_before,
+            p.rounds,
+            p.seconds
         );
     }
     if let Some(t) = &r.size_target {
@@ -436,4 +481,59 @@ fn print_written(outputs: &Outputs, r: &Report, notes: &[String]) {
     for n in notes {
         eprintln!("note: {n}");
     }
+}
+
+/// Each region's porosity in the part against its target: before the correction (red) and
+/// after (blue), with the diagonal.
+fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> Result<()> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 560)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let all = r.target.iter().chain(&r.before).chain(&r.after);
+        let (lo, hi) = all.fold((1.0f64, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = ((lo - 0.02).max(0.0), (hi + 0.02).min(1.0));
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{}x{}x{} regions: largest error {:.3} -> {:.3}",
+                    r.regions[0], r.regions[1], r.regions[2], r.max_error_before, r.max_error_after
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(52)
+            .build_cartesian_2d(lo..hi, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("target porosity of the region")
+            .y_desc("porosity in the part (det J weighted)")
+            .draw()?;
+        chart.draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.stroke_width(1)))?;
+        for (label, color, values) in [
+            ("cube's porosity (before)", RED, &r.before),
+            ("corrected (after)", BLUE, &r.after),
+        ] {
+            chart
+                .draw_series(
+                    r.target
+                        .iter()
+                        .zip(values.iter())
+                        .map(|(&t, &p)| Circle::new((t, p), 3, color.mix(0.6).filled())),
+                )?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+    }
+    porospline::io::write_atomic(path, |w| w.write_all(svg.as_bytes()))?;
+    Ok(())
 }

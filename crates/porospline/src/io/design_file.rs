@@ -42,6 +42,9 @@ pub struct DesignSpec {
     /// Or the unit-cell porosity wanted: a number (a constant threshold) or an expression in
     /// u, v, w (a B-spline TDF by the prescribed-porosity method).
     pub porosity: Option<NumOrExpr>,
+    /// Where `porosity` holds: `physical` (default: in the part, each region weighted by its
+    /// volume, det J) or `parametric` (in every unit cell of the parameter cube, the paper's).
+    pub porosity_space: Option<String>,
     /// Or the pore size wanted (mm; the median local thickness of the void): a number or an
     /// expression in u, v, w, turned into thresholds by the type's size curve at the design's
     /// cell size. A sheet takes a number, which sets its thickness.
@@ -160,6 +163,7 @@ impl DesignSpec {
             size,
             threshold,
             porosity,
+            porosity_space,
             pore_size,
             wall_thickness,
             resolution,

@@ -235,7 +235,7 @@ impl TdfSpec {
 
     /// Maps the grid values linearly onto `map_to`, fits, clamps the control values into
     /// `clamp_to`, and applies the edits.
-    fn fit_grid(
+    pub(super) fn fit_grid(
         &self,
         mut grid: GridData<f64>,
         laplace: Option<LaplaceReport>,

@@ -7,6 +7,7 @@
 
 mod build;
 mod fill;
+mod physical;
 mod spec;
 
 use serde::{Deserialize, Serialize};
@@ -18,6 +19,8 @@ use crate::expr::{Expr, ExprError};
 pub use build::{map_range, modify, TdfBuild, TdfReport};
 /// The filling method's Laplace solve.
 pub use fill::{laplace_fill, LaplaceReport, LAPLACE_TOLERANCE};
+/// Porosity in the part: the correction of a porosity target by physical volume.
+pub use physical::{build_physical, regions_for, RegionPorosity};
 /// How a TDF is designed, and the form design files give it.
 pub use spec::{
     FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification, ModificationFile,

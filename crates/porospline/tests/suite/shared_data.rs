@@ -124,3 +124,129 @@ fn auto_resolution_on_balljoint_is_within_its_tolerance_of_the_continuous_porosi
         a.resolution
     );
 }
+
+/// Per region of `regions` (equal parameter intervals), the |det J|-weighted porosity of the
+/// design and the weighted mean of `target`, by stratified Monte Carlo: one random point in
+/// each cell of an `n`^3 grid (independent of the mesh and of the correction's samples).
+fn region_porosity_mc(
+    d: &Design,
+    target: &porospline::expr::Expr,
+    regions: [usize; 3],
+    n: usize,
+) -> (Vec<f64>, Vec<f64>) {
+    use rayon::prelude::*;
+    let count: usize = regions.iter().product();
+    let slabs: Vec<Vec<(f64, f64, f64)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = Rng(0x9E3779B97F4A7C15 ^ (i as u64 + 1).wrapping_mul(0xD1B54A32D192ED03));
+            let mut acc = vec![(0.0, 0.0, 0.0); count];
+            for j in 0..n {
+                for k in 0..n {
+                    let p = [i, j, k].map(|a| (a as f64 + rng.next_f64()) / n as f64);
+                    let r = (0..3)
+                        .map(|a| ((p[a] * regions[a] as f64) as usize).min(regions[a] - 1))
+                        .collect::<Vec<_>>();
+                    let at = (r[0] * regions[1] + r[1]) * regions[2] + r[2];
+                    let w = d.tbss.det_j(p[0], p[1], p[2]).abs();
+                    let [x, y, z] = d.periods.angles(p[0], p[1], p[2]);
+                    let g = d.tpms.psi(x, y, z) - d.threshold.at(p[0], p[1], p[2]);
+                    let pore = if d.structure.is_solid(g) { 0.0 } else { w };
+                    acc[at].0 += w;
+                    acc[at].1 += pore;
+                    acc[at].2 += w * target.eval(&p);
+                }
+            }
+            acc
+        })
+        .collect();
+    let mut sum = vec![(0.0, 0.0, 0.0); count];
+    for s in &slabs {
+        for (a, b) in sum.iter_mut().zip(s) {
+            a.0 += b.0;
+            a.1 += b.1;
+            a.2 += b.2;
+        }
+    }
+    (
+        sum.iter().map(|s| s.1 / s.0).collect(),
+        sum.iter().map(|s| s.2 / s.0).collect(),
+    )
+}
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf, absent here"
+)]
+fn porosity_targets_hold_in_each_region_of_the_balljoint_by_monte_carlo() {
+    // Without the correction the cube's porosity is the target, and the part's 8x7x8 regions
+    // miss it by up to 0.13; with it, every region is within 2 points. Measured (stratified
+    // Monte Carlo, 160^3 points): constant 0.5, 0.127 -> 0.012; graded 0.3 + 0.4 w,
+    // 0.129 -> 0.019 (its low end is near the porosity P pore reaches in its valid range).
+    use porospline::io::design_file::DesignSpec;
+    use porospline::job::Job;
+    use porospline::tdf::NumOrExpr;
+    let path = shared_file("balljoint.tdf");
+    let dir = tempfile::tempdir().unwrap();
+    for target in ["0.5", "0.3 + 0.4*w"] {
+        let expr = porospline::expr::Expr::parse(target, &["u", "v", "w"]).unwrap();
+        let mut worst = [0.0f64; 2];
+        let mut regions = [0usize; 3];
+        for (i, space) in ["parametric", "physical"].iter().enumerate() {
+            let job = Job::new(&DesignSpec {
+                from: Some(path.clone()),
+                porosity: Some(NumOrExpr::parse(target)),
+                porosity_space: Some(space.to_string()),
+                voxel: Some(0.0),
+                out: Some(dir.path().join("b.stl")),
+                ..DesignSpec::default()
+            })
+            .unwrap();
+            if *space == "physical" {
+                let r = job.porosity_regions.as_ref().expect("a corrected target");
+                assert_eq!(r.regions, regions);
+                eprintln!(
+                    "{target}: correction's own samples: before {:.4}, after {:.4} ({} rounds)",
+                    r.max_error_before, r.max_error_after, r.rounds
+                );
+            } else {
+                assert!(job.porosity_regions.is_none());
+                regions = porospline::tdf::regions_for(job.design.periods);
+            }
+            let (p, t) = region_porosity_mc(&job.design, &expr, regions, 160);
+            if std::env::var("DEBUG_MC").is_ok() {
+                let (p2, _) = region_porosity_mc(&job.design, &expr, regions, 240);
+                let mut e: Vec<(f64, usize)> = p
+                    .iter()
+                    .zip(&t)
+                    .enumerate()
+                    .map(|(i, (a, b))| ((a - b).abs(), i))
+                    .collect();
+                e.sort_by(|a, b| b.0.total_cmp(&a.0));
+                for &(err, i) in e.iter().take(6) {
+                    let own = job
+                        .porosity_regions
+                        .as_ref()
+                        .map(|r| (r.after[i], r.target[i]));
+                    eprintln!("{space} region {i}: mc160 {:.4} mc240 {:.4} target {:.4} err {err:.4} own {own:?}", p[i], p2[i], t[i]);
+                }
+            }
+            worst[i] = p
+                .iter()
+                .zip(&t)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+        }
+        eprintln!(
+            "{target}: {regions:?} regions, Monte Carlo largest error {:.4} in the cube's porosity, {:.4} corrected",
+            worst[0], worst[1]
+        );
+        assert!(
+            worst[0] > 0.05,
+            "{target}: the uncorrected error {}",
+            worst[0]
+        );
+        assert!(worst[1] <= 0.02, "{target}: corrected error {}", worst[1]);
+    }
+}
