@@ -160,6 +160,12 @@ pub fn describe(t: &TdfReport) -> String {
             t.clamped
         );
     }
+    if let Some(u) = t.range_use {
+        s += &format!(
+            ", middle 90% of the control values span {:.0}% of the valid range",
+            100.0 * u
+        );
+    }
     if let Some(l) = t.laplace {
         s += &format!(", Laplace residual {:.1e}", l.relative_residual);
     }

@@ -52,6 +52,10 @@ pub struct TdfReport {
     pub fit: FitReport,
     /// Control values clamped into the valid range.
     pub clamped: usize,
+    /// The share of the valid range the middle 90 % of the control values spans, when the
+    /// values were mapped onto it (see [`range_use`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range_use: Option<f64>,
     /// The Laplace solve of the filling method.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub laplace: Option<LaplaceReport>,
@@ -263,7 +267,13 @@ impl TdfSpec {
                     format!("the method gives {first} at every grid vertex, and a constant has no range to map onto [{lo}, {hi}]: give the threshold {first} itself (--threshold), or keep the values (--tdf-raw)"),
                 ));
             }
-            map_range(&mut grid.values, lo, hi);
+            if let TdfMethod::Fill(_) = self.method {
+                // Curvature has singular points (balljoint's reaches 1e10): a min-max map puts
+                // nearly every value at one end. The tails are clipped instead.
+                map_range_clipped(&mut grid.values, lo, hi, FILL_TAIL);
+            } else {
+                map_range(&mut grid.values, lo, hi);
+            }
         }
         let degree = self.degree;
         let mut bases = Vec::new();
@@ -331,6 +341,7 @@ impl TdfSpec {
             fit_method: self.fit,
             fit,
             clamped,
+            range_use: clamp_to.map(|(lo, hi)| range_use(spline.control(), lo, hi)),
             laplace,
             modifications,
             seconds: start.elapsed().as_secs_f64(),
@@ -377,6 +388,40 @@ impl Threshold {
 fn function_grid(f: &str, n: [usize; 3]) -> Result<GridData<f64>> {
     let e = Expr::parse(f, &["u", "v", "w"]).map_err(TdfError::expr("tdf.function"))?;
     Ok(fill_grid(n, |u, v, w, _, _, _| e.eval(&[u, v, w])))
+}
+
+/// The fraction of the filling method's values clipped at each end of the range map.
+pub const FILL_TAIL: f64 = 0.05;
+
+/// Maps values linearly so that their `tail` quantile goes to `lo` and their 1 - `tail`
+/// quantile to `hi`, clipping the values beyond (a robust min-max map: outliers do not
+/// squeeze the rest into one end). Falls back to [`map_range`] when those quantiles are
+/// equal.
+pub fn map_range_clipped(values: &mut [f64], lo: f64, hi: f64, tail: f64) {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let q = |f: f64| sorted[((sorted.len() - 1) as f64 * f).round() as usize];
+    let (a, b) = (q(tail), q(1.0 - tail));
+    if !(b > a) {
+        map_range(values, lo, hi);
+        return;
+    }
+    let s = (hi - lo) / (b - a);
+    for v in values.iter_mut() {
+        *v = lo + (v.clamp(a, b) - a) * s;
+    }
+}
+
+/// The share of the range [`lo`, `hi`] that the middle 90 % of `values` spans (1: spread
+/// over all of it; 0: all in one place).
+pub fn range_use(values: &[f64], lo: f64, hi: f64) -> f64 {
+    if values.is_empty() || hi <= lo {
+        return 0.0;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let q = |f: f64| sorted[((sorted.len() - 1) as f64 * f).round() as usize];
+    ((q(0.95) - q(0.05)) / (hi - lo)).clamp(0.0, 1.0)
 }
 
 /// Maps values linearly so that their minimum goes to `lo` and their maximum to `hi`
@@ -592,6 +637,23 @@ mod test {
         assert!((at(19, 10, 10) - 0.025).abs() < 1e-4);
         // Inside: between them.
         assert!(at(10, 10, 10) > -0.05 && at(10, 10, 10) < 0.025);
+    }
+
+    #[test]
+    fn a_clipped_map_spreads_the_bulk_over_the_range_despite_an_outlier() {
+        // 99 values in 0..1 and one of 1e10 (a curvature singularity).
+        let mut v: Vec<f64> = (0..99).map(|i| i as f64 / 98.0).collect();
+        v.push(1e10);
+        let mut plain = v.clone();
+        map_range(&mut plain, -0.8, 0.8);
+        assert!(range_use(&plain, -0.8, 0.8) < 1e-6);
+        map_range_clipped(&mut v, -0.8, 0.8, 0.05);
+        assert!(range_use(&v, -0.8, 0.8) > 0.95, "{v:?}");
+        assert_eq!(v[99], 0.8);
+        assert_eq!(v[0], -0.8);
+        // Linear in between.
+        let (a, b) = (v[30], v[60]);
+        assert!(((b - a) - 2.0 * (v[45] - a)).abs() < 1e-12);
     }
 
     #[test]

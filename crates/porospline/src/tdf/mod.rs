@@ -16,7 +16,7 @@ use crate::bspline::{BSplineError, BSplineVolume, GridTables};
 use crate::expr::{Expr, ExprError};
 
 /// Building a TDF: the grid values, the fit and the local edits.
-pub use build::{map_range, modify, TdfBuild, TdfReport};
+pub use build::{map_range, map_range_clipped, modify, range_use, TdfBuild, TdfReport, FILL_TAIL};
 /// The filling method's Laplace solve.
 pub use fill::{laplace_fill, LaplaceReport, LAPLACE_TOLERANCE};
 /// Porosity in the part: the correction of a porosity target by physical volume.
