@@ -402,7 +402,7 @@ pub fn map_range_clipped(values: &mut [f64], lo: f64, hi: f64, tail: f64) {
     sorted.sort_by(f64::total_cmp);
     let q = |f: f64| sorted[((sorted.len() - 1) as f64 * f).round() as usize];
     let (a, b) = (q(tail), q(1.0 - tail));
-    if !(b > a) {
+    if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
         map_range(values, lo, hi);
         return;
     }
