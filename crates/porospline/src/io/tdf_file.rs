@@ -48,7 +48,7 @@ const THICKNESS_MARK: &str = "[porospline: sheet thickness ";
 /// The TPMS codes, both directions: (code m, the type in the authors' conventions, the type in
 /// Table 1's). The authors' reader knows codes 0 to 3; porospline writes 4 and up only with
 /// [`POROSPLINE_MARK`].
-const TPMS_CODES: [(i64, Option<TpmsKind>, TpmsKind); 9] = [
+const TPMS_CODES: [(i64, Option<TpmsKind>, TpmsKind); 12] = [
     (0, Some(TpmsKind::P), TpmsKind::P),
     (1, Some(TpmsKind::GAuthors), TpmsKind::G),
     (2, Some(TpmsKind::D), TpmsKind::D),
@@ -58,6 +58,9 @@ const TPMS_CODES: [(i64, Option<TpmsKind>, TpmsKind); 9] = [
     (6, None, TpmsKind::Frd),
     (7, None, TpmsKind::Lidinoid),
     (8, None, TpmsKind::SplitP),
+    (9, None, TpmsKind::I2Y),
+    (10, None, TpmsKind::TubularP),
+    (11, None, TpmsKind::TubularG),
 ];
 
 /// The structure codes n, in Table 1's conventions: 0 rod, 1 pore, 2 sheet.

@@ -19,6 +19,9 @@ impl TpmsKind {
             TpmsKind::Frd => DERIVED[2].1,
             TpmsKind::Lidinoid => DERIVED[3].1,
             TpmsKind::SplitP => DERIVED[4].1,
+            TpmsKind::I2Y => DERIVED[5].1,
+            TpmsKind::TubularP => DERIVED[6].1,
+            TpmsKind::TubularG => DERIVED[7].1,
             _ => (0.0, 0.0),
         }
     }
@@ -28,12 +31,15 @@ impl TpmsKind {
 /// The same rule gives P +-0.75, D +-0.55, G +-1.1 and I-WP +-2.35 against Table 1's +-0.8,
 /// +-0.6, +-0.8 and +-2.0: it matches the published ranges of P and D and is wider than the
 /// authors' choice for G and I-WP.
-pub const DERIVED: [(TpmsKind, (f64, f64)); 5] = [
+pub const DERIVED: [(TpmsKind, (f64, f64)); 8] = [
     (TpmsKind::Neovius, (-0.55, 0.55)),
     (TpmsKind::FischerKochS, (-0.55, 0.55)),
     (TpmsKind::Frd, (-0.85, 0.75)),
     (TpmsKind::Lidinoid, (-0.1, 0.1)),
     (TpmsKind::SplitP, (-0.8, 0.4)),
+    (TpmsKind::I2Y, (1.05, 1.3)),
+    (TpmsKind::TubularP, (-17.45, -1.95)),
+    (TpmsKind::TubularG, (-24.75, -2.3)),
 ];
 
 /// The connectivity of both phases of a TPMS at one threshold, on the periodic unit cell.
@@ -121,13 +127,20 @@ pub struct DerivedRange {
 }
 
 /// Derives a valid pore/rod range: the complete interval around the median of psi (both
-/// phases one component, periodic in all three directions), shrunk by [`DERIVED_MARGIN`] of its
-/// half-width at each end and rounded inward to 0.05. `None` when no complete interval is
-/// found at this resolution.
+/// phases one component, periodic in all three directions; when the median's is not, the
+/// widest complete interval), shrunk by [`DERIVED_MARGIN`] of its half-width at each end and
+/// rounded inward to 0.05. `None` when no complete interval is found at this resolution.
 pub fn derive_valid_range(kind: TpmsKind, n: usize, steps: usize) -> Option<DerivedRange> {
     let scan = topology_scan(kind, n, steps);
     let median = PorosityCurve::new(kind, 48).median();
-    let (a, b) = complete_interval(&scan, median)?;
+    // Around the median; else (I2-Y, whose pore phase is two networks below C = 1) the
+    // widest complete interval anywhere.
+    let (a, b) = complete_interval(&scan, median).or_else(|| {
+        scan.iter()
+            .filter(|s| s.complete)
+            .filter_map(|s| complete_interval(&scan, s.c))
+            .max_by(|x, y| (x.1 - x.0).total_cmp(&(y.1 - y.0)))
+    })?;
     let half = 0.5 * (b - a);
     let (lo, hi) = (a + DERIVED_MARGIN * half, b - DERIVED_MARGIN * half);
     Some(DerivedRange {
@@ -277,8 +290,11 @@ mod test {
         }
         for (kind, (lo, hi)) in DERIVED {
             let (dl, dh) = derive_valid_range(kind, 32, 240).unwrap().valid;
+            // A coarser scan than the table's (48^3, 400 steps): within a step of 0.05, or 1 %
+            // of the range for the tubular types, whose psi spans 60.
+            let tol = 0.05 + 0.01 * (hi - lo) + 1e-9;
             assert!(
-                (dl - lo).abs() <= 0.05 + 1e-9 && (dh - hi).abs() <= 0.05 + 1e-9,
+                (dl - lo).abs() <= tol && (dh - hi).abs() <= tol,
                 "{kind:?}: [{dl}, {dh}] vs [{lo}, {hi}]"
             );
             let sheet = kind.valid_range(Structure::Sheet { thickness: 0.2 });

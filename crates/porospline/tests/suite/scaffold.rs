@@ -199,6 +199,9 @@ fn extra_types_are_closed_across_their_derived_ranges() {
         TpmsKind::Lidinoid,
         TpmsKind::SplitP,
         TpmsKind::GAuthors,
+        TpmsKind::I2Y,
+        TpmsKind::TubularP,
+        TpmsKind::TubularG,
     ] {
         for structure in structures() {
             let (lo, hi) = kind.valid_range(structure);
