@@ -395,7 +395,8 @@ fn size_run(spec: DesignSpec) -> Result<porospline::pipeline::SizeTargetReport, 
 
 #[test]
 fn pore_size_and_wall_thickness_targets_are_met_within_ten_percent_on_a_box() {
-    // Measured: pore -0.2 %, wall +0.3 %, sheet pore -0.1 %, sheet wall -2.8 % (0.04 mm voxels).
+    // Measured: pore -0.3 %, wall +0.0 %, rod pore +1.1 %, sheet pore -0.1 %, sheet wall
+    // -2.8 % (0.04 mm voxels for the sheet's walls).
     for (structure, pore, wall) in [
         ("pore", Some(0.9), None),
         ("pore", None, Some(1.0)),
