@@ -396,11 +396,136 @@ pub fn lspia_refine<T: ControlValue>(
     plain_lspia(&mut op, vol.control_mut(), &data.values, &weights, options)
 }
 
+/// The least-squares fit whose control values lie in `[lo, hi]`: the unconstrained fit
+/// (accelerated LSPIA) clamped into the bounds, then projected LSPIA steps, `x = clamp(x + W
+/// A^T (b - A x))`, a projected gradient in the metric of LSPIA's weights (in which the box's
+/// projection is the clamp), until [`settled`] or the cap. It converges to the bounded optimum,
+/// which clipping the unconstrained fit does not reach.
+pub fn lspia_bounded(
+    bases: [KnotVector; 3],
+    data: &GridData<f64>,
+    bounds: (f64, f64),
+    options: FitOptions,
+) -> Result<(BSplineVolume<f64>, FitReport, usize)> {
+    let (mut vol, free) = lspia_cg(bases, data, options)?;
+    let (lo, hi) = bounds;
+    let outside = vol.control().iter().filter(|&&c| c < lo || c > hi).count();
+    if outside == 0 {
+        return Ok((vol, free, 0));
+    }
+    let mut op = GridCollocation::new(&vol, data);
+    let weights = op.weights();
+    let x = vol.control_mut();
+    x.iter_mut().for_each(|c| *c = c.clamp(lo, hi));
+    let targets = &data.values;
+    let mut residual = vec![0.0; targets.len()];
+    let mut step = vec![0.0; x.len()];
+    let mut previous = f64::INFINITY;
+    let mut iterations = 0;
+    loop {
+        residual_into(&mut op, x, targets, &mut residual);
+        let now = rms(&residual);
+        let converged = settled(previous, now, options.tolerance, 1e-15);
+        if converged || iterations >= options.max_iterations {
+            let (rms_error, max_error) = norm_stats(&residual);
+            return Ok((
+                vol,
+                FitReport {
+                    iterations: free.iterations + iterations,
+                    rms_error,
+                    max_error,
+                    converged,
+                },
+                outside,
+            ));
+        }
+        previous = now;
+        op.adjoint(&residual, &mut step);
+        x.par_iter_mut()
+            .zip(step.par_iter().zip(weights.par_iter()))
+            .for_each(|(c, (&s, &w))| {
+                if w > 0.0 {
+                    *c = (*c + s * w).clamp(lo, hi);
+                }
+            });
+        iterations += 1;
+    }
+}
+
 #[cfg(test)]
 mod test {
     use super::super::least_squares::least_squares;
     use super::super::test_data::{cubic, data};
     use super::*;
+
+    #[test]
+    fn the_bounded_fit_is_the_bounded_least_squares_optimum() {
+        // An independent solve: the dense collocation matrix (columns from unit control
+        // vectors), then coordinate descent with clamping on the normal equations (exact
+        // minimization along each coordinate of a convex quadratic over a box) to convergence.
+        let f =
+            |u: f64, v: f64, w: f64| -0.8 + 0.8 * ((u - v).abs() + (v - w).abs() + (u - w).abs());
+        let d = data(10, f);
+        let bounds = (-0.8, 0.8);
+        let options = FitOptions {
+            tolerance: 1e-13,
+            max_iterations: 100_000,
+        };
+        let (fit, rep, outside) = lspia_bounded(cubic(5), &d, bounds, options).unwrap();
+        assert!(
+            outside > 0,
+            "the free fit leaves the bounds: the test needs that"
+        );
+        assert!(fit.control().iter().all(|&c| (-0.8..=0.8).contains(&c)));
+        let m = fit.control().len();
+        let g: Vec<f64> = d.params[0].clone();
+        let mut cols = Vec::with_capacity(m);
+        for i in 0..m {
+            let mut unit = vec![0.0; m];
+            unit[i] = 1.0;
+            let b = BSplineVolume::new(cubic(5), unit).unwrap();
+            cols.push(b.eval_grid(&g, &g, &g, [0, 0, 0]));
+        }
+        let b = &d.values;
+        let ata: Vec<Vec<f64>> = (0..m)
+            .map(|i| {
+                (0..m)
+                    .map(|j| cols[i].iter().zip(&cols[j]).map(|(x, y)| x * y).sum())
+                    .collect()
+            })
+            .collect();
+        let atb: Vec<f64> = (0..m)
+            .map(|i| cols[i].iter().zip(b).map(|(x, y)| x * y).sum())
+            .collect();
+        let mut x = vec![0.0; m];
+        for _ in 0..20_000 {
+            for i in 0..m {
+                let r: f64 = atb[i]
+                    - (0..m)
+                        .filter(|&j| j != i)
+                        .map(|j| ata[i][j] * x[j])
+                        .sum::<f64>();
+                x[i] = (r / ata[i][i]).clamp(bounds.0, bounds.1);
+            }
+        }
+        let worst = x
+            .iter()
+            .zip(fit.control())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-4, "control values differ by {worst}");
+        // And the clipped free fit is worse.
+        let (mut free, _) = lspia_cg(cubic(5), &d, options).unwrap();
+        free.control_mut()
+            .iter_mut()
+            .for_each(|c| *c = c.clamp(bounds.0, bounds.1));
+        let (clipped, _) = super::super::grid_residual(&free, &d);
+        assert!(
+            rep.rms_error < clipped,
+            "{} vs clipped {clipped}",
+            rep.rms_error
+        );
+    }
 
     #[test]
     fn lspia_converges_to_direct_least_squares() {

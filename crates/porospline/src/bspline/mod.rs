@@ -19,7 +19,7 @@ pub use least_squares::least_squares;
 /// Local LSPIA for edits: only the support of the edited points moves.
 pub use local::{lspia_local, lspia_local_cg};
 /// LSPIA on a tensor grid, plain and accelerated by conjugate gradients.
-pub use lspia::{lspia, lspia_cg, lspia_refine, FitOptions, FitReport};
+pub use lspia::{lspia, lspia_bounded, lspia_cg, lspia_refine, FitOptions, FitReport};
 /// The trivariate tensor-product B-spline, for scalars and points.
 pub use volume::{BSplineVolume, ControlValue, Derivatives, GridTables};
 

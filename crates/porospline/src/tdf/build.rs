@@ -13,8 +13,8 @@ use super::spec::{
 };
 use super::{NumOrExpr, Result, TdfError, Threshold};
 use crate::bspline::{
-    grid_residual, least_squares, lspia, lspia_cg, lspia_local, lspia_local_cg, BSplineVolume,
-    FitOptions, FitReport, GridData, KnotVector,
+    grid_residual, least_squares, lspia, lspia_bounded, lspia_cg, lspia_local, lspia_local_cg,
+    BSplineVolume, FitOptions, FitReport, GridData, KnotVector,
 };
 use crate::expr::{Condition, Expr};
 use crate::tbss::curvature::Face;
@@ -293,19 +293,36 @@ impl TdfSpec {
         }
         let bases: [KnotVector; 3] = bases.try_into().expect("three bases");
         let options = self.fit_options;
-        let (mut spline, fit) = match self.fit {
-            FitMethod::Lspia => lspia(bases, &grid, options),
-            FitMethod::LspiaCg => lspia_cg(bases, &grid, options),
-            FitMethod::Direct => least_squares(bases, &grid),
-        }
-        .map_err(|source| TdfError::Fit {
+        let fit_error = |source| TdfError::Fit {
             field: "tdf",
             source,
-        })?;
+        };
+        // Within bounds, the default fit solves the bounded least-squares problem (projected
+        // LSPIA from the clamped free fit) instead of clipping the free fit.
+        let mut bounded = None;
+        let (mut spline, fit) = match (self.fit, clamp_to) {
+            (FitMethod::LspiaCg, Some(b)) => {
+                let (s, f, outside) = lspia_bounded(
+                    bases,
+                    &grid,
+                    b,
+                    FitOptions {
+                        max_iterations: options.max_iterations.max(BOUNDED_ITERATIONS),
+                        ..options
+                    },
+                )
+                .map_err(fit_error)?;
+                bounded = Some(outside);
+                (s, f)
+            }
+            (FitMethod::Lspia, _) => lspia(bases, &grid, options).map_err(fit_error)?,
+            (FitMethod::LspiaCg, None) => lspia_cg(bases, &grid, options).map_err(fit_error)?,
+            (FitMethod::Direct, _) => least_squares(bases, &grid).map_err(fit_error)?,
+        };
         // A least-squares fit overshoots near kinks of the data; clamping the control values
         // keeps the spline inside the valid range (a B-spline lies in its control values' hull).
-        let mut clamped = 0;
-        if let Some((lo, hi)) = clamp_to {
+        let mut clamped = bounded.unwrap_or(0);
+        if let (Some((lo, hi)), None) = (clamp_to, bounded) {
             for c in spline.control_mut() {
                 if *c < lo || *c > hi {
                     *c = c.clamp(lo, hi);
@@ -389,6 +406,10 @@ fn function_grid(f: &str, n: [usize; 3]) -> Result<GridData<f64>> {
     let e = Expr::parse(f, &["u", "v", "w"]).map_err(TdfError::expr("tdf.function"))?;
     Ok(fill_grid(n, |u, v, w, _, _, _| e.eval(&[u, v, w])))
 }
+
+/// Iterations the bounded fit may take at least (projected LSPIA converges slowly near the
+/// bounds).
+pub const BOUNDED_ITERATIONS: usize = 2000;
 
 /// The fraction of the filling method's values clipped at each end of the range map.
 pub const FILL_TAIL: f64 = 0.05;
@@ -637,6 +658,32 @@ mod test {
         assert!((at(19, 10, 10) - 0.025).abs() < 1e-4);
         // Inside: between them.
         assert!(at(10, 10, 10) > -0.05 && at(10, 10, 10) < 0.025);
+    }
+
+    #[test]
+    fn the_paper_fig17_fit_stays_in_range_by_a_bounded_fit_not_by_clipping() {
+        // Fig. 17's function on a 50^3 grid, mapped onto P pore's [-0.8, 0.8], fitted to 20^3
+        // cubic controls. Clipping the free fit gives rms 0.0049; the bounded optimum 0.0030.
+        let spec = TdfSpec::new(TdfMethod::Function("abs(u-v) + abs(v-w) + abs(u-w)".into()));
+        let t = builtin("unit-cube").unwrap();
+        let b = spec.build(&t, TpmsKind::P, Structure::Pore).unwrap();
+        assert!(b
+            .spline
+            .control()
+            .iter()
+            .all(|&c| (-0.8..=0.8).contains(&c)));
+        assert!(b.report.clamped > 0);
+        let rms = b.report.fit.rms_error;
+        let bases = b.spline.bases().clone();
+        let (mut free, _) = lspia_cg(bases, &b.grid, spec.fit_options).unwrap();
+        free.control_mut()
+            .iter_mut()
+            .for_each(|c| *c = c.clamp(-0.8, 0.8));
+        let (clipped, _) = grid_residual(&free, &b.grid);
+        assert!(
+            rms < 0.0032 && clipped > 0.0045,
+            "bounded {rms}, clipped {clipped}"
+        );
     }
 
     #[test]
