@@ -399,7 +399,7 @@ pub fn lspia_refine<T: ControlValue>(
 /// The least-squares fit whose control values lie in `[lo, hi]`: the unconstrained fit
 /// (accelerated LSPIA) clamped into the bounds, then projected LSPIA steps, `x = clamp(x + W
 /// A^T (b - A x))`, a projected gradient in the metric of LSPIA's weights (in which the box's
-/// projection is the clamp), until [`settled`] or the cap. It converges to the bounded optimum,
+/// projection is the clamp), until the convergence test or the cap. It converges to the bounded optimum,
 /// which clipping the unconstrained fit does not reach.
 pub fn lspia_bounded(
     bases: [KnotVector; 3],
