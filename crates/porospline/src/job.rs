@@ -906,6 +906,12 @@ impl Job {
                 ));
             }
             self.design.threshold = Threshold::Spline(spline);
+            let p = self.design.periods.0;
+            if p.iter().any(|c| c.fract() != 0.0) {
+                notes.push(format!(
+                    "the TDF file's cells {p:?} are not whole numbers: the authors' reader reads them as integers and fails (16.5 reads as 16, then the read stops); porospline reads the file as written"
+                ));
+            }
         }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);

@@ -124,3 +124,40 @@ fn fig17_and_tube_filling_generate_end_to_end() {
         eprintln!("{name}: {} triangles, porosity {:.4}, fit rms {:.2e} max {:.2e} in {} iterations, {} clamped, {:.3} s", s.report.triangles, s.report.porosity, r.fit.rms_error, r.fit.max_error, r.fit.iterations, r.clamped, r.seconds);
     }
 }
+
+#[test]
+fn saving_cells_that_are_not_whole_says_the_authors_reader_fails_on_them() {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::job::Job;
+    use porospline::tdf::PerAxis;
+    let dir = tempfile::tempdir().unwrap();
+    let run = |cells: f64, name: &str| {
+        Job::new(&DesignSpec {
+            tbss: Some("box:5,5,5".into()),
+            cells: Some(PerAxis::One(cells)),
+            voxel: Some(0.0),
+            out: Some(dir.path().join(format!("{name}.stl"))),
+            save_tdf: Some(dir.path().join(format!("{name}.tdf"))),
+            ..DesignSpec::default()
+        })
+        .unwrap()
+        .run(&|_, _, _| {})
+        .unwrap()
+    };
+    let half = run(2.5, "half");
+    assert!(
+        half.notes.iter().any(|n| n.contains("not whole numbers")),
+        "{:?}",
+        half.notes
+    );
+    // Written as they are, and read back as they were.
+    let back = TdfFile::read(&dir.path().join("half.tdf")).unwrap();
+    assert_eq!(back.periods, [2.5; 3]);
+    let whole = run(2.0, "whole");
+    assert!(!whole.notes.iter().any(|n| n.contains("not whole numbers")));
+    let text = std::fs::read_to_string(dir.path().join("whole.tdf")).unwrap();
+    assert!(
+        text.contains("\n2 2 2\n"),
+        "integers where the reader wants them"
+    );
+}
