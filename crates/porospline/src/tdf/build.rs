@@ -684,6 +684,15 @@ mod test {
             rms < 0.0032 && clipped > 0.0045,
             "bounded {rms}, clipped {clipped}"
         );
+        // Plain LSPIA runs to its tolerance, not to a fixed count (measured: 703 iterations).
+        let plain = TdfSpec {
+            fit: FitMethod::Lspia,
+            ..spec
+        }
+        .build(&t, TpmsKind::P, Structure::Pore)
+        .unwrap();
+        assert!(plain.report.fit.converged, "{:?}", plain.report.fit);
+        assert!(plain.report.fit.iterations > 200, "{:?}", plain.report.fit);
     }
 
     #[test]

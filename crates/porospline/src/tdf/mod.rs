@@ -24,7 +24,7 @@ pub use physical::{build_physical, regions_for, RegionPorosity};
 /// How a TDF is designed, and the form design files give it.
 pub use spec::{
     FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification, ModificationFile,
-    RangeMap, Region, TdfMethod, TdfSpec, TdfSpecFile,
+    RangeMap, Region, TdfMethod, TdfSpec, TdfSpecFile, MAX_FIT_ITERATIONS,
 };
 
 /// What can go wrong designing or building a TDF. Each variant names the field at fault.

@@ -127,11 +127,16 @@ pub struct TdfSpec {
     pub degree: usize,
     /// The fitting method (default [`FitMethod::LspiaCg`]).
     pub fit: FitMethod,
-    /// When LSPIA stops (default: RMS change below 1e-5, at most 200 iterations).
+    /// When LSPIA stops (default: when the RMS residual changes by under 1e-5 of itself in an
+    /// iteration; [`MAX_FIT_ITERATIONS`] is only a safety cap).
     pub fit_options: FitOptions,
     /// Local modifications, applied in order after the fit.
     pub modify: Vec<Modification>,
 }
+
+/// The default cap on fit iterations: high enough that the tolerance, not the cap, ends a
+/// fit (plain LSPIA on the paper's Fig. 17 settles after 703).
+pub const MAX_FIT_ITERATIONS: usize = 20_000;
 
 impl TdfSpec {
     /// The specification of `method` with every other setting at its default.
@@ -145,7 +150,7 @@ impl TdfSpec {
             fit: FitMethod::LspiaCg,
             fit_options: FitOptions {
                 tolerance: 1e-5,
-                max_iterations: 200,
+                max_iterations: MAX_FIT_ITERATIONS,
             },
             modify: Vec::new(),
         }
