@@ -810,11 +810,14 @@ impl Job {
         };
         let mut tdf_report = None;
         let threshold = match (spec.tdf.as_ref().or(porosity_tdf.as_ref()), &spec.porosity) {
-            _ if physical_tdf.is_some() => {
-                let TdfBuild { spline, report, .. } =
-                    physical_tdf.unwrap_or_else(|| unreachable!());
-                tdf_report = Some(report);
-                Threshold::Spline(spline)
+            _ if physical_tdf.is_some() || size_threshold.is_some() => {
+                match (physical_tdf, size_threshold) {
+                    (Some(TdfBuild { spline, report, .. }), _) => {
+                        tdf_report = Some(report);
+                        Threshold::Spline(spline)
+                    }
+                    (None, c) => Threshold::Constant(c.unwrap_or_default()),
+                }
             }
             (Some(t), _) => {
                 let TdfBuild { spline, report, .. } = t.build(&tbss, tpms, structure)?;
@@ -823,9 +826,6 @@ impl Job {
             }
             (None, Some(NumOrExpr::Num(p))) => {
                 Threshold::Constant(constant_for_porosity(tpms, structure, *p)?)
-            }
-            (None, None) if size_threshold.is_some() => {
-                Threshold::Constant(size_threshold.unwrap_or_default())
             }
             (None, _) => match (&spec.threshold, &base) {
                 (Some(NumOrExpr::Num(c)), _) if !c.is_finite() => {
@@ -1205,13 +1205,11 @@ fn uniform_det_j(tbss: &Tbss) -> bool {
 }
 
 /// The geometric mean of the unit cell's mean sizes along u, v, w (mm): the length a size
-/// curve is scaled by.
+/// curve is scaled by (the report's `cell_size_mm` means).
 fn mean_cell_mm(tbss: &Tbss, periods: PeriodCoefficients) -> f64 {
-    (0..3)
-        .map(|a| {
-            let l = tbss.iso_line_lengths(a, 5, 64);
-            l.iter().sum::<f64>() / l.len() as f64 / periods.0[a]
-        })
+    crate::pipeline::CellSize::of(tbss, periods)
+        .mean
+        .iter()
         .product::<f64>()
         .cbrt()
 }

@@ -487,14 +487,11 @@ fn print_written(outputs: &Outputs, r: &Report, notes: &[String]) {
 /// after (blue), with the diagonal.
 fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> Result<()> {
     use plotters::prelude::*;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (640, 560)).into_drawing_area();
-        root.fill(&WHITE)?;
+    super::plot::write_svg(path, (640, 560), |root| {
         let all = r.target.iter().chain(&r.before).chain(&r.after);
         let (lo, hi) = all.fold((1.0f64, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
         let (lo, hi) = ((lo - 0.02).max(0.0), (hi + 0.02).min(1.0));
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
                     "{}x{}x{} regions: largest error {:.3} -> {:.3}",
@@ -532,8 +529,6 @@ fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> 
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;
-        root.present()?;
-    }
-    porospline::io::write_atomic(path, |w| w.write_all(svg.as_bytes()))?;
-    Ok(())
+        Ok(())
+    })
 }

@@ -3,6 +3,7 @@
 mod args;
 mod check;
 mod generate;
+mod plot;
 mod render;
 mod tbss_cmd;
 mod tdf_cmd;

@@ -258,10 +258,7 @@ fn sizes(
 
 fn draw_sizes(path: &std::path::Path, curve: &SizeCurve, scale: f64, unit: &str) -> Result<()> {
     use plotters::prelude::*;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();
-        root.fill(&WHITE)?;
+    super::plot::write_svg(path, (720, 480), |root| {
         let xs: Vec<f64> = curve.points.iter().map(|p| p.parameter).collect();
         let ymax = curve
             .points
@@ -269,7 +266,7 @@ fn draw_sizes(path: &std::path::Path, curve: &SizeCurve, scale: f64, unit: &str)
             .map(|p| p.wall.max(p.pore) * scale)
             .fold(0.0, f64::max)
             * 1.1;
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
                     "{} {}: median wall and pore ({unit})",
@@ -310,25 +307,20 @@ fn draw_sizes(path: &std::path::Path, curve: &SizeCurve, scale: f64, unit: &str)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;
-        root.present()?;
-    }
-    porospline::io::write_atomic(path, |w| w.write_all(svg.as_bytes()))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 fn draw(path: &std::path::Path, structure: Structure, curves: &[CurveSummary]) -> Result<()> {
     use plotters::prelude::*;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();
-        root.fill(&WHITE)?;
+    super::plot::write_svg(path, (720, 480), |root| {
         let (xmin, xmax) = curves
             .iter()
             .flat_map(|c| c.points.iter().map(|p| p.0))
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
                 (a.min(x), b.max(x))
             });
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(
                 format!("unit-cell porosity, {} structure", structure.name()),
                 ("sans-serif", 20),
@@ -360,8 +352,6 @@ fn draw(path: &std::path::Path, structure: Structure, curves: &[CurveSummary]) -
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;
-        root.present()?;
-    }
-    porospline::io::write_atomic(path, |w| w.write_all(svg.as_bytes()))?;
-    Ok(())
+        Ok(())
+    })
 }

@@ -86,6 +86,17 @@ fn fill_grid(
     GridData { params, values }
 }
 
+/// The (u, v, w) of the first grid vertex a target could not reach (its value NaN).
+fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
+    let i = g.values.iter().position(|x| x.is_nan())?;
+    let [_, nb, nc] = g.dims();
+    Some([
+        g.params[0][i / (nb * nc)],
+        g.params[1][i / nc % nb],
+        g.params[2][i % nc],
+    ])
+}
+
 impl TdfBuild {
     /// The fitted spline as a threshold.
     pub fn into_threshold(self) -> Threshold {
@@ -115,14 +126,8 @@ impl TdfSpec {
                 let g = fill_grid(n, |u, v, w, _, _, _| {
                     table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
                 });
-                if let Some(i) = g.values.iter().position(|x| x.is_nan()) {
+                if let Some(at) = first_unreachable(&g) {
                     let (a, b) = table.range();
-                    let [_, nb, nc] = n;
-                    let at = [
-                        g.params[0][i / (nb * nc)],
-                        g.params[1][i / nc % nb],
-                        g.params[2][i % nc],
-                    ];
                     return Err(TdfError::value(
                         "tdf.porosity",
                         format!(
@@ -153,19 +158,14 @@ impl TdfSpec {
                 }
                 let e = Expr::parse(expr, &["u", "v", "w"]).map_err(TdfError::expr(field))?;
                 let curve = SizeCurve::cached(tpms, structure);
+                let inverse = curve.inverse(*quantity);
                 let g = fill_grid(n, |u, v, w, _, _, _| {
-                    curve
-                        .parameter_for(*quantity, e.eval(&[u, v, w]) / cell_mm)
+                    inverse
+                        .parameter(e.eval(&[u, v, w]) / cell_mm)
                         .unwrap_or(f64::NAN)
                 });
-                if let Some(i) = g.values.iter().position(|x| x.is_nan()) {
+                if let Some(at) = first_unreachable(&g) {
                     let (a, b) = curve.reach(*quantity);
-                    let [_, nb, nc] = n;
-                    let at = [
-                        g.params[0][i / (nb * nc)],
-                        g.params[1][i / nc % nb],
-                        g.params[2][i % nc],
-                    ];
                     return Err(TdfError::value(
                         field,
                         format!(

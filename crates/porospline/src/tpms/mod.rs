@@ -18,8 +18,8 @@ pub use connectivity::{
 pub use porosity::{CurveSummary, InverseTable, PorosityCurve, CURVE_SAMPLES};
 /// Unit-cell pore size and wall thickness against the design parameter, and their inverse.
 pub use sizes::{
-    cell_sizes, design_at, parameter_range, SizeCurve, SizePoint, SizeQuantity, SIZE_STEPS,
-    SIZE_VOXELS,
+    cell_sizes, design_at, parameter_range, SizeCurve, SizeInverse, SizePoint, SizeQuantity,
+    SIZE_STEPS, SIZE_VOXELS,
 };
 
 use std::f64::consts::TAU;

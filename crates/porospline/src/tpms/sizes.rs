@@ -110,13 +110,16 @@ pub fn parameter_range(kind: TpmsKind, structure: Structure) -> (f64, f64) {
 /// periodic voxelization of one period.
 fn median_thickness(inside: &[bool], n: usize) -> f64 {
     let t = local_thickness_with(inside, [n, n, n], Boundary::Periodic);
-    let mut v: Vec<f64> = t.into_iter().filter(|&x| x > 0.0).collect();
+    median(t.into_iter().filter(|&x| x > 0.0).collect()) / n as f64
+}
+
+/// The median of `v` (0 when empty).
+fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
     let mid = v.len() / 2;
-    let (_, x, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
-    *x / n as f64
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// The median (by volume) of a sheet's normal thickness (per period) over the band samples
@@ -173,13 +176,7 @@ fn sheet_wall(kind: TpmsKind, t: f64, c: f64, m: usize) -> f64 {
             Some((reach(1.0) + reach(-1.0)) / TAU)
         })
         .collect();
-    let mut v = v;
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mid = v.len() / 2;
-    let (_, x, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
-    *x
+    median(v)
 }
 
 /// Which voxel centres of an `n`^3 grid over one period are solid.
@@ -296,21 +293,42 @@ impl SizeCurve {
             })
     }
 
-    /// The parameter that gives `q` = `ratio` (per cell size), by linear interpolation along
-    /// the curve's monotone run (made monotone by a running extremum; the voxel medians move
-    /// in steps); `None` outside [`SizeCurve::reach`].
+    /// The parameter that gives `q` = `ratio` (per cell size); `None` outside
+    /// [`SizeCurve::reach`]. See [`SizeCurve::inverse`] for many queries.
     pub fn parameter_for(&self, q: SizeQuantity, ratio: f64) -> Option<f64> {
+        self.inverse(q).parameter(ratio)
+    }
+
+    /// The curve of `q` made monotone (a running extremum: the voxel medians move in steps),
+    /// for inverting by linear interpolation.
+    pub fn inverse(&self, q: SizeQuantity) -> SizeInverse {
         let xs: Vec<f64> = self.points.iter().map(|p| p.parameter).collect();
         let mut ys: Vec<f64> = self.points.iter().map(|p| value(p, q)).collect();
-        let n = ys.len();
-        let increasing = ys[n - 1] >= ys[0];
-        for i in 1..n {
+        let increasing = ys[ys.len() - 1] >= ys[0];
+        for i in 1..ys.len() {
             ys[i] = if increasing {
                 ys[i].max(ys[i - 1])
             } else {
                 ys[i].min(ys[i - 1])
             };
         }
+        SizeInverse { xs, ys }
+    }
+}
+
+/// A size curve's monotone inverse (see [`SizeCurve::inverse`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SizeInverse {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+}
+
+impl SizeInverse {
+    /// The parameter whose size (per cell size) is `ratio`, by linear interpolation; `None`
+    /// outside the curve's range.
+    pub fn parameter(&self, ratio: f64) -> Option<f64> {
+        let (xs, ys) = (&self.xs, &self.ys);
+        let n = ys.len();
         let (lo, hi) = (ys[0].min(ys[n - 1]), ys[0].max(ys[n - 1]));
         if !(ratio >= lo && ratio <= hi) {
             return None;
