@@ -25,7 +25,8 @@ use crate::pipeline::{
 };
 use crate::tbss::Tbss;
 use crate::tdf::{
-    NumOrExpr, PerAxis, TdfBuild, TdfError, TdfMethod, TdfReport, TdfSpec, Threshold,
+    build_sheet, thickness_bounds, NumOrExpr, PerAxis, SheetBuild, SheetTarget, TdfBuild, TdfError,
+    TdfMethod, TdfReport, TdfSpec, Threshold,
 };
 use crate::tpms::{
     design_at, PeriodCoefficients, PorosityCurve, SizeCurve, SizeQuantity, Structure, TpmsError,
@@ -94,7 +95,7 @@ pub fn default_spec() -> DesignSpec {
         tbss: Some("tube".into()),
         tpms: Some("g".into()),
         structure: Some("pore".into()),
-        sheet_thickness: Some(DEFAULT_SHEET_THICKNESS),
+        sheet_thickness: Some(NumOrExpr::Num(DEFAULT_SHEET_THICKNESS)),
         cells: Some(PerAxis::Three([2.0, 10.0, 2.0])),
         porosity: Some(NumOrExpr::Expr(DEFAULT_POROSITY.into())),
         resolution: Some(PerAxis::Three([40, 200, 40])),
@@ -111,7 +112,7 @@ pub fn neutral_spec() -> DesignSpec {
         tbss: Some("unit-cube".into()),
         tpms: Some("g".into()),
         structure: Some("pore".into()),
-        sheet_thickness: Some(DEFAULT_SHEET_THICKNESS),
+        sheet_thickness: Some(NumOrExpr::Num(DEFAULT_SHEET_THICKNESS)),
         cells: Some(PerAxis::One(1.0)),
         threshold: Some(NumOrExpr::Num(0.0)),
         out: Some("scaffold.stl".into()),
@@ -540,7 +541,7 @@ impl Job {
             }
         }
         let thickness_given = spec.sheet_thickness.is_some();
-        let sources = sources(layers, spec);
+        let mut sources = sources(layers, spec);
         let spec = effective(spec);
         let outputs = Outputs {
             out: spec.out.clone().unwrap_or_else(|| "scaffold.stl".into()),
@@ -620,10 +621,32 @@ impl Job {
             (None, Some(b)) => b.tpms,
             (None, None) => return Err(missing("tpms")),
         };
-        let thickness = spec
-            .sheet_thickness
-            .or(base.as_ref().and_then(|b| b.structure.thickness()))
-            .unwrap_or(DEFAULT_SHEET_THICKNESS);
+        // A sheet's thickness: one number, or a field (an expression, or the TDF file's).
+        let mut thickness_field = match &spec.sheet_thickness {
+            Some(NumOrExpr::Expr(e)) => {
+                Some(Threshold::parse(e).map_err(TdfError::expr("sheet_thickness"))?)
+            }
+            Some(NumOrExpr::Num(_)) if thickness_given => None,
+            _ => base.as_ref().and_then(|b| b.sheet_thickness.clone()),
+        };
+        let thickness = match (&spec.sheet_thickness, &thickness_field) {
+            // A field's nominal thickness is its largest: the sheet's valid thresholds are
+            // those that keep its thickest band valid.
+            (_, Some(t)) => t.range(33).1,
+            (Some(NumOrExpr::Num(x)), None) if thickness_given => *x,
+            _ => base
+                .as_ref()
+                .and_then(|b| b.structure.thickness())
+                .unwrap_or(DEFAULT_SHEET_THICKNESS),
+        };
+        if !(thickness.is_finite() && thickness > 0.0) && thickness_field.is_some() {
+            return Err(JobError::Value {
+                field: "sheet_thickness",
+                message: format!(
+                    "the thickness field reaches at most {thickness}: a thickness is positive"
+                ),
+            });
+        }
         let structure = match (&spec.structure, &base) {
             (Some(s), _) => Structure::parse(s, thickness).map_err(|source| JobError::Tpms {
                 field: "structure",
@@ -699,6 +722,7 @@ impl Job {
         // design's cell size (for a sheet, its thickness and a centred band).
         let mut structure = structure;
         let mut size_threshold = None;
+        let mut sheet_build: Option<SheetBuild> = None;
         let mut size_report = None;
         let size_tdf = match &size_target {
             None => None,
@@ -707,7 +731,7 @@ impl Job {
                 let curve = SizeCurve::cached(tpms, structure);
                 let (a, b) = curve.reach(*q);
                 let is_sheet = matches!(structure, Structure::Sheet { .. });
-                if is_sheet && thickness_given {
+                if is_sheet && (thickness_given || thickness_field.is_some()) {
                     return Err(JobError::Value {
                         field: q.field(),
                         message: "sets a sheet's thickness: give it or sheet_thickness, not both"
@@ -728,7 +752,7 @@ impl Job {
                                 ),
                             });
                         };
-                        let (s, c) = design_at(structure, p);
+                        let (s, c) = design_at(tpms, structure, p);
                         structure = s;
                         size_threshold = Some(c);
                         ([*x, *x], None)
@@ -739,6 +763,16 @@ impl Job {
                             expr: e.clone(),
                             cell_mm,
                         });
+                        if is_sheet {
+                            // A graded size on a sheet is a graded thickness.
+                            let target = SheetTarget::Size {
+                                quantity: *q,
+                                expr: e,
+                                cell_mm,
+                            };
+                            let (b, _) = build_sheet(&spec, target, &tbss, tpms, periods, false)?;
+                            sheet_build = Some(b);
+                        }
                         let expr = crate::expr::Expr::parse(e, &["u", "v", "w"])
                             .map_err(TdfError::expr(q.field()))?;
                         // The target's range over the TDF's grid, for the report.
@@ -782,10 +816,57 @@ impl Job {
         };
         let mut notes = Vec::new();
         let mut porosity_regions = None;
+        let is_sheet = matches!(structure, Structure::Sheet { .. });
+        let correct_in_part = physical && !uniform_det_j(&tbss);
+        if let (Some(_), true) = (&spec.porosity, is_sheet) {
+            if thickness_field.is_some() {
+                return Err(JobError::Value {
+                    field: "porosity",
+                    message: "a sheet's porosity sets its thickness: give the porosity or a graded sheet_thickness, not both".into(),
+                });
+            }
+        }
+        // A porosity on a sheet whose thickness is not given solves the thickness, with the
+        // band centred (a number in a solid of uniform det J: one thickness).
+        let solve_sheet = is_sheet && !thickness_given;
+        let sheet_porosity = match &spec.porosity {
+            Some(p) if solve_sheet => {
+                let text = match p {
+                    NumOrExpr::Num(x) => format!("{x}"),
+                    NumOrExpr::Expr(e) => e.clone(),
+                };
+                match (p, correct_in_part) {
+                    (NumOrExpr::Num(x), false) => {
+                        let table = PorosityCurve::new(tpms, CURVE_SAMPLES).centred_sheet_table();
+                        let Some(t) = table.threshold(*x) else {
+                            let (a, b) = table.range();
+                            return Err(JobError::Value {
+                                field: "porosity",
+                                message: format!("{x} is outside what a {} sheet reaches with its band in the valid range ({a:.3} to {b:.3})", tpms.name()),
+                            });
+                        };
+                        structure = Structure::Sheet { thickness: t };
+                        size_threshold = Some(tpms.sheet_centre() + 0.5 * t);
+                        None
+                    }
+                    _ => {
+                        let tdf = TdfSpec::new(TdfMethod::Porosity(text.clone()));
+                        let target = SheetTarget::Porosity(&text);
+                        let (b, r) =
+                            build_sheet(&tdf, target, &tbss, tpms, periods, correct_in_part)?;
+                        porosity_regions = r;
+                        Some(b)
+                    }
+                }
+            }
+            _ => None,
+        };
+        sheet_build = sheet_build.or(sheet_porosity);
         let physical_tdf = match &spec.porosity {
-            Some(p) if physical && !uniform_det_j(&tbss) => {
+            Some(_) if solve_sheet => None,
+            Some(p) if correct_in_part => {
                 if let Structure::Sheet { .. } = structure {
-                    notes.push("a sheet's porosity is held in the parameter cube (porosity_space = parametric): its correction in the part is not supported yet".to_string());
+                    notes.push("a sheet of a given thickness holds its porosity in the parameter cube (its threshold is solved, and a band's porosity is not monotone in it): leave sheet_thickness out to have the thickness solved and the porosity held in the part".to_string());
                     None
                 } else {
                     let text = match p {
@@ -809,7 +890,25 @@ impl Job {
             _ => size_tdf,
         };
         let mut tdf_report = None;
+        // A solved sheet: its thickness field, and the threshold that centres its band.
+        let mut sheet_threshold = None;
+        if let Some(b) = sheet_build {
+            structure = Structure::Sheet {
+                thickness: thickness_bounds(tpms).1,
+            };
+            tdf_report = Some(b.thickness.report);
+            thickness_field = Some(Threshold::Spline(b.thickness.spline));
+            sheet_threshold = Some(Threshold::Spline(b.threshold));
+        }
+        // A sheet whose thickness a target solved says so.
+        let solved = (solve_sheet && spec.porosity.is_some()) || (is_sheet && size_target.is_some());
+        if solved {
+            if let Some(t) = sources.get("threshold").cloned() {
+                sources.insert("sheet_thickness".into(), t);
+            }
+        }
         let threshold = match (spec.tdf.as_ref().or(porosity_tdf.as_ref()), &spec.porosity) {
+            _ if sheet_threshold.is_some() => sheet_threshold.take().expect("checked"),
             _ if physical_tdf.is_some() || size_threshold.is_some() => {
                 match (physical_tdf, size_threshold) {
                     (Some(TdfBuild { spline, report, .. }), _) => {
@@ -848,6 +947,7 @@ impl Job {
             structure,
             periods,
             threshold,
+            sheet_thickness: thickness_field,
         };
         let mut auto_resolution = None;
         let resolution = if spec.auto_resolution == Some(true) {
@@ -906,6 +1006,18 @@ impl Job {
                 ));
             }
             self.design.threshold = Threshold::Spline(spline);
+            if let Some(t) = self.design.thickness_field() {
+                if !matches!(t, Threshold::Spline(_)) {
+                    let (spline, fit) = t.to_spline()?;
+                    if let Some(f) = fit {
+                        notes.push(format!(
+                            "sheet thickness expression fitted to a {}^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e}); the scaffold uses the fit",
+                            f.control[0], f.fit.max_error, f.fit.rms_error
+                        ));
+                    }
+                    self.design.sheet_thickness = Some(Threshold::Spline(spline));
+                }
+            }
             let p = self.design.periods.0;
             if p.iter().any(|c| c.fract() != 0.0) {
                 notes.push(format!(

@@ -34,12 +34,22 @@ pub enum PipelineError {
         at: [f64; 3],
     },
     /// The threshold is not a finite number somewhere: fix the expression.
-    #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain")]
+    #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain (for a graded sheet: or the thickness is not positive there)")]
     NonFiniteThreshold {
         /// The first such sample found.
         at: [f64; 3],
         /// How many samples were not finite (1 when found before sampling).
         count: u64,
+    },
+    /// A graded sheet's thickness is not positive (or not finite) somewhere: fix the thickness
+    /// field.
+    #[error("the sheet thickness is {value} at u,v,w = {at:?}: it must be a positive number everywhere; fix the thickness expression or field")]
+    BadThickness {
+        /// The offending value.
+        value: f64,
+        /// Where it was found (for a spline: the offending control value's index along each
+        /// axis, scaled to [0, 1]).
+        at: [f64; 3],
     },
     /// The solid is degenerate: see the inner error.
     #[error(transparent)]
@@ -88,13 +98,74 @@ pub struct Design {
     pub periods: PeriodCoefficients,
     /// The threshold field C.
     pub threshold: Threshold,
+    /// A sheet's thickness as a field t(u, v, w), in place of the structure's one thickness
+    /// (`None`: the structure's). The material is C - t <= psi <= C. Ignored for pore and rod.
+    pub sheet_thickness: Option<Threshold>,
 }
 
 impl Design {
-    /// Whether the threshold stays inside the valid range of the type and structure.
+    /// The graded thickness, when the design is a sheet with a thickness field.
+    pub fn thickness_field(&self) -> Option<&Threshold> {
+        match self.structure {
+            Structure::Sheet { .. } => self.sheet_thickness.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// The levels extraction cuts: the structure's, or for a graded sheet those of
+    /// g = (psi - C) / t, which is sampled instead of psi - C (the same two surfaces).
+    pub fn levels(&self) -> Vec<(f64, f64)> {
+        match self.thickness_field() {
+            Some(_) => vec![(1.0, 1.0), (-1.0, 0.0)],
+            None => self.structure.levels(),
+        }
+    }
+
+    /// The smallest and largest sheet thickness (sampled on 33^3 points, or the control
+    /// values' hull for a spline); `None` for pore and rod.
+    pub fn thickness_range(&self) -> Option<(f64, f64)> {
+        match (self.structure, self.thickness_field()) {
+            (Structure::Sheet { .. }, Some(t)) => Some(t.range(33)),
+            (Structure::Sheet { thickness }, None) => Some((thickness, thickness)),
+            _ => None,
+        }
+    }
+
+    /// Whether the threshold stays inside the valid range of the type and structure. For a
+    /// graded sheet the range is that of its two surfaces, from min (C - t) to max C, against
+    /// the pore structure's valid range.
     pub fn range_check(&self) -> RangeCheck {
-        self.threshold
-            .check_range(self.tpms.valid_range(self.structure))
+        let Some(t) = self.thickness_field() else {
+            return self
+                .threshold
+                .check_range(self.tpms.valid_range(self.structure));
+        };
+        let valid = self.tpms.valid_range(Structure::Pore);
+        let (_, hi) = self.threshold.range(33);
+        let lo = match (&self.threshold, t) {
+            (Threshold::Spline(c), Threshold::Spline(s))
+                if c.bases() == s.bases() && c.dims() == s.dims() =>
+            {
+                c.control()
+                    .iter()
+                    .zip(s.control())
+                    .map(|(a, b)| a - b)
+                    .fold(f64::INFINITY, f64::min)
+            }
+            _ => {
+                let g = crate::tbss::unit_grid(33);
+                let mut lo = f64::INFINITY;
+                for &u in &g {
+                    for &v in &g {
+                        for &w in &g {
+                            lo = lo.min(self.threshold.at(u, v, w) - t.at(u, v, w));
+                        }
+                    }
+                }
+                lo
+            }
+        };
+        RangeCheck::new((lo, hi), valid)
     }
 }
 
@@ -234,9 +305,12 @@ pub struct Report {
     pub tpms: String,
     /// Structure type.
     pub structure: String,
-    /// Sheet thickness, for sheets.
+    /// Sheet thickness, for sheets of one thickness.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sheet_thickness: Option<f64>,
+    /// A graded sheet's thickness field (description) and its smallest and largest value.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sheet_thickness_field: Option<(String, [f64; 2])>,
     /// Period coefficients.
     pub cells: [f64; 3],
     /// Grid cells per axis.
@@ -262,7 +336,8 @@ pub struct Report {
     pub thickness: Option<crate::mesh::thickness::Thickness>,
     /// The threshold field.
     pub threshold: String,
-    /// Smallest and largest threshold value (control values for a spline).
+    /// Smallest and largest threshold value (control values for a spline; for a graded sheet,
+    /// the smallest C - t and the largest C: the range its two surfaces span).
     pub threshold_range: [f64; 2],
     /// The valid range of the type and structure.
     pub valid_range: [f64; 2],
@@ -571,6 +646,42 @@ fn mesh_bbox(mesh: &Mesh) -> [[f64; 3]; 2] {
     [lo.to_array(), hi.to_array()]
 }
 
+/// Refuses a thickness field that is not positive: a spline's smallest control value (the
+/// spline lies in their hull), an expression or constant on 17^3 points (every node is
+/// checked again while sampling).
+fn check_thickness(t: &Threshold) -> Result<()> {
+    let bad = |x: f64| !(x.is_finite() && x > 0.0);
+    match t {
+        Threshold::Spline(s) => {
+            if let Some(i) = s.control().iter().position(|&c| bad(c)) {
+                let d = s.dims();
+                let idx = [i / (d[1] * d[2]), i / d[2] % d[1], i % d[2]];
+                return Err(PipelineError::BadThickness {
+                    value: s.control()[i],
+                    at: [0, 1, 2].map(|a| idx[a] as f64 / (d[a] - 1).max(1) as f64),
+                });
+            }
+        }
+        _ => {
+            let g = crate::tbss::unit_grid(17);
+            for &u in &g {
+                for &v in &g {
+                    for &w in &g {
+                        let x = t.at(u, v, w);
+                        if bad(x) {
+                            return Err(PipelineError::BadThickness {
+                                value: x,
+                                at: [u, v, w],
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Generates the scaffold of `design`.
 pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> {
     generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
@@ -622,13 +733,20 @@ pub fn generate_with_progress(
             }
         }
     }
+    if let Some(t) = design.thickness_field() {
+        check_thickness(t)?;
+    }
+    let mut inner = TpmsField::new(
+        design.tpms,
+        design.periods,
+        &design.threshold,
+        options.resolution,
+    );
+    if let Some(t) = design.thickness_field() {
+        inner = inner.with_thickness(t);
+    }
     let field = Timed {
-        inner: TpmsField::new(
-            design.tpms,
-            design.periods,
-            &design.threshold,
-            options.resolution,
-        ),
+        inner,
         nanos: AtomicU64::new(0),
         non_finite: AtomicU64::new(0),
         first_non_finite: AtomicU64::new(u64::MAX),
@@ -638,7 +756,7 @@ pub fn generate_with_progress(
     extract::extract(
         &field,
         options.resolution,
-        &design.structure.levels(),
+        &design.levels(),
         &|done, total| progress.update(Stage::Extract, done, total),
         &mut solid,
     )?;
@@ -673,7 +791,14 @@ pub fn generate_with_progress(
     let report = Report {
         tpms: design.tpms.name().to_string(),
         structure: design.structure.name().to_string(),
-        sheet_thickness: design.structure.thickness(),
+        sheet_thickness: design
+            .structure
+            .thickness()
+            .filter(|_| design.thickness_field().is_none()),
+        sheet_thickness_field: design.thickness_field().map(|t| {
+            let (lo, hi) = t.range(33);
+            (t.describe(), [lo, hi])
+        }),
         cells: design.periods.0,
         resolution: options.resolution,
         samples_per_cell: [0, 1, 2].map(|a| options.resolution[a] as f64 / design.periods.0[a]),

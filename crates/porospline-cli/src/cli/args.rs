@@ -7,7 +7,7 @@ use clap::Args;
 
 use porospline::io::design_file::DesignSpec;
 use porospline::tbss::curvature::CurvatureKind;
-use porospline::tdf::{PerAxis, RangeMap, TdfMethod, TdfSpec};
+use porospline::tdf::{NumOrExpr, PerAxis, RangeMap, TdfMethod, TdfSpec};
 
 /// What the scaffold is made of.
 #[derive(Debug, Clone, Default, Args)]
@@ -40,9 +40,10 @@ pub struct DesignArgs {
     /// Scale the solid so that the longest side of its bounding box is MM millimetres.
     #[arg(long, value_name = "MM")]
     pub size: Option<f64>,
-    /// Sheet thickness eps (default 0.2).
-    #[arg(long, value_name = "E", allow_hyphen_values = true)]
-    pub sheet_thickness: Option<f64>,
+    /// Sheet thickness eps (default 0.2): a number, or an expression in u, v, w for a graded
+    /// sheet (left out with --porosity, the thickness is solved).
+    #[arg(long, value_name = "E|EXPR", allow_hyphen_values = true)]
+    pub sheet_thickness: Option<String>,
 }
 
 /// How to build a B-spline TDF (the paper's three methods; at most one).
@@ -117,7 +118,7 @@ impl DesignArgs {
             tbss: self.tbss.clone(),
             tpms: self.tpms.clone(),
             structure: self.structure.clone(),
-            sheet_thickness: self.sheet_thickness,
+            sheet_thickness: self.sheet_thickness.as_deref().map(NumOrExpr::parse),
             cells: self
                 .cells
                 .as_deref()

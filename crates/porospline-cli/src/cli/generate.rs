@@ -231,10 +231,11 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
 }
 
 fn print_report(design: &Design, r: &Report) {
-    let thick = r
-        .sheet_thickness
-        .map(|t| format!(" (thickness {t})"))
-        .unwrap_or_default();
+    let thick = match (&r.sheet_thickness, &r.sheet_thickness_field) {
+        (Some(t), _) => format!(" (thickness {t})"),
+        (None, Some((_, [lo, hi]))) => format!(" (graded thickness {lo:.3} to {hi:.3})"),
+        (None, None) => String::new(),
+    };
     println!(
         "design       {} {}{thick}, cells {:?}, grid {:?} ({:.1} x {:.1} x {:.1} per cell)",
         r.tpms,
@@ -322,8 +323,13 @@ fn print_report(design: &Design, r: &Report) {
         let s: Vec<String> = r.sources.iter().map(|(k, v)| format!("{k}: {v}")).collect();
         println!("sources      {}", s.join(", "));
     }
+    let what = if r.sheet_thickness_field.is_some() {
+        "; the sheet's surfaces C - t and C"
+    } else {
+        ""
+    };
     println!(
-        "threshold    {} in [{:.4}, {:.4}] (valid [{}, {}])",
+        "threshold    {}{what} in [{:.4}, {:.4}] (valid [{}, {}])",
         r.threshold, r.threshold_range[0], r.threshold_range[1], r.valid_range[0], r.valid_range[1]
     );
     if let Some(t) = &r.tdf {

@@ -24,8 +24,9 @@ pub struct DesignSpec {
     pub tpms: Option<String>,
     /// pore, rod or sheet.
     pub structure: Option<String>,
-    /// Sheet thickness eps.
-    pub sheet_thickness: Option<f64>,
+    /// Sheet thickness eps: a number, or an expression in u, v, w for a graded sheet (the
+    /// material is C - eps <= psi <= C).
+    pub sheet_thickness: Option<NumOrExpr>,
     /// Unit cells along u, v, w (period coefficients).
     pub cells: Option<PerAxis<f64>>,
     /// Or the unit cell's size in millimetres along u, v, w: the counts follow from the

@@ -41,9 +41,17 @@ pub struct TdfFile {
     /// A sheet thickness other than the authors' 0.2, kept in the structure comment line as
     /// `[porospline: sheet thickness E]`.
     pub sheet_thickness: Option<f64>,
+    /// A graded sheet's thickness field: a block after the TBSS headed by
+    /// [`THICKNESS_FIELD_MARK`], laid out as the TDF's block (resolution, control values, knot
+    /// vectors). The authors' reader stops after the TBSS's last knot vector, so it ignores it.
+    pub thickness_field: Option<BSplineVolume<f64>>,
 }
 
 const THICKNESS_MARK: &str = "[porospline: sheet thickness ";
+
+/// The comment that opens the thickness-field block.
+pub const THICKNESS_FIELD_MARK: &str =
+    "#porospline: sheet thickness field (after the TBSS: the authors' reader stops before it)";
 
 /// The TPMS codes, both directions: (code m, the type in the authors' conventions, the type in
 /// Table 1's). The authors' reader knows codes 0 to 3; porospline writes 4 and up only with
@@ -135,6 +143,8 @@ struct Reader<'a> {
     last_line: usize,
     first_comment: Option<&'a str>,
     thickness: Option<(usize, &'a str)>,
+    /// The line of [`THICKNESS_FIELD_MARK`], if any.
+    thickness_field: Option<usize>,
 }
 
 impl<'a> Reader<'a> {
@@ -143,10 +153,14 @@ impl<'a> Reader<'a> {
         let mut first_comment = None;
         let mut last_line = 0;
         let mut thickness = None;
+        let mut thickness_field = None;
         for (i, l) in text.lines().enumerate() {
             last_line = i + 1;
             let t = l.trim();
             if t.starts_with('#') {
+                if t.starts_with(&THICKNESS_FIELD_MARK[..30]) && thickness_field.is_none() {
+                    thickness_field = Some(i + 1);
+                }
                 if let Some(p) = t.find(THICKNESS_MARK) {
                     let rest = &t[p + THICKNESS_MARK.len()..];
                     thickness = Some((i + 1, rest.trim_end_matches(']').trim()));
@@ -167,6 +181,7 @@ impl<'a> Reader<'a> {
             last_line,
             first_comment,
             thickness,
+            thickness_field,
         }
     }
 
@@ -240,6 +255,26 @@ impl<'a> Reader<'a> {
         Ok(r)
     }
 
+    /// A scalar spline's block (see [`write_scalar_spline`]); `name` names its fields.
+    fn scalar_spline(&mut self, name: &str) -> Result<BSplineVolume<f64>> {
+        let dims = self.resolution(&format!("resolution of the control grid of {name}"))?;
+        let count: usize = dims.iter().product();
+        let mut ctrl = Vec::with_capacity(count.min(self.lines.len()));
+        for i in 0..count {
+            let (_, v) = self.numbers(&format!("{name} control point {}", i + 1), Some(1))?;
+            ctrl.push(v[0]);
+        }
+        let mut knots = Vec::new();
+        for (a, &d) in dims.iter().enumerate() {
+            knots.push(self.knots(
+                &format!("knot vector in {}-direction of {name}", AXES[a]),
+                d,
+            )?);
+        }
+        let knots: [KnotVector; 3] = knots.try_into().expect("three knot vectors");
+        BSplineVolume::new(knots, ctrl).map_err(|e| IoError::spline(self.file, 0, name, e))
+    }
+
     fn knots(&mut self, field: &str, n_basis: usize) -> Result<KnotVector> {
         let (line, k) = self.numbers(field, None)?;
         if k.len() < n_basis + 2 {
@@ -298,20 +333,7 @@ impl TdfFile {
                 format!("{p} is not a positive number of cells"),
             ));
         }
-        let dims = r.resolution("resolution of the control grid of TDF")?;
-        let count: usize = dims.iter().product();
-        let mut tdf_ctrl = Vec::with_capacity(count.min(r.lines.len()));
-        for i in 0..count {
-            let (_, v) = r.numbers(&format!("TDF control point {}", i + 1), Some(1))?;
-            tdf_ctrl.push(v[0]);
-        }
-        let mut tdf_knots = Vec::new();
-        for (a, &d) in dims.iter().enumerate() {
-            tdf_knots.push(r.knots(&format!("knot vector in {}-direction of TDF", AXES[a]), d)?);
-        }
-        let tdf_knots: [KnotVector; 3] = tdf_knots.try_into().expect("three knot vectors");
-        let tdf = BSplineVolume::new(tdf_knots, tdf_ctrl)
-            .map_err(|e| IoError::spline(path, 0, "TDF", e))?;
+        let tdf = r.scalar_spline("TDF")?;
         let dims = r.resolution("resolution of the control grid of TBSS")?;
         let count: usize = dims.iter().product();
         let mut ctrl = Vec::with_capacity(count.min(r.lines.len()));
@@ -325,13 +347,42 @@ impl TdfFile {
             knot_lines.push(r.lines.get(r.pos).map(|l| l.0).unwrap_or(r.last_line));
             knots.push(r.knots(&format!("knot vector in {}-direction of TBSS", AXES[a]), d)?);
         }
-        if let Some(&(line, _)) = r.lines.get(r.pos) {
-            return Err(r.err(
-                line,
-                "end of file",
-                "unexpected data after the last knot vector",
-            ));
-        }
+        let thickness_field = match (r.lines.get(r.pos), r.thickness_field) {
+            (None, _) => None,
+            (Some(&(line, _)), mark) if mark.is_none_or(|m| m > line) => {
+                return Err(r.err(
+                    line,
+                    "end of file",
+                    "unexpected data after the last knot vector",
+                ))
+            }
+            (Some(_), Some(mark)) => {
+                if n[0] != 2 {
+                    return Err(r.err(
+                        mark,
+                        "sheet thickness field",
+                        "a thickness field belongs to a sheet (structure type 2)",
+                    ));
+                }
+                let t = r.scalar_spline("sheet thickness")?;
+                if let Some(&(line, _)) = r.lines.get(r.pos) {
+                    return Err(r.err(
+                        line,
+                        "end of file",
+                        "unexpected data after the sheet thickness field",
+                    ));
+                }
+                if let Some(x) = t.control().iter().find(|&&x| x <= 0.0) {
+                    return Err(r.err(
+                        mark,
+                        "sheet thickness field",
+                        format!("control value {x} is not positive: a thickness is"),
+                    ));
+                }
+                Some(t)
+            }
+            (Some(_), None) => unreachable!("matched above"),
+        };
         let knots: [KnotVector; 3] = knots.try_into().expect("three knot vectors");
         let tbss = Tbss::from_parts(knots, ctrl).map_err(|e| match e {
             TbssError::NotUnitDomain { axis, .. } => {
@@ -345,14 +396,18 @@ impl TdfFile {
             }
             other => IoError::solid(path, 0, "TBSS", other),
         })?;
-        for (a, b) in tdf.bases().iter().enumerate() {
-            let (lo, hi) = b.domain();
-            if lo.abs() > 1e-9 || (hi - 1.0).abs() > 1e-9 {
-                return Err(r.err(
-                    0,
-                    &format!("knot vector in {}-direction of TDF", AXES[a]),
-                    format!("spans [{lo}, {hi}], not [0, 1]"),
-                ));
+        for (name, spline) in std::iter::once(("TDF", &tdf))
+            .chain(thickness_field.iter().map(|t| ("sheet thickness", t)))
+        {
+            for (a, b) in spline.bases().iter().enumerate() {
+                let (lo, hi) = b.domain();
+                if lo.abs() > 1e-9 || (hi - 1.0).abs() > 1e-9 {
+                    return Err(r.err(
+                        0,
+                        &format!("knot vector in {}-direction of {name}", AXES[a]),
+                        format!("spans [{lo}, {hi}], not [0, 1]"),
+                    ));
+                }
             }
         }
         Ok(TdfFile {
@@ -363,6 +418,7 @@ impl TdfFile {
             tbss,
             table1_conventions,
             sheet_thickness,
+            thickness_field,
         })
     }
 
@@ -386,21 +442,27 @@ impl TdfFile {
             structure,
             periods: PeriodCoefficients(self.periods),
             threshold: Threshold::Spline(self.tdf.clone()),
+            sheet_thickness: self.thickness_field.clone().map(Threshold::Spline),
         })
     }
 
-    /// The TDF file of a design whose threshold is a B-spline (`None` otherwise: fit it first
-    /// with [`Threshold::to_spline`]). Written in the authors' conventions where they hold the
+    /// The TDF file of a design whose threshold (and a graded sheet's thickness) is a B-spline
+    /// (`None` otherwise: fit it first with [`Threshold::to_spline`]). Written in the authors' conventions where they hold the
     /// type faithfully, in Table 1's (with [`POROSPLINE_MARK`]) otherwise.
     pub fn from_design(design: &Design) -> Option<TdfFile> {
         let Threshold::Spline(tdf) = &design.threshold else {
             return None;
         };
         let (tpms_code, table1_conventions) = code_of_tpms(design.tpms);
+        let thickness_field = match design.thickness_field() {
+            None => None,
+            Some(Threshold::Spline(t)) => Some(t.clone()),
+            Some(_) => return None,
+        };
         let sheet_thickness = design
             .structure
             .thickness()
-            .filter(|&t| t != DEFAULT_SHEET_THICKNESS);
+            .filter(|&t| t != DEFAULT_SHEET_THICKNESS && thickness_field.is_none());
         Some(TdfFile {
             tpms_code,
             structure_code: code_of_structure(design.structure, design.tpms, table1_conventions),
@@ -409,6 +471,7 @@ impl TdfFile {
             tbss: design.tbss.clone(),
             table1_conventions,
             sheet_thickness,
+            thickness_field,
         })
     }
 
@@ -457,17 +520,7 @@ impl TdfFile {
             fmt_f64(self.periods[1]),
             fmt_f64(self.periods[2])
         );
-        let d = self.tdf.dims();
-        let _ = writeln!(s, "#resolution of the control grid of TDF");
-        let _ = writeln!(s, "{} {} {}", d[0], d[1], d[2]);
-        let _ = writeln!(s, "#control points of TDF");
-        for &c in self.tdf.control() {
-            let _ = writeln!(s, "{}", fmt_f64(c));
-        }
-        for (a, b) in self.tdf.bases().iter().enumerate() {
-            let _ = writeln!(s, "#knot vector in {}-direction of TDF", AXES[a]);
-            let _ = writeln!(s, "{}", join(b.knots()));
-        }
+        write_scalar_spline(&mut s, &self.tdf, "TDF");
         let v = self.tbss.volume();
         let d = v.dims();
         let _ = writeln!(s, "#resolution of the control grid of TBSS");
@@ -480,6 +533,10 @@ impl TdfFile {
             let _ = writeln!(s, "#knot vector in {}-direction of TBSS", AXES[a]);
             let _ = writeln!(s, "{}", join(b.knots()));
         }
+        if let Some(t) = &self.thickness_field {
+            let _ = writeln!(s, "{THICKNESS_FIELD_MARK}");
+            write_scalar_spline(&mut s, t, "sheet thickness");
+        }
         s
     }
 
@@ -487,6 +544,21 @@ impl TdfFile {
     pub fn write(&self, path: &Path) -> Result<u64> {
         let text = self.to_text();
         write_atomic(path, |w| w.write_all(text.as_bytes()))
+    }
+}
+
+/// A scalar spline's block: resolution, control values, knot vectors, each after its comment.
+fn write_scalar_spline(s: &mut String, spline: &BSplineVolume<f64>, name: &str) {
+    let d = spline.dims();
+    let _ = writeln!(s, "#resolution of the control grid of {name}");
+    let _ = writeln!(s, "{} {} {}", d[0], d[1], d[2]);
+    let _ = writeln!(s, "#control points of {name}");
+    for &c in spline.control() {
+        let _ = writeln!(s, "{}", fmt_f64(c));
+    }
+    for (a, b) in spline.bases().iter().enumerate() {
+        let _ = writeln!(s, "#knot vector in {}-direction of {name}", AXES[a]);
+        let _ = writeln!(s, "{}", join(b.knots()));
     }
 }
 

@@ -66,7 +66,7 @@ pub struct TdfReport {
 }
 
 /// The grid data of `n` vertices per axis filled by `f(u, v, w, a, b, c)`.
-fn fill_grid(
+pub(super) fn fill_grid(
     n: [usize; 3],
     f: impl Fn(f64, f64, f64, usize, usize, usize) -> f64 + Sync,
 ) -> GridData<f64> {
@@ -87,7 +87,7 @@ fn fill_grid(
 }
 
 /// The (u, v, w) of the first grid vertex a target could not reach (its value NaN).
-fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
+pub(super) fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
     let i = g.values.iter().position(|x| x.is_nan())?;
     let [_, nb, nc] = g.dims();
     Some([

@@ -8,6 +8,7 @@
 mod build;
 mod fill;
 mod physical;
+mod sheet;
 mod spec;
 
 use serde::{Deserialize, Serialize};
@@ -21,6 +22,8 @@ pub use build::{map_range, map_range_clipped, modify, range_use, TdfBuild, TdfRe
 pub use fill::{laplace_fill, LaplaceReport, LAPLACE_TOLERANCE};
 /// Porosity in the part: the correction of a porosity target by physical volume.
 pub use physical::{build_physical, regions_for, RegionPorosity};
+/// Graded sheets: a thickness field solved for a porosity or size target.
+pub use sheet::{build_sheet, thickness_bounds, SheetBuild, SheetTarget};
 /// How a TDF is designed, and the form design files give it.
 pub use spec::{
     FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification, ModificationFile,
@@ -144,8 +147,8 @@ pub enum Threshold {
 #[derive(Debug, Clone)]
 pub struct PlaneSampler<'a> {
     threshold: &'a Threshold,
-    vs: Vec<f64>,
-    ws: Vec<f64>,
+    pub(crate) vs: Vec<f64>,
+    pub(crate) ws: Vec<f64>,
     /// The spline's tables along v and w (its u table is not used).
     tables: Option<GridTables>,
 }

@@ -177,14 +177,14 @@ impl Samples {
             .collect()
     }
 
-    /// Per region and for the whole part, the physical porosity of `structure` at thresholds
-    /// `c`.
-    fn porosity(&self, structure: Structure, c: &[f64]) -> (Vec<f64>, f64) {
+    /// Per region and for the whole part, the physical porosity where the corrected field is
+    /// `c` at the samples.
+    fn porosity(&self, field: Corrected, c: &[f64]) -> (Vec<f64>, f64) {
         let mut sum = vec![(0.0, 0.0); self.region_count()];
         let (mut all, mut pore) = (0.0, 0.0);
         for (i, &r) in self.region.iter().enumerate() {
             let w = self.weight[i];
-            let p = if structure.is_solid(self.psi[i] - c[i]) {
+            let p = if field.is_solid(self.psi[i], c[i]) {
                 0.0
             } else {
                 w
@@ -202,13 +202,13 @@ impl Samples {
         )
     }
 
-    /// Per region, the threshold offset that gives the region its target on its samples: a
-    /// weighted quantile of psi - C.
-    fn offsets(&self, structure: Structure, c: &[f64], targets: &[f64]) -> Vec<f64> {
+    /// Per region, the field's offset that gives the region its target on its samples: a
+    /// weighted quantile of the key (psi - C for a threshold).
+    fn offsets(&self, field: Corrected, c: &[f64], targets: &[f64]) -> Vec<f64> {
         use rayon::prelude::*;
         let mut by_region: Vec<Vec<(f64, f64)>> = vec![Vec::new(); self.region_count()];
         for (i, &r) in self.region.iter().enumerate() {
-            by_region[r as usize].push((self.psi[i] - c[i], self.weight[i]));
+            by_region[r as usize].push((field.key(self.psi[i], c[i]), self.weight[i]));
         }
         by_region
             .par_iter_mut()
@@ -220,10 +220,12 @@ impl Samples {
                 s.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let total: f64 = s.iter().map(|x| x.1).sum();
                 // Pore: pores where psi - C < delta, so the weight below delta is the target.
-                // Rod: pores where psi - C > delta, so the weight below is 1 - target.
-                let below = match structure {
-                    Structure::Rod => 1.0 - target,
-                    _ => target,
+                // Rod (and a centred sheet): pores where the key is above delta, so the
+                // weight below is 1 - target.
+                let below = if field.pores_above() {
+                    1.0 - target
+                } else {
+                    target
                 } * total;
                 let mut acc = 0.0;
                 for (a, &(k, w)) in s.iter().enumerate() {
@@ -237,6 +239,54 @@ impl Samples {
                 s[s.len() - 1].0
             })
             .collect()
+    }
+}
+
+/// What the corrected field is: the threshold C of a pore or rod, or the thickness t of a
+/// sheet centred at c0 (solid where |psi - c0| <= t/2, which is a rod in |psi - c0| with
+/// threshold t/2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Corrected {
+    /// The threshold of a pore or rod structure.
+    Threshold(Structure),
+    /// The thickness of a sheet centred at `centre`.
+    CentredSheet {
+        /// c0.
+        centre: f64,
+    },
+}
+
+impl Corrected {
+    /// Whether a sample of psi is solid where the field's value is `x`.
+    #[inline]
+    fn is_solid(self, psi: f64, x: f64) -> bool {
+        match self {
+            Corrected::Threshold(s) => s.is_solid(psi - x),
+            Corrected::CentredSheet { centre } => (psi - centre).abs() <= 0.5 * x,
+        }
+    }
+
+    /// The key whose weighted quantile gives the offset, and the offset's scale on the field:
+    /// pores lie below the key's offset (pore) or above it (rod, sheet).
+    #[inline]
+    fn key(self, psi: f64, x: f64) -> f64 {
+        match self {
+            Corrected::Threshold(_) => psi - x,
+            Corrected::CentredSheet { centre } => (psi - centre).abs() - 0.5 * x,
+        }
+    }
+
+    /// True when the pores are where the key is above the offset.
+    fn pores_above(self) -> bool {
+        !matches!(self, Corrected::Threshold(Structure::Pore))
+    }
+
+    /// The change of the field for an offset `d` of the key.
+    fn step(self, d: f64) -> f64 {
+        match self {
+            Corrected::Threshold(_) => d,
+            Corrected::CentredSheet { .. } => 2.0 * d,
+        }
     }
 }
 
@@ -286,7 +336,7 @@ fn interpolate(values: &[f64], regions: [usize; 3], uvw: [f64; 3]) -> f64 {
 
 /// Builds the porosity-target TDF `spec` (its method a porosity expression) and corrects it
 /// so that each region of the part has the target's porosity by physical volume. Sheets are
-/// refused (their porosity is set by their thickness, not by an offset of the threshold).
+/// refused here: their thickness is corrected instead ([`super::build_sheet`]).
 pub fn build_physical(
     spec: &TdfSpec,
     target: &str,
@@ -299,12 +349,34 @@ pub fn build_physical(
     if let Structure::Sheet { .. } = structure {
         return Err(TdfError::value(
             "porosity_space",
-            "a sheet's porosity in the part cannot be corrected yet: give porosity_space = parametric",
+            "a sheet's porosity in the part is held by its thickness: build it with build_sheet",
         ));
     }
-    let expr = Expr::parse(target, &["u", "v", "w"]).map_err(TdfError::expr("porosity"))?;
-    let valid = tpms.valid_range(structure);
     let (grid, _) = spec.grid_values(tbss, tpms, structure)?;
+    let valid = tpms.valid_range(structure);
+    correct(
+        spec,
+        target,
+        grid,
+        valid,
+        Corrected::Threshold(structure),
+        (tbss, tpms, periods),
+        start,
+    )
+}
+
+/// Fits `grid` within `valid` and corrects it region by region (see the module docs) until
+/// the |det J|-weighted porosity of each region of the part matches `target`.
+pub(super) fn correct(
+    spec: &TdfSpec,
+    target: &str,
+    grid: GridData<f64>,
+    valid: (f64, f64),
+    field: Corrected,
+    (tbss, tpms, periods): (&Tbss, TpmsKind, PeriodCoefficients),
+    start: Instant,
+) -> Result<(TdfBuild, RegionPorosity)> {
+    let expr = Expr::parse(target, &["u", "v", "w"]).map_err(TdfError::expr("porosity"))?;
     let fit = |values: Vec<f64>| -> Result<TdfBuild> {
         spec.fit_grid(
             GridData {
@@ -322,7 +394,7 @@ pub fn build_physical(
     let samples = Samples::new(tbss, tpms, periods, &expr, regions);
     let targets = samples.region_targets();
     let c = samples.thresholds(&Threshold::Spline(build.spline.clone()));
-    let (before, whole_before) = samples.porosity(structure, &c);
+    let (before, whole_before) = samples.porosity(field, &c);
     let error = |p: &[f64]| {
         p.iter()
             .zip(&targets)
@@ -336,9 +408,9 @@ pub fn build_physical(
     let mut c = c;
     while rounds < MAX_ROUNDS && error(&after) > REGION_TOLERANCE {
         rounds += 1;
-        let d = samples.offsets(structure, &c, &targets);
+        let d = samples.offsets(field, &c, &targets);
         for (t, x) in delta.iter_mut().zip(&d) {
-            *t += x;
+            *t += field.step(*x);
         }
         let [na, nb, nc] = grid.dims();
         let mut values = grid.values.clone();
@@ -353,7 +425,7 @@ pub fn build_physical(
         }
         let next = fit(values)?;
         c = samples.thresholds(&Threshold::Spline(next.spline.clone()));
-        let (p, whole) = samples.porosity(structure, &c);
+        let (p, whole) = samples.porosity(field, &c);
         if error(&p) >= error(&after) {
             // The fit's smoothing undid the round: keep the better spline.
             break;
@@ -363,7 +435,11 @@ pub fn build_physical(
         whole_after = whole;
     }
     let mut report = build.report.clone();
-    report.method = "porosity (physical)".into();
+    report.method = match field {
+        Corrected::Threshold(_) => "porosity (physical)",
+        Corrected::CentredSheet { .. } => "sheet thickness for porosity (physical)",
+    }
+    .into();
     report.seconds = start.elapsed().as_secs_f64();
     build.report = report;
     Ok((

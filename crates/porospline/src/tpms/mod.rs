@@ -262,26 +262,34 @@ impl TpmsKind {
 
     /// The range of thresholds C that keeps every cell complete (SPEC.md Table 1).
     pub fn valid_range(self, structure: Structure) -> (f64, f64) {
-        let sheet = matches!(structure, Structure::Sheet { .. });
-        match (self, sheet) {
-            (TpmsKind::P, false) | (TpmsKind::G, false) | (TpmsKind::GAuthors, false) => {
-                (-0.8, 0.8)
-            }
-            (TpmsKind::P, true) | (TpmsKind::G, true) | (TpmsKind::GAuthors, true) => (-0.6, 0.8),
-            (TpmsKind::D, false) => (-0.6, 0.6),
-            (TpmsKind::D, true) => (-0.4, 0.6),
-            (TpmsKind::Iwp, false) => (-2.0, 2.0),
-            (TpmsKind::Iwp, true) => (-1.8, 2.0),
-            (k, sheet) => {
-                // Derived (see `topology_scan` and the README): no published ranges exist.
-                let (lo, hi) = k.derived_range();
-                if sheet {
-                    (((lo + DEFAULT_SHEET_THICKNESS) * 1e9).round() / 1e9, hi)
-                } else {
-                    (lo, hi)
-                }
-            }
+        if let Structure::Sheet { thickness } = structure {
+            // Both of the sheet's surfaces, psi = C - thickness and psi = C, in the pore
+            // structure's range (Table 1's sheet ranges are this at thickness 0.2).
+            let (lo, hi) = self.valid_range(Structure::Pore);
+            return (((lo + thickness) * 1e9).round() / 1e9, hi);
         }
+        match self {
+            TpmsKind::P | TpmsKind::G | TpmsKind::GAuthors => (-0.8, 0.8),
+            TpmsKind::D => (-0.6, 0.6),
+            TpmsKind::Iwp => (-2.0, 2.0),
+            // Derived (see `topology_scan` and the README): no published ranges exist.
+            k => k.derived_range(),
+        }
+    }
+
+    /// The centre of a sheet whose thickness is solved for (a porosity or size target): the
+    /// middle of the pore structure's valid range (0, the minimal surface, for Table 1's
+    /// types), so that its band grows both ways.
+    pub fn sheet_centre(self) -> f64 {
+        let (lo, hi) = self.valid_range(Structure::Pore);
+        0.5 * (lo + hi)
+    }
+
+    /// The thickest sheet centred at [`TpmsKind::sheet_centre`] whose two surfaces stay in the
+    /// valid range.
+    pub fn max_sheet_thickness(self) -> f64 {
+        let (lo, hi) = self.valid_range(Structure::Pore);
+        hi - lo
     }
 }
 

@@ -173,6 +173,28 @@ impl PorosityCurve {
         InverseTable { c, p }
     }
 
+    /// The porosity of a sheet of thickness `t` centred at [`TpmsKind::sheet_centre`]: the
+    /// solid is |psi - c0| <= t/2.
+    pub fn centred_sheet_porosity(&self, t: f64) -> f64 {
+        let c0 = self.kind.sheet_centre();
+        self.porosity(Structure::Sheet { thickness: t }, c0 + 0.5 * t)
+    }
+
+    /// Porosity -> thickness of a centred sheet ([`PorosityCurve::centred_sheet_porosity`]),
+    /// over the thicknesses from 0 to [`TpmsKind::max_sheet_thickness`]: the porosity falls as
+    /// the band widens, so the inverse is unique.
+    pub fn centred_sheet_table(&self) -> InverseTable {
+        let n = 2000;
+        let max = self.kind.max_sheet_thickness();
+        // Thickness from thickest to thinnest: porosity rising.
+        let c: Vec<f64> = (0..=n).map(|i| max * (n - i) as f64 / n as f64).collect();
+        let mut p: Vec<f64> = c.iter().map(|&t| self.centred_sheet_porosity(t)).collect();
+        for i in 1..p.len() {
+            p[i] = p[i].max(p[i - 1]);
+        }
+        InverseTable { c, p }
+    }
+
     /// The smallest and largest unit-cell porosity over the valid range.
     pub fn reachable_porosity(&self, structure: Structure) -> (f64, f64) {
         let (lo, hi) = self.kind.valid_range(structure);

@@ -7,7 +7,8 @@
 //! (by volume), the same statistics the report measures on the real mesh.
 //!
 //! The parameter is the threshold C for pore and rod structures. For sheets it is the band's
-//! thickness t, with the band centred on the minimal surface (C = t/2: t/2 >= psi >= -t/2).
+//! thickness t, with the band centred at [`TpmsKind::sheet_centre`] c0 (the minimal surface,
+//! c0 = 0, for Table 1's types): C = c0 + t/2, so c0 + t/2 >= psi >= c0 - t/2.
 
 use std::f64::consts::TAU;
 
@@ -78,31 +79,30 @@ pub struct SizeCurve {
     pub points: Vec<SizePoint>,
 }
 
-/// The design a size curve's parameter stands for: the structure and the threshold.
-pub fn design_at(structure: Structure, parameter: f64) -> (Structure, f64) {
+/// The design a size curve's parameter stands for: the structure and the threshold (for a
+/// sheet, the band of that thickness centred at [`TpmsKind::sheet_centre`]).
+pub fn design_at(kind: TpmsKind, structure: Structure, parameter: f64) -> (Structure, f64) {
     match structure {
         Structure::Sheet { .. } => (
             Structure::Sheet {
                 thickness: parameter,
             },
-            0.5 * parameter,
+            kind.sheet_centre() + 0.5 * parameter,
         ),
         s => (s, parameter),
     }
 }
 
 /// The parameter range a size curve covers: the valid range of C for pore and rod; for a
-/// sheet, the band thicknesses whose centred band stays inside the sheet's valid range.
+/// sheet, the band thicknesses whose centred band stays inside the valid range (from 5 % of
+/// the thickest up).
 pub fn parameter_range(kind: TpmsKind, structure: Structure) -> (f64, f64) {
-    let (lo, hi) = kind.valid_range(structure);
     match structure {
         Structure::Sheet { .. } => {
-            // C = t/2 <= hi and C - t = -t/2 >= the pore structure's low end.
-            let (plo, _) = kind.valid_range(Structure::Pore);
-            let t = (2.0 * hi).min(-2.0 * plo).min(2.0 * (hi - lo).abs());
+            let t = kind.max_sheet_thickness();
             (0.05 * t, t)
         }
-        _ => (lo, hi),
+        _ => kind.valid_range(structure),
     }
 }
 
@@ -247,7 +247,7 @@ impl SizeCurve {
             .into_par_iter()
             .map(|i| {
                 let p = lo + (hi - lo) * i as f64 / (steps - 1) as f64;
-                let (s, c) = design_at(structure, p);
+                let (s, c) = design_at(kind, structure, p);
                 SizePoint {
                     parameter: p,
                     ..cell_sizes(kind, s, c, n)
