@@ -21,6 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tpms,
         structure,
         periods: PeriodCoefficients([2.0, 8.0, 2.0]),
+        sheet_thickness: None,
         threshold: tdf.into_threshold(),
     };
     let options = GenerateOptions {

@@ -901,7 +901,8 @@ impl Job {
             sheet_threshold = Some(Threshold::Spline(b.threshold));
         }
         // A sheet whose thickness a target solved says so.
-        let solved = (solve_sheet && spec.porosity.is_some()) || (is_sheet && size_target.is_some());
+        let solved =
+            (solve_sheet && spec.porosity.is_some()) || (is_sheet && size_target.is_some());
         if solved {
             if let Some(t) = sources.get("threshold").cloned() {
                 sources.insert("sheet_thickness".into(), t);

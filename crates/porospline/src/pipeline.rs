@@ -34,11 +34,20 @@ pub enum PipelineError {
         at: [f64; 3],
     },
     /// The threshold is not a finite number somewhere: fix the expression.
-    #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain (for a graded sheet: or the thickness is not positive there)")]
+    #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain")]
     NonFiniteThreshold {
         /// The first such sample found.
         at: [f64; 3],
         /// How many samples were not finite (1 when found before sampling).
+        count: u64,
+    },
+    /// A graded sheet's threshold is not finite, or its thickness not positive, at some grid
+    /// nodes: fix the expressions.
+    #[error("the threshold is not finite or the sheet thickness not positive at u,v,w = {at:?} ({count} of the grid's samples): fix the expressions or their domain")]
+    NonFiniteSheet {
+        /// The first such sample found.
+        at: [f64; 3],
+        /// How many samples.
         count: u64,
     },
     /// A graded sheet's thickness is not positive (or not finite) somewhere: fix the thickness
@@ -768,13 +777,14 @@ pub fn generate_with_progress(
         let [n0, n1, n2] = options.resolution;
         let (i, k) = ((key >> 40) as usize, (key & ((1 << 40) - 1)) as usize);
         let (j, l) = (k / (n2 + 1), k % (n2 + 1));
-        return Err(PipelineError::NonFiniteThreshold {
-            at: [
-                i as f64 / n0 as f64,
-                j as f64 / n1 as f64,
-                l as f64 / n2 as f64,
-            ],
-            count,
+        let at = [
+            i as f64 / n0 as f64,
+            j as f64 / n1 as f64,
+            l as f64 / n2 as f64,
+        ];
+        return Err(match design.thickness_field() {
+            Some(_) => PipelineError::NonFiniteSheet { at, count },
+            None => PipelineError::NonFiniteThreshold { at, count },
         });
     }
     let param_mesh = Mesh::from(solid);

@@ -56,8 +56,10 @@ pub struct TdfArgs {
     /// FACES=VALUES (e.g. u0+u1=0.6,0.3,0 or all=i/n).
     #[arg(long, value_name = "SPEC", conflicts_with = "tdf_fill")]
     pub tdf_layers: Option<String>,
-    /// Filling method: mean or gauss curvature of the boundary, diffused inward.
-    #[arg(long, value_name = "mean|gauss")]
+    /// Filling method: mean or gauss curvature of the boundary, diffused inward; or authors,
+    /// the authors' code's variant (for comparison: unconverged smoothing, 10 iterations,
+    /// unclamped).
+    #[arg(long, value_name = "mean|gauss|authors")]
     pub tdf_fill: Option<String>,
     /// TDF grid vertices per axis: N or A,B,C (default 50).
     #[arg(long, value_name = "N")]
@@ -143,11 +145,12 @@ impl TdfArgs {
         let method = match (&self.tdf_function, &self.tdf_layers, &self.tdf_fill) {
             (Some(f), _, _) => TdfMethod::Function(f.clone()),
             (_, Some(l), _) => TdfMethod::Layers(l.parse()?),
-            (_, _, Some(k)) => TdfMethod::Fill(match k.as_str() {
-                "mean" => CurvatureKind::Mean,
-                "gauss" | "gaussian" => CurvatureKind::Gauss,
-                o => bail!("--tdf-fill: '{o}' is not mean or gauss"),
-            }),
+            (_, _, Some(k)) => match k.as_str() {
+                "mean" => TdfMethod::Fill(CurvatureKind::Mean),
+                "gauss" | "gaussian" => TdfMethod::Fill(CurvatureKind::Gauss),
+                "authors" => TdfMethod::FillAuthors,
+                o => bail!("--tdf-fill: '{o}' is not mean, gauss or authors"),
+            },
             _ => return Ok(None),
         };
         let mut spec = TdfSpec::new(method);

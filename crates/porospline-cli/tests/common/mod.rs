@@ -19,6 +19,7 @@ pub fn small_tdf() -> String {
         tbss,
         table1_conventions: false,
         sheet_thickness: None,
+        thickness_field: None,
     }
     .to_text()
 }

@@ -182,6 +182,11 @@ impl TdfSpec {
                 Ok((g, None))
             }
             TdfMethod::Function(f) => Ok((function_grid(f, n)?, None)),
+            // The authors' grid is theirs (101^3), already mapped onto the valid range.
+            TdfMethod::FillAuthors => Ok((
+                super::authors_fill(tbss, tpms.valid_range(structure), self.control[0])?.grid,
+                None,
+            )),
             TdfMethod::Layers(l) => Ok((layers(l, n)?, None)),
             TdfMethod::Fill(kind) => {
                 let mut g = fill_grid(n, |_, _, _, _, _, _| 0.0);
@@ -223,8 +228,23 @@ impl TdfSpec {
     /// TDF stays valid everywhere; the reported errors are those of the clamped spline.
     pub fn build(&self, tbss: &Tbss, tpms: TpmsKind, structure: Structure) -> Result<TdfBuild> {
         let start = Instant::now();
-        let (grid, laplace) = self.grid_values(tbss, tpms, structure)?;
         let valid = tpms.valid_range(structure);
+        if let TdfMethod::FillAuthors = self.method {
+            return self.build_authors(tbss, valid, start);
+        }
+        let (grid, laplace) = self.grid_values(tbss, tpms, structure)?;
+        if let (Structure::Sheet { thickness }, true) = (structure, valid.0 > valid.1) {
+            return Err(TdfError::value(
+                "sheet_thickness",
+                format!(
+                    "a {thickness} sheet of {} has no valid threshold: both its surfaces must lie in [{}, {}], so it is at most {} thick",
+                    tpms.name(),
+                    valid.0 - thickness,
+                    valid.1,
+                    tpms.max_sheet_thickness()
+                ),
+            ));
+        }
         // A porosity or size target's grid values are already the thresholds that give it:
         // they are clamped into the valid range, not stretched onto it.
         let thresholds = self.method.gives_thresholds();
@@ -235,6 +255,38 @@ impl TdfSpec {
             RangeMap::Raw => (None, None),
         };
         self.fit_grid(grid, laplace, map_to, clamp_to, start)
+    }
+
+    /// The authors' filling ([`super::authors_fill`]) on `control[0]`^3 cubic controls: their
+    /// grid, map and fit, whatever this spec's grid and fit say.
+    fn build_authors(&self, tbss: &Tbss, valid: (f64, f64), start: Instant) -> Result<TdfBuild> {
+        let c = self.control[0];
+        if self.control.iter().any(|&x| x != c) || c < 4 {
+            return Err(TdfError::value(
+                "tdf.control",
+                format!("{:?}: the authors' filling takes one count of 4 or more for all axes (theirs is 20)", self.control),
+            ));
+        }
+        let a = super::authors_fill(tbss, valid, c)?;
+        let report = TdfReport {
+            method: self.method.name().into(),
+            expression: None,
+            grid: a.grid.dims(),
+            control: a.spline.dims(),
+            degree: 3,
+            fit_method: FitMethod::Lspia,
+            fit: a.fit,
+            clamped: 0,
+            range_use: Some(range_use(a.spline.control(), valid.0, valid.1)),
+            laplace: None,
+            modifications: Vec::new(),
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        Ok(TdfBuild {
+            spline: a.spline,
+            grid: a.grid,
+            report,
+        })
     }
 
     /// Maps the grid values linearly onto `map_to`, fits, clamps the control values into

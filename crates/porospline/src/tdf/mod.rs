@@ -5,6 +5,7 @@
 //! Layer: above [`crate::bspline`], [`crate::tbss`] (the filling method reads its boundary
 //! curvature), [`crate::tpms`] (valid ranges, porosity curves) and [`crate::expr`].
 
+mod authors_fill;
 mod build;
 mod fill;
 mod physical;
@@ -16,6 +17,8 @@ use serde::{Deserialize, Serialize};
 use crate::bspline::{BSplineError, BSplineVolume, GridTables};
 use crate::expr::{Expr, ExprError};
 
+/// The authors' filling method, for comparison.
+pub use authors_fill::{authors_fill, boundary_mean_curvature, correlation, AuthorsFill};
 /// Building a TDF: the grid values, the fit and the local edits.
 pub use build::{map_range, map_range_clipped, modify, range_use, TdfBuild, TdfReport, FILL_TAIL};
 /// The filling method's Laplace solve.
@@ -26,8 +29,8 @@ pub use physical::{build_physical, regions_for, RegionPorosity};
 pub use sheet::{build_sheet, thickness_bounds, SheetBuild, SheetTarget};
 /// How a TDF is designed, and the form design files give it.
 pub use spec::{
-    FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification, ModificationFile,
-    RangeMap, Region, TdfMethod, TdfSpec, TdfSpecFile, MAX_FIT_ITERATIONS,
+    FillKind, FitMethod, LayerIndex, LayerSpec, LayerSpecFile, LayerValues, Modification,
+    ModificationFile, RangeMap, Region, TdfMethod, TdfSpec, TdfSpecFile, MAX_FIT_ITERATIONS,
 };
 
 /// What can go wrong designing or building a TDF. Each variant names the field at fault.

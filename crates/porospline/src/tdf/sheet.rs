@@ -215,6 +215,6 @@ mod test {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("outside what a G sheet reaches"), "{e}");
+        assert!(e.contains("outside what a g sheet reaches"), "{e}");
     }
 }

@@ -22,6 +22,10 @@ pub enum TdfMethod {
     /// Filling method: the mean or Gaussian curvature of the TBSS's boundary surfaces,
     /// diffused inward.
     Fill(CurvatureKind),
+    /// The authors' filling as their code runs it (mean curvature of the triangulated boundary,
+    /// five smoothing passes, |H| mapped with the top 5 % clipped, 10 LSPIA iterations, never
+    /// clamped): for comparison ([`super::authors_fill`]).
+    FillAuthors,
     /// Prescribed porosity: an expression in u, v, w of the unit-cell porosity wanted there;
     /// the grid values are the thresholds that give it (from the type's porosity curve).
     Porosity(String),
@@ -44,6 +48,7 @@ impl TdfMethod {
             TdfMethod::Function(_) => "function",
             TdfMethod::Layers(_) => "layers",
             TdfMethod::Fill(_) => "fill",
+            TdfMethod::FillAuthors => "fill (authors)",
             TdfMethod::Porosity(_) => "porosity",
             TdfMethod::Size { quantity, .. } => quantity.field(),
         }
@@ -54,6 +59,18 @@ impl TdfMethod {
     pub fn gives_thresholds(&self) -> bool {
         matches!(self, TdfMethod::Porosity(_) | TdfMethod::Size { .. })
     }
+}
+
+/// The filling method's variants in design files: `mean`, `gauss`, or `authors`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FillKind {
+    /// porospline's filling of the mean curvature.
+    Mean,
+    /// porospline's filling of the Gaussian curvature.
+    Gauss,
+    /// The authors' variant.
+    Authors,
 }
 
 /// How the fitted spline is computed.
@@ -296,9 +313,9 @@ pub struct TdfSpecFile {
     /// `pore_size` and `wall_thickness` compute it from the solid).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cell_mm: Option<f64>,
-    /// Filling method: mean or gauss.
+    /// Filling method: mean, gauss, or authors (their code's variant, for comparison).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub fill: Option<CurvatureKind>,
+    pub fill: Option<FillKind>,
     /// Parametric grid vertices per axis (default 50).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grid: Option<PerAxis<usize>>,
@@ -459,7 +476,11 @@ impl TryFrom<TdfSpecFile> for TdfSpec {
             methods.push(TdfMethod::Layers(l.try_into()?));
         }
         if let Some(k) = f.fill {
-            methods.push(TdfMethod::Fill(k));
+            methods.push(match k {
+                FillKind::Mean => TdfMethod::Fill(CurvatureKind::Mean),
+                FillKind::Gauss => TdfMethod::Fill(CurvatureKind::Gauss),
+                FillKind::Authors => TdfMethod::FillAuthors,
+            });
         }
         if let Some(p) = f.porosity {
             methods.push(TdfMethod::Porosity(p));
@@ -553,7 +574,13 @@ impl From<TdfSpec> for TdfSpecFile {
         match s.method {
             TdfMethod::Function(e) => f.function = Some(e),
             TdfMethod::Layers(l) => f.layers = Some(l.into()),
-            TdfMethod::Fill(k) => f.fill = Some(k),
+            TdfMethod::Fill(k) => {
+                f.fill = Some(match k {
+                    CurvatureKind::Gauss => FillKind::Gauss,
+                    _ => FillKind::Mean,
+                })
+            }
+            TdfMethod::FillAuthors => f.fill = Some(FillKind::Authors),
             TdfMethod::Porosity(p) => f.porosity = Some(p),
             TdfMethod::Size {
                 quantity,

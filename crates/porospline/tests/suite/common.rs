@@ -29,3 +29,17 @@ impl Rng {
         (self.0.wrapping_mul(2685821657736338717) >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Whether the design's material holds the parameter point `p`, straight from the formulas
+/// (psi, C and a graded sheet's t evaluated there; independent of the mesh and of the TDF
+/// construction): pore psi >= C, rod psi <= C, sheet C - t <= psi <= C.
+pub fn solid_at(d: &porospline::pipeline::Design, p: [f64; 3]) -> bool {
+    use porospline::tpms::Structure;
+    let [x, y, z] = d.periods.angles(p[0], p[1], p[2]);
+    let psi = d.tpms.psi(x, y, z);
+    let c = d.threshold.at(p[0], p[1], p[2]);
+    match (d.structure, &d.sheet_thickness) {
+        (Structure::Sheet { .. }, Some(t)) => psi <= c && psi >= c - t.at(p[0], p[1], p[2]),
+        (s, _) => s.is_solid(psi - c),
+    }
+}

@@ -13,6 +13,8 @@ fn small_tdf() -> String {
     let b = porospline::bspline::KnotVector::clamped_uniform(2, 3).unwrap();
     let tdf =
         porospline::bspline::BSplineVolume::new([b.clone(), b.clone(), b], vec![0.25; 27]).unwrap();
+    // A graded sheet: the thickness block after the TBSS is fuzzed too.
+    let thickness = tdf.map_control(|c| 0.2 + c);
     TdfFile {
         tpms_code: 1,
         structure_code: 2,
@@ -20,7 +22,8 @@ fn small_tdf() -> String {
         tdf,
         tbss,
         table1_conventions: true,
-        sheet_thickness: Some(0.3),
+        sheet_thickness: None,
+        thickness_field: Some(thickness),
     }
     .to_text()
 }

@@ -234,6 +234,7 @@ fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
             tpms: porospline::tpms::TpmsKind::P,
             structure: porospline::tpms::Structure::Pore,
             periods: porospline::tpms::PeriodCoefficients([1.0; 3]),
+            sheet_thickness: None,
             threshold: porospline::tdf::Threshold::Constant(-3.5),
         },
         &GenerateOptions {
@@ -455,21 +456,13 @@ fn a_graded_pore_size_grades_the_threshold_and_targets_out_of_reach_are_refused(
         e.contains("pore size 0.3 mm at u,v,w = [0.0, 0.0, 0.0]"),
         "{e}"
     );
-    // A sheet's sizes are one number; a target with a threshold, or a sheet thickness, or
-    // without the measure that checks it, is refused.
+    // A target with a threshold, or with a sheet thickness, or without the measure that
+    // checks it, is refused (a graded size on a sheet grades its thickness: tests/suite/sheets).
     for (spec, words) in [
         (
             DesignSpec {
                 structure: Some("sheet".into()),
-                wall_thickness: Some(NumOrExpr::Expr("0.2 + 0.1*u".into())),
-                ..DesignSpec::default()
-            },
-            "cannot vary",
-        ),
-        (
-            DesignSpec {
-                structure: Some("sheet".into()),
-                sheet_thickness: Some(0.3),
+                sheet_thickness: Some(NumOrExpr::Num(0.3)),
                 wall_thickness: Some(NumOrExpr::Num(0.3)),
                 ..DesignSpec::default()
             },

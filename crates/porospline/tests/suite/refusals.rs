@@ -199,6 +199,7 @@ fn a_threshold_that_is_not_finite_at_any_sample_is_refused() {
         tpms: TpmsKind::G,
         structure: Structure::Pore,
         periods: PeriodCoefficients([1.0; 3]),
+        sheet_thickness: None,
         threshold: Threshold::parse(t).unwrap(),
     };
     // NaN only where |u - 0.51| < 0.001: a 17^3 pre-check misses it, the 100^3 samples do not.
@@ -232,6 +233,7 @@ fn a_long_expression_is_compiled_once_not_per_sample() {
         tpms: TpmsKind::P,
         structure: Structure::Pore,
         periods: PeriodCoefficients([2.0; 3]),
+        sheet_thickness: None,
         threshold: Threshold::parse(&text).unwrap(),
     };
     let s = generate(
@@ -330,6 +332,7 @@ fn three_mf_files_read_back() {
             tpms: TpmsKind::D,
             structure: Structure::Rod,
             periods: PeriodCoefficients([1.0; 3]),
+            sheet_thickness: None,
             threshold: Threshold::Constant(0.1),
         },
         &GenerateOptions {

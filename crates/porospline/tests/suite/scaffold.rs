@@ -43,6 +43,7 @@ fn design(kind: TpmsKind, structure: Structure, c: f64) -> Design {
         tpms: kind,
         structure,
         periods: PeriodCoefficients(CELLS),
+        sheet_thickness: None,
         threshold: Threshold::Constant(c),
     }
 }
@@ -151,6 +152,7 @@ fn curved_builtins_map_to_closed_outward_meshes() {
             tpms: TpmsKind::G,
             structure: Structure::Sheet { thickness: 0.2 },
             periods: PeriodCoefficients([2.0, 3.0, 2.0]),
+            sheet_thickness: None,
             threshold: Threshold::parse("-0.4 + 0.8*w").unwrap(),
         };
         let options = GenerateOptions {
@@ -240,6 +242,7 @@ fn reports_are_the_same_bits_on_one_thread_and_on_two() {
                     tpms: TpmsKind::D,
                     structure: Structure::Pore,
                     periods: PeriodCoefficients([2.0, 6.0, 2.0]),
+                    sheet_thickness: None,
                     threshold: b.into_threshold(),
                 };
                 let options = GenerateOptions {

@@ -42,7 +42,10 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
             Structure::Pore,
             Structure::Rod,
             Structure::Sheet { thickness: 0.2 },
-            Structure::Sheet { thickness: 0.35 },
+            // At most half the thickest valid band (a derived range can be narrow).
+            Structure::Sheet {
+                thickness: (0.5 * tpms.max_sheet_thickness()).min(0.35),
+            },
         ] {
             let tbss = builtin("bent-beam").unwrap();
             let spec = TdfSpec {
@@ -56,6 +59,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 tpms,
                 structure,
                 periods: PeriodCoefficients([3.0, 1.0, 1.0]),
+                sheet_thickness: None,
                 threshold,
             };
             let path = dir.path().join("d.tdf");
@@ -109,6 +113,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
             tpms: TpmsKind::P,
             structure: Structure::Pore,
             periods: PeriodCoefficients([2.0, 6.0, 2.0]),
+            sheet_thickness: None,
             threshold,
         };
         let s = generate(
