@@ -6,4 +6,5 @@ mod millimetres;
 mod refusals;
 mod scaffold;
 mod shared_data;
+mod sheets;
 mod tdf_files;
