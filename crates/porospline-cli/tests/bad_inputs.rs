@@ -225,6 +225,30 @@ fn bad_inputs() {
             "",
         ),
         (
+            "sheet thickness field not positive",
+            vec![
+                "generate",
+                "--structure",
+                "sheet",
+                "--sheet-thickness",
+                "0.1-u",
+            ],
+            "",
+        ),
+        (
+            "sheet thickness field with a porosity",
+            vec![
+                "generate",
+                "--structure",
+                "sheet",
+                "--sheet-thickness",
+                "0.1+u",
+                "--porosity",
+                "0.8",
+            ],
+            "",
+        ),
+        (
             "drop fragments",
             vec!["generate", "--drop-fragments", "2"],
             "",
