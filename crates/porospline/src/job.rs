@@ -627,6 +627,8 @@ impl Job {
                 Some(Threshold::parse(e).map_err(TdfError::expr("sheet_thickness"))?)
             }
             Some(NumOrExpr::Num(_)) if thickness_given => None,
+            // A target solves the thickness: the TDF file's field gives way.
+            _ if spec.porosity.is_some() || size_target.is_some() => None,
             _ => base.as_ref().and_then(|b| b.sheet_thickness.clone()),
         };
         let thickness = match (&spec.sheet_thickness, &thickness_field) {
@@ -1022,7 +1024,8 @@ impl Job {
             let p = self.design.periods.0;
             if p.iter().any(|c| c.fract() != 0.0) {
                 notes.push(format!(
-                    "the TDF file's cells {p:?} are not whole numbers: the authors' reader reads them as integers and fails (16.5 reads as 16, then the read stops); porospline reads the file as written"
+                    "the TDF file's cells {p:?} are not whole numbers: its period line holds them rounded, {:?}, the integers the authors' reader expects (their program makes that many cells, a different scaffold); porospline reads the exact counts from the [porospline: cells ...] mark",
+                    p.map(|c| c.round().max(1.0))
                 ));
             }
         }

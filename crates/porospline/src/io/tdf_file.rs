@@ -49,6 +49,11 @@ pub struct TdfFile {
 
 const THICKNESS_MARK: &str = "[porospline: sheet thickness ";
 
+/// The mark on the period comment line that holds cell counts which are not whole numbers:
+/// the period line itself then holds them rounded (at least 1), the integers the authors'
+/// reader expects, and porospline reads the exact counts from the mark.
+const PERIODS_MARK: &str = "[porospline: cells ";
+
 /// The comment that opens the thickness-field block.
 pub const THICKNESS_FIELD_MARK: &str =
     "#porospline: sheet thickness field (after the TBSS: the authors' reader stops before it)";
@@ -145,6 +150,8 @@ struct Reader<'a> {
     thickness: Option<(usize, &'a str)>,
     /// The line of [`THICKNESS_FIELD_MARK`], if any.
     thickness_field: Option<usize>,
+    /// The exact cell counts of [`PERIODS_MARK`], if any: line and text.
+    periods: Option<(usize, &'a str)>,
 }
 
 impl<'a> Reader<'a> {
@@ -154,10 +161,15 @@ impl<'a> Reader<'a> {
         let mut last_line = 0;
         let mut thickness = None;
         let mut thickness_field = None;
+        let mut periods = None;
         for (i, l) in text.lines().enumerate() {
             last_line = i + 1;
             let t = l.trim();
             if t.starts_with('#') {
+                if let Some(p) = t.find(PERIODS_MARK) {
+                    let rest = &t[p + PERIODS_MARK.len()..];
+                    periods = Some((i + 1, rest.trim_end_matches(']').trim()));
+                }
                 if t.starts_with(&THICKNESS_FIELD_MARK[..30]) && thickness_field.is_none() {
                     thickness_field = Some(i + 1);
                 }
@@ -182,6 +194,7 @@ impl<'a> Reader<'a> {
             first_comment,
             thickness,
             thickness_field,
+            periods,
         }
     }
 
@@ -325,7 +338,36 @@ impl TdfFile {
         let (nl, n) = r.integers("structure type", 1)?;
         structure_of_code(n[0], kind, table1_conventions, DEFAULT_SHEET_THICKNESS)
             .map_err(|e| r.err(nl, "structure type", e))?;
-        let (pl, periods) = r.numbers("period coefficients", Some(3))?;
+        let (pl, rounded) = r.numbers("period coefficients", Some(3))?;
+        // Cells that are not whole: exact in the mark, rounded on the line.
+        let (pl, periods) = match r.periods {
+            Some((line, text)) => {
+                let v = text
+                    .split_whitespace()
+                    .map(parse_f64)
+                    .collect::<std::result::Result<Vec<f64>, String>>()
+                    .map_err(|m| r.err(line, "porospline cells mark", m))?;
+                if v.len() != 3 {
+                    return Err(r.err(
+                        line,
+                        "porospline cells mark",
+                        format!("expected 3 values, found {}", v.len()),
+                    ));
+                }
+                if v.iter()
+                    .zip(&rounded)
+                    .any(|(x, y)| x.round().max(1.0) != *y)
+                {
+                    return Err(r.err(
+                        pl,
+                        "period coefficients",
+                        format!("{rounded:?} are not the cells {v:?} of the mark on line {line} rounded: fix one or remove the mark"),
+                    ));
+                }
+                (line, v)
+            }
+            None => (pl, rounded),
+        };
         if let Some(p) = periods.iter().find(|p| **p <= 0.0 || **p > 10_000.0) {
             return Err(r.err(
                 pl,
@@ -512,13 +554,26 @@ impl TdfFile {
             "#structure type, n=0: rod structure; n=1: pore structure; n=2: sheet structure{thick}"
         );
         let _ = writeln!(s, "{}", self.structure_code);
-        let _ = writeln!(s, "#period coefficients (rho_u,rho_v,rho_w)");
+        let p = self.periods;
+        let whole = p.iter().all(|c| c.fract() == 0.0);
+        let mark = if whole {
+            String::new()
+        } else {
+            format!(
+                " {PERIODS_MARK}{} {} {}]",
+                fmt_f64(p[0]),
+                fmt_f64(p[1]),
+                fmt_f64(p[2])
+            )
+        };
+        let _ = writeln!(s, "#period coefficients (rho_u,rho_v,rho_w){mark}");
+        let line = p.map(|c| if whole { c } else { c.round().max(1.0) });
         let _ = writeln!(
             s,
             "{} {} {}",
-            fmt_f64(self.periods[0]),
-            fmt_f64(self.periods[1]),
-            fmt_f64(self.periods[2])
+            fmt_f64(line[0]),
+            fmt_f64(line[1]),
+            fmt_f64(line[2])
         );
         write_scalar_spline(&mut s, &self.tdf, "TDF");
         let v = self.tbss.volume();

@@ -214,6 +214,23 @@ fn a_graded_sheet_round_trips_through_its_tdf_file() {
     // knot vector is their layout (the block starts after it).
     let at = text.find("#porospline: sheet thickness field").unwrap();
     assert!(text[..at].contains("#knot vector in w-direction of TBSS"));
+    // A porosity on that file solves a new thickness: the file's field gives way.
+    let c = Job::new(&DesignSpec {
+        from: Some(dir.path().join("g.tdf")),
+        porosity: Some(NumOrExpr::Num(0.85)),
+        out: Some(dir.path().join("c.ply")),
+        ..DesignSpec::default()
+    })
+    .unwrap();
+    // (bent-beam's det J is uniform: one thickness, no field.)
+    assert!(c.design.sheet_thickness.is_none());
+    let t = c.design.structure.thickness().unwrap();
+    let want = porospline::tpms::PorosityCurve::new(
+        porospline::tpms::TpmsKind::D,
+        porospline::tpms::CURVE_SAMPLES,
+    )
+    .centred_sheet_porosity(t);
+    assert!((want - 0.85).abs() < 1e-3, "{t}: {want}");
 }
 
 #[test]

@@ -131,7 +131,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
 }
 
 #[test]
-fn saving_cells_that_are_not_whole_says_the_authors_reader_fails_on_them() {
+fn saving_cells_that_are_not_whole_rounds_them_for_the_authors_reader_and_keeps_them_exact() {
     use porospline::io::design_file::DesignSpec;
     use porospline::job::Job;
     use porospline::tdf::PerAxis;
@@ -155,9 +155,19 @@ fn saving_cells_that_are_not_whole_says_the_authors_reader_fails_on_them() {
         "{:?}",
         half.notes
     );
-    // Written as they are, and read back as they were.
+    // The period line holds integers (2.5 rounds to 3), the exact counts sit in the mark,
+    // and porospline reads them back as they were.
+    let text = std::fs::read_to_string(dir.path().join("half.tdf")).unwrap();
+    assert!(
+        text.contains("[porospline: cells 2.5 2.5 2.5]\n3 3 3\n"),
+        "{text:.300}"
+    );
     let back = TdfFile::read(&dir.path().join("half.tdf")).unwrap();
     assert_eq!(back.periods, [2.5; 3]);
+    // A period line that does not match its mark is refused, with the line named.
+    let bad = text.replace("\n3 3 3\n", "\n2 3 3\n");
+    let e = TdfFile::parse(std::path::Path::new("bad.tdf"), &bad).unwrap_err();
+    assert!(e.to_string().contains("period coefficients"), "{e}");
     let whole = run(2.0, "whole");
     assert!(!whole.notes.iter().any(|n| n.contains("not whole numbers")));
     let text = std::fs::read_to_string(dir.path().join("whole.tdf")).unwrap();
