@@ -602,3 +602,53 @@ fn the_report_says_where_each_value_came_from() {
     );
     assert_eq!(r["threshold"], "constant 0");
 }
+
+#[test]
+fn tdf_build_saves_a_graded_sheet_and_generate_and_info_read_it() {
+    // The thickness expression is fitted to a spline for the file (a note says how well);
+    // `tdf info` describes the field; `generate --from` makes the graded sheet.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = run_ok(
+        d,
+        &[
+            "tdf",
+            "build",
+            "--tbss",
+            "box:10,10,10",
+            "--tpms",
+            "g",
+            "--structure",
+            "sheet",
+            "--cells",
+            "3",
+            "--sheet-thickness",
+            "0.2+0.3*u",
+            "--tdf-function",
+            "u",
+            "--out",
+            "g.tdf",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("sheet thickness expression fitted"), "{err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("sheet          thickness field, 20x20x20"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("the sheet's surfaces C - t and C"),
+        "{stdout}"
+    );
+    let out = run_ok(
+        d,
+        &["generate", "--from", "g.tdf", "--voxel", "0", "-o", "g.stl"],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("(graded thickness 0.200 to 0.500)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("closed true"), "{stdout}");
+}

@@ -1001,26 +1001,7 @@ impl Job {
         let start = Instant::now();
         let mut notes = std::mem::take(&mut self.notes);
         if self.outputs.save_tdf.is_some() {
-            let (spline, fit) = self.design.threshold.to_spline()?;
-            if let Some(f) = fit {
-                notes.push(format!(
-                    "threshold expression fitted to a {}^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e} on a {}^3 grid); the scaffold uses the fit",
-                    f.control[0], f.fit.max_error, f.fit.rms_error, f.grid[0]
-                ));
-            }
-            self.design.threshold = Threshold::Spline(spline);
-            if let Some(t) = self.design.thickness_field() {
-                if !matches!(t, Threshold::Spline(_)) {
-                    let (spline, fit) = t.to_spline()?;
-                    if let Some(f) = fit {
-                        notes.push(format!(
-                            "sheet thickness expression fitted to a {}^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e}); the scaffold uses the fit",
-                            f.control[0], f.fit.max_error, f.fit.rms_error
-                        ));
-                    }
-                    self.design.sheet_thickness = Some(Threshold::Spline(spline));
-                }
-            }
+            notes.extend(fit_for_tdf_file(&mut self.design)?);
             let p = self.design.periods.0;
             if p.iter().any(|c| c.fract() != 0.0) {
                 notes.push(format!(
@@ -1419,6 +1400,32 @@ fn check_limits(
 }
 
 /// The constant threshold whose unit cell has porosity `p`.
+/// Turns the design's threshold (and a graded sheet's thickness) into B-splines, as a TDF file
+/// holds them: a spline stays, a constant is exact, an expression is fitted (the notes say how
+/// well; the design then uses the fit, so the file regenerates the same mesh).
+pub fn fit_for_tdf_file(design: &mut Design) -> Result<Vec<String>> {
+    let mut notes = Vec::new();
+    let (spline, fit) = design.threshold.to_spline()?;
+    if let Some(f) = fit {
+        notes.push(format!(
+            "threshold expression fitted to a {}^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e} on a {}^3 grid); the scaffold uses the fit",
+            f.control[0], f.fit.max_error, f.fit.rms_error, f.grid[0]
+        ));
+    }
+    design.threshold = Threshold::Spline(spline);
+    if let Some(t) = design.thickness_field() {
+        let (spline, fit) = t.to_spline()?;
+        if let Some(f) = fit {
+            notes.push(format!(
+                "sheet thickness expression fitted to a {}^3 cubic B-spline for the TDF file (max error {:.2e}, rms {:.2e}); the scaffold uses the fit",
+                f.control[0], f.fit.max_error, f.fit.rms_error
+            ));
+        }
+        design.sheet_thickness = Some(Threshold::Spline(spline));
+    }
+    Ok(notes)
+}
+
 fn constant_for_porosity(tpms: TpmsKind, structure: Structure, p: f64) -> Result<f64> {
     let curve = PorosityCurve::new(tpms, CURVE_SAMPLES);
     curve.threshold_for(structure, p).ok_or_else(|| {

@@ -96,7 +96,11 @@ pub fn run(cmd: TdfCommand) -> Result<()> {
             if let Some(t) = &job.tdf {
                 println!("built          {}", describe(t));
             }
-            let file = TdfFile::from_design(&job.design).context("the TDF is not a spline")?;
+            let mut design = job.design;
+            for n in porospline::job::fit_for_tdf_file(&mut design)? {
+                eprintln!("note: {n}");
+            }
+            let file = TdfFile::from_design(&design).context("the TDF is not a spline")?;
             let bytes = file.write(&a.out)?;
             eprintln!("wrote {} ({bytes} bytes)", a.out.display());
             info(&a.out, &file)
@@ -197,8 +201,22 @@ fn info(path: &std::path::Path, f: &TdfFile) -> Result<()> {
         design.structure.name(),
         f.structure_code
     );
-    if let Some(thickness) = design.structure.thickness() {
-        println!("sheet          thickness {thickness}");
+    match (&f.thickness_field, design.structure.thickness()) {
+        (Some(t), _) => {
+            let (lo, hi) = t
+                .control()
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &c| {
+                    (a.min(c), b.max(c))
+                });
+            let d = t.dims();
+            println!(
+                "sheet          thickness field, {}x{}x{} control values in [{lo}, {hi}] (after the TBSS: the authors' reader ignores it and uses 0.2)",
+                d[0], d[1], d[2]
+            );
+        }
+        (None, Some(thickness)) => println!("sheet          thickness {thickness}"),
+        (None, None) => {}
     }
     println!("cells          {:?}", f.periods);
     let d = f.tdf.dims();
@@ -211,8 +229,13 @@ fn info(path: &std::path::Path, f: &TdfFile) -> Result<()> {
     );
     let check = design.range_check();
     let ((lo, hi), (vlo, vhi)) = (check.range, check.valid);
+    let what = if f.thickness_field.is_some() {
+        " (the sheet's surfaces C - t and C)"
+    } else {
+        ""
+    };
     println!(
-        "TDF values     [{lo}, {hi}] (valid [{vlo}, {vhi}]: {})",
+        "TDF values     [{lo}, {hi}]{what} (valid [{vlo}, {vhi}]: {})",
         if check.inside { "inside" } else { "OUTSIDE" }
     );
     let t = f.tbss.volume().dims();
