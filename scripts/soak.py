@@ -2,7 +2,7 @@
 """Soak test: random valid designs through `porospline generate`, every output checked.
 
 For each design (a built-in solid, a TPMS type, a structure, a constant or graded threshold
-inside the type's valid range, cells and resolution, an output format) this runs `generate`,
+inside the type's valid range, for half the sheets a graded thickness with its band centred, cells and resolution, an output format) this runs `generate`,
 then checks the mesh it wrote with `porospline check` (the library's check) and with trimesh
 (watertight, consistent winding, positive volume, the volume the report gives).
 
@@ -61,11 +61,23 @@ def random_design(rng, ranges):
         axis = rng.choice("uvw")
         a, b = rng.uniform(lo, hi), rng.uniform(lo, hi)
         threshold = "%.4f + %.4f*%s" % (a, b - a, axis)
+    extra = []
+    if structure == "sheet" and rng.random() < 0.5:
+        # A graded sheet: a thickness field along one axis, the band centred in the pore
+        # valid range (both surfaces inside it).
+        plo, phi = ranges[kind]["pore"]
+        width, c0 = phi - plo, 0.5 * (plo + phi)
+        t0, t1 = rng.uniform(0.1, 0.6) * width, rng.uniform(0.1, 0.6) * width
+        axis = rng.choice("uvw")
+        thickness = "%.4f + %.4f*%s" % (t0, t1 - t0, axis)
+        threshold = "%.4f + 0.5*(%s)" % (c0, thickness)
+        extra = ["--sheet-thickness", thickness]
     args = [
         "--tbss", solid, "--tpms", kind, "--structure", structure,
         "--cells", ",".join(map(str, cells)),
         "--threshold", threshold,
         "--resolution", ",".join(map(str, resolution)),
+        *extra,
     ]
     return args, rng.choice(FORMATS)
 
