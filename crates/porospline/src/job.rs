@@ -21,7 +21,7 @@ use crate::mesh::{render, thickness};
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
     check_grid, generate_with_progress, AutoResolution, Design, GenerateOptions, PipelineError,
-    Progress, Scaffold, SizeTargetReport, MIN_SAMPLES_PER_CELL,
+    Progress, Scaffold, SizeTargetReport, Stage, MIN_SAMPLES_PER_CELL,
 };
 use crate::tbss::Tbss;
 use crate::tdf::{
@@ -498,6 +498,16 @@ impl Job {
     /// extension, and runs that would not fit the machine's memory or disk.
     pub fn layered(layers: &[Layer]) -> Result<Job> {
         Job::build(layers, true)
+    }
+
+    /// [`Job::layered`], reporting [`Stage::Design`] to `progress` (its start and its end: the
+    /// TDF, its correction in the part and the trial grids of an automatic resolution can
+    /// take seconds).
+    pub fn layered_with_progress(layers: &[Layer], progress: &dyn Progress) -> Result<Job> {
+        progress.update(Stage::Design, 0, 1);
+        let job = Job::build(layers, true);
+        progress.update(Stage::Design, 1, 1);
+        job
     }
 
     /// The design of `layers` alone, for callers that write no mesh (`tdf build`): no output
@@ -1038,6 +1048,7 @@ impl Job {
         let mut wall_field = None;
         if self.outputs.voxel != Some(0.0) && !scaffold.mesh.triangles.is_empty() {
             let measuring = Instant::now();
+            progress.update(Stage::Measure, 0, 1);
             let r = &scaffold.report;
             let [lo, hi] = r.bbox_mm;
             let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
@@ -1100,6 +1111,7 @@ impl Job {
             }
             scaffold.report.thickness = Some(t);
             scaffold.report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
+            progress.update(Stage::Measure, 1, 1);
         }
         let Scaffold {
             mesh,
@@ -1114,6 +1126,16 @@ impl Job {
         report.porosity_regions = self.porosity_regions;
         let t = Instant::now();
         let out = &self.outputs;
+        let outputs_in_all = 1 + [
+            self.outputs.param_out.is_some(),
+            self.outputs.save_tdf.is_some(),
+            self.outputs.preview.is_some(),
+            self.outputs.report.is_some(),
+        ]
+        .iter()
+        .filter(|&&x| x)
+        .count();
+        progress.update(Stage::Write, 0, outputs_in_all);
         // Every output is staged (complete, flushed, unnamed) before any is put in place.
         let mut staged = Vec::new();
         let format = MeshFormat::from_path(&out.out, out.ascii)?;
@@ -1139,12 +1161,14 @@ impl Job {
         staged.push(stage(&out.out, |w| {
             encode_mesh_with(mesh, format, &meta, w)
         })?);
+        progress.update(Stage::Write, staged.len(), outputs_in_all);
         report.bytes.mesh = staged[0].len();
         if let Some(p) = &out.param_out {
             let format = MeshFormat::from_path(p, out.ascii)?;
             let s = stage(p, |w| encode_mesh(param_mesh, format, w))?;
             report.bytes.param_mesh = Some(s.len());
             staged.push(s);
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
         if let Some(p) = &out.save_tdf {
             let file = TdfFile::from_design(&self.design)
@@ -1155,6 +1179,7 @@ impl Job {
             report.bytes.tdf = Some(bytes);
             report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
             staged.push(s);
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
         if let Some(p) = &out.preview {
             let (eye, up) = render::named_view("iso").expect("a named view");
@@ -1206,6 +1231,7 @@ impl Job {
             let s = stage(p, |w| w.write_all(&png))?;
             notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));
             staged.push(s);
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
         report.seconds.write = t.elapsed().as_secs_f64();
         report.seconds.design = Some(self.seconds);
@@ -1216,6 +1242,7 @@ impl Job {
                 message: e.to_string(),
             })?;
             staged.push(stage(p, |w| w.write_all(json.as_bytes()))?);
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
         commit_all(staged)?;
         Ok(Outcome {

@@ -588,15 +588,34 @@ impl FieldSource for Timed<'_> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Stage {
+    /// Turning the specification into a design: inputs, size curves, the TDF and its
+    /// correction in the part ([`crate::job::Job::layered_with_progress`]).
+    Design,
+    /// The det J report and the solid's volume.
+    Jacobian,
     /// Sampling, marching tetrahedra and capping, slab by slab.
     Extract,
+    /// Mapping the vertices through the TBSS, by chunks of vertices.
+    Map,
+    /// The mesh check.
+    Check,
+    /// The wall and pore thickness measure ([`crate::job`]).
+    Measure,
+    /// Encoding and writing the outputs, one by one ([`crate::job`]).
+    Write,
 }
 
 impl Stage {
     /// The stage's name for progress bars.
     pub fn name(self) -> &'static str {
         match self {
+            Stage::Design => "design",
+            Stage::Jacobian => "det J",
             Stage::Extract => "extract",
+            Stage::Map => "map",
+            Stage::Check => "check",
+            Stage::Measure => "measure",
+            Stage::Write => "write",
         }
     }
 }
@@ -705,8 +724,10 @@ pub fn generate_with_progress(
     let start = Instant::now();
     check_grid(design.periods, options.resolution)?;
     let t = Instant::now();
+    progress.update(Stage::Jacobian, 0, 1);
     let jacobian = design.tbss.jacobian_report(options.jacobian_samples);
     let tbss_volume = design.tbss.checked_volume()?;
+    progress.update(Stage::Jacobian, 1, 1);
     let jac_seconds = t.elapsed().as_secs_f64();
     if options.strict && jacobian.folded_fraction > 0.0 {
         let worst_at = if jacobian.orientation == Orientation::Positive {
@@ -792,9 +813,13 @@ pub fn generate_with_progress(
     let threads = rayon::current_num_threads().max(1) as f64;
     let sample = (field.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds);
     let t = Instant::now();
-    let mesh = param_mesh.map_through(&design.tbss, jacobian.orientation);
+    let mesh = param_mesh.map_through_with_progress(&design.tbss, jacobian.orientation, &|d, n| {
+        progress.update(Stage::Map, d, n)
+    });
     let map = t.elapsed().as_secs_f64();
+    progress.update(Stage::Check, 0, 1);
     let check = mesh.check();
+    progress.update(Stage::Check, 1, 1);
     let volume_solid = check.volume;
     let volume_tbss = tbss_volume.signed.abs();
     let range = design.range_check();

@@ -170,31 +170,19 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
         print!("{}", effective(&merged).to_toml());
         return Ok(true);
     }
-    let job = Job::layered(&layers)?;
-    let outputs = job.outputs.clone();
-    if let Some(p) = &args.regions_plot {
-        let files = outputs.files();
-        let mut taken: Vec<(&str, &std::path::Path)> = files.to_vec();
-        taken.extend(
-            layers
-                .iter()
-                .filter_map(|l| l.file.as_deref().map(|f| ("design file", f))),
-        );
-        super::args::check_output("--regions-plot", p, &["svg"], &taken)?;
-        if job.porosity_regions.is_none() {
-            anyhow::bail!("--regions-plot: no porosity target is corrected in the part here (give --porosity on a solid whose det J varies, not --porosity-space parametric)");
-        }
-    }
+    // One bar for every stage, named by it; it ticks on its own through stages that report
+    // only their start and end.
     let show = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show {
-        let b = ProgressBar::new(job.options.resolution[0] as u64);
+        let b = ProgressBar::new(1);
         b.set_style(
             ProgressStyle::with_template(
-                "{spinner} {prefix} {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}",
+                "{spinner} {prefix:8} {pos}/{len} [{bar:40}] {elapsed_precise} eta {eta}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
         );
+        b.enable_steady_tick(std::time::Duration::from_millis(120));
         b
     } else {
         ProgressBar::hidden()
@@ -204,6 +192,32 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     };
+    let job = Job::layered_with_progress(&layers, &progress);
+    let job = match job {
+        Ok(j) => j,
+        Err(e) => {
+            bar.finish_and_clear();
+            return Err(e.into());
+        }
+    };
+    let outputs = job.outputs.clone();
+    if let Some(p) = &args.regions_plot {
+        let files = outputs.files();
+        let mut taken: Vec<(&str, &std::path::Path)> = files.to_vec();
+        taken.extend(
+            layers
+                .iter()
+                .filter_map(|l| l.file.as_deref().map(|f| ("design file", f))),
+        );
+        let checked = super::args::check_output("--regions-plot", p, &["svg"], &taken);
+        if checked.is_err() || job.porosity_regions.is_none() {
+            bar.finish_and_clear();
+        }
+        checked?;
+        if job.porosity_regions.is_none() {
+            anyhow::bail!("--regions-plot: no porosity target is corrected in the part here (give --porosity on a solid whose det J varies, not --porosity-space parametric)");
+        }
+    }
     let outcome = job.run(&progress);
     bar.finish_and_clear();
     let outcome = outcome?;

@@ -74,13 +74,33 @@ impl Mesh {
     /// same triangles, winding flipped when the TBSS is left-handed so that normals still point
     /// out of the material.
     pub fn map_through(&self, tbss: &Tbss, orientation: Orientation) -> Mesh {
-        let mut positions = vec![DVec3::ZERO; self.positions.len()];
+        self.map_through_with_progress(tbss, orientation, &|_, _| {})
+    }
+
+    /// [`Mesh::map_through`], calling `progress(vertices mapped, vertices)` as chunks of
+    /// vertices finish (from any thread).
+    pub fn map_through_with_progress(
+        &self,
+        tbss: &Tbss,
+        orientation: Orientation,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Mesh {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        const CHUNK: usize = 4096;
+        let total = self.positions.len();
+        let done = AtomicUsize::new(0);
+        let mut positions = vec![DVec3::ZERO; total];
         positions
-            .par_chunks_mut(4096)
-            .zip(self.positions.par_chunks(4096))
+            .par_chunks_mut(CHUNK)
+            .zip(self.positions.par_chunks(CHUNK))
             .for_each(|(o, p)| {
                 for (x, q) in o.iter_mut().zip(p) {
                     *x = tbss.eval(q.x, q.y, q.z);
+                }
+                let d = done.fetch_add(p.len(), Ordering::Relaxed) + p.len();
+                // Every 64 chunks: often enough for a bar, rare enough to cost nothing.
+                if d % (64 * CHUNK) < p.len() || d == total {
+                    progress(d, total);
                 }
             });
         let mut m = Mesh {

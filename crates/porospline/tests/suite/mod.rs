@@ -3,6 +3,7 @@ mod fuzz;
 mod layers;
 mod least_squares;
 mod millimetres;
+mod progress;
 mod refusals;
 mod scaffold;
 mod shared_data;
