@@ -212,6 +212,8 @@ pub struct Seconds {
     pub extract: f64,
     /// Mapping the vertices through the TBSS.
     pub map: f64,
+    /// The mesh check.
+    pub check: f64,
     /// Writing the output files (set by callers).
     pub write: f64,
     /// The Jacobian sampling and TBSS volume.
@@ -818,7 +820,9 @@ pub fn generate_with_progress(
     });
     let map = t.elapsed().as_secs_f64();
     progress.update(Stage::Check, 0, 1);
+    let t = Instant::now();
     let check = mesh.check();
+    let check_seconds = t.elapsed().as_secs_f64();
     progress.update(Stage::Check, 1, 1);
     let volume_solid = check.volume;
     let volume_tbss = tbss_volume.signed.abs();
@@ -862,6 +866,7 @@ pub fn generate_with_progress(
             sample,
             extract: loop_seconds - sample,
             map,
+            check: check_seconds,
             write: 0.0,
             jacobian: jac_seconds,
             design: None,

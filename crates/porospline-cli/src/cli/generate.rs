@@ -465,8 +465,8 @@ fn print_report(design: &Design, r: &Report) {
         .map(|t| format!("thickness {t:.3}, "))
         .unwrap_or_default();
     println!(
-        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
-        s.sample, s.extract, s.map, s.jacobian, s.write, s.total
+        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, check {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
+        s.sample, s.extract, s.map, s.check, s.jacobian, s.write, s.total
     );
     let tdf = r
         .bytes

@@ -17,23 +17,44 @@ fn normal(mesh: &Mesh, t: &[u32; 3]) -> DVec3 {
         .normalize_or_zero()
 }
 
+/// Triangles per chunk of the parallel encoder (50 bytes each: 1.6 MB).
+const CHUNK: usize = 32 * 1024;
+
+/// The 50-byte binary STL records of `triangles`, into `out`.
+fn encode_records(mesh: &Mesh, triangles: &[[u32; 3]], out: &mut Vec<u8>) {
+    out.clear();
+    out.reserve(50 * triangles.len());
+    for t in triangles {
+        let n = normal(mesh, t);
+        for v in std::iter::once(n).chain(t.iter().map(|&i| mesh.positions[i as usize])) {
+            for c in [v.x, v.y, v.z] {
+                out.extend_from_slice(&(c as f32).to_le_bytes());
+            }
+        }
+        out.extend_from_slice(&[0, 0]);
+    }
+}
+
+/// Binary STL. The records are encoded in parallel, a batch of chunks at a time (a few MB in
+/// flight whatever the mesh's size), and written in order: the same bytes as one thread.
 pub(super) fn write_stl_binary(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+    use rayon::prelude::*;
     let mut header = [0u8; 80];
     let text = b"porospline binary STL";
     header[..text.len()].copy_from_slice(text);
     w.write_all(&header)?;
     w.write_all(&(mesh.triangles.len() as u32).to_le_bytes())?;
-    let mut rec = [0u8; 50];
-    for t in &mesh.triangles {
-        let n = normal(mesh, t);
-        let mut off = 0;
-        for v in std::iter::once(n).chain(t.iter().map(|&i| mesh.positions[i as usize])) {
-            for c in [v.x, v.y, v.z] {
-                rec[off..off + 4].copy_from_slice(&(c as f32).to_le_bytes());
-                off += 4;
-            }
+    let batch = 4 * rayon::current_num_threads().max(1);
+    let mut buffers: Vec<Vec<u8>> = vec![Vec::new(); batch];
+    for group in mesh.triangles.chunks(CHUNK * batch) {
+        let chunks: Vec<&[[u32; 3]]> = group.chunks(CHUNK).collect();
+        buffers[..chunks.len()]
+            .par_iter_mut()
+            .zip(chunks.par_iter())
+            .for_each(|(b, c)| encode_records(mesh, c, b));
+        for b in &buffers[..chunks.len()] {
+            w.write_all(b)?;
         }
-        w.write_all(&rec)?;
     }
     Ok(())
 }
@@ -146,4 +167,45 @@ pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         }
     }
     Ok(merge_soup(soup))
+}
+
+#[cfg(test)]
+mod parallel_test {
+    use super::*;
+
+    #[test]
+    fn the_parallel_encoder_writes_the_bytes_of_a_plain_loop() {
+        // More triangles than a batch of chunks, and a ragged last chunk.
+        let n = 9 * CHUNK + 123;
+        let positions: Vec<DVec3> = (0..n + 2)
+            .map(|i| {
+                let x = i as f64;
+                DVec3::new(x.sin(), (0.7 * x).cos(), 0.01 * x)
+            })
+            .collect();
+        let triangles: Vec<[u32; 3]> = (0..n as u32).map(|i| [i, i + 1, i + 2]).collect();
+        let mesh = Mesh {
+            positions,
+            triangles,
+        };
+        let mut fast = Vec::new();
+        write_stl_binary(&mesh, &mut fast).unwrap();
+        let mut plain = vec![0u8; 80];
+        plain[..21].copy_from_slice(b"porospline binary STL");
+        plain.extend_from_slice(&(n as u32).to_le_bytes());
+        for t in &mesh.triangles {
+            let p = |i: u32| mesh.positions[i as usize];
+            let nrm = (p(t[1]) - p(t[0]))
+                .cross(p(t[2]) - p(t[0]))
+                .normalize_or_zero();
+            for v in [nrm, p(t[0]), p(t[1]), p(t[2])] {
+                for c in [v.x, v.y, v.z] {
+                    plain.extend_from_slice(&(c as f32).to_le_bytes());
+                }
+            }
+            plain.extend_from_slice(&[0, 0]);
+        }
+        assert_eq!(fast.len(), 84 + 50 * n);
+        assert!(fast == plain, "the bytes differ");
+    }
 }
