@@ -331,4 +331,60 @@ mod test {
         );
         assert!(!c.closed);
     }
+    #[test]
+    fn components_match_a_breadth_first_search() {
+        // Random sparse triangles over many vertices (many components, long chains), against
+        // a breadth-first search: the same labels, numbered in order of first appearance.
+        let mut x: u64 = 0x1234_5678_9ABC_DEF0;
+        let mut next = |m: u32| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % m as u64) as u32
+        };
+        for (n, count) in [(1000u32, 300usize), (200_000, 90_000), (50_000, 60_000)] {
+            let triangles: Vec<[u32; 3]> = (0..count)
+                .map(|_| {
+                    let a = next(n);
+                    [a, (a + 1 + next(7)) % n, next(n)]
+                })
+                .collect();
+            let mesh = Mesh {
+                positions: vec![glam::DVec3::ZERO; n as usize],
+                triangles: triangles.clone(),
+            };
+            let (labels, sizes) = mesh.triangle_components();
+            // Reference: vertex graph, BFS from each triangle's first vertex in order.
+            let mut adj = vec![Vec::new(); n as usize];
+            for t in &triangles {
+                for e in 0..3 {
+                    adj[t[e] as usize].push(t[(e + 1) % 3]);
+                    adj[t[(e + 1) % 3] as usize].push(t[e]);
+                }
+            }
+            let mut comp = vec![u32::MAX; n as usize];
+            let mut next_label = 0u32;
+            let mut want = Vec::new();
+            for t in &triangles {
+                let s = t[0] as usize;
+                if comp[s] == u32::MAX {
+                    let mut queue = vec![s];
+                    comp[s] = next_label;
+                    while let Some(v) = queue.pop() {
+                        for &w in &adj[v] {
+                            if comp[w as usize] == u32::MAX {
+                                comp[w as usize] = next_label;
+                                queue.push(w as usize);
+                            }
+                        }
+                    }
+                    next_label += 1;
+                }
+                want.push(comp[s]);
+            }
+            assert_eq!(labels, want, "n {n}");
+            assert_eq!(sizes.len(), next_label as usize);
+            assert_eq!(sizes.iter().sum::<usize>(), count);
+        }
+    }
 }
