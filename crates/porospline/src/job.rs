@@ -800,7 +800,8 @@ impl Job {
                                 }
                             }
                         }
-                        ([lo, hi], Some(spec))
+                        // A sheet's TDF is its solved thickness's (sheet_build), not this.
+                        ([lo, hi], (!is_sheet).then_some(spec))
                     }
                 };
                 size_report = Some(SizeTargetReport {
@@ -1126,15 +1127,7 @@ impl Job {
         report.porosity_regions = self.porosity_regions;
         let t = Instant::now();
         let out = &self.outputs;
-        let outputs_in_all = 1 + [
-            self.outputs.param_out.is_some(),
-            self.outputs.save_tdf.is_some(),
-            self.outputs.preview.is_some(),
-            self.outputs.report.is_some(),
-        ]
-        .iter()
-        .filter(|&&x| x)
-        .count();
+        let outputs_in_all = out.files().len();
         progress.update(Stage::Write, 0, outputs_in_all);
         // Every output is staged (complete, flushed, unnamed) before any is put in place.
         let mut staged = Vec::new();

@@ -130,16 +130,6 @@ impl Design {
         }
     }
 
-    /// The smallest and largest sheet thickness (sampled on 33^3 points, or the control
-    /// values' hull for a spline); `None` for pore and rod.
-    pub fn thickness_range(&self) -> Option<(f64, f64)> {
-        match (self.structure, self.thickness_field()) {
-            (Structure::Sheet { .. }, Some(t)) => Some(t.range(33)),
-            (Structure::Sheet { thickness }, None) => Some((thickness, thickness)),
-            _ => None,
-        }
-    }
-
     /// Whether the threshold stays inside the valid range of the type and structure. For a
     /// graded sheet the range is that of its two surfaces, from min (C - t) to max C, against
     /// the pore structure's valid range.

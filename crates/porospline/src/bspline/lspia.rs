@@ -79,6 +79,19 @@ pub(crate) fn plain_lspia<T: ControlValue>(
     inv_den: &[f64],
     options: FitOptions,
 ) -> FitReport {
+    projected_lspia(op, x, targets, inv_den, options, &|_| {})
+}
+
+/// [`plain_lspia`] with each moved value passed through `project` (the identity for plain
+/// LSPIA, the clamp into a box for [`lspia_bounded`]).
+fn projected_lspia<T: ControlValue>(
+    op: &mut dyn Collocation<T>,
+    x: &mut [T],
+    targets: &[T],
+    inv_den: &[f64],
+    options: FitOptions,
+    project: &(dyn Fn(&mut T) + Sync),
+) -> FitReport {
     let mut residual = vec![T::default(); targets.len()];
     let mut step = vec![T::default(); x.len()];
     let mut previous = f64::INFINITY;
@@ -103,6 +116,7 @@ pub(crate) fn plain_lspia<T: ControlValue>(
             .for_each(|(c, (&s, &w))| {
                 if w > 0.0 {
                     *c += s * w;
+                    project(c);
                 }
             });
         iterations += 1;
@@ -417,39 +431,14 @@ pub fn lspia_bounded(
     let weights = op.weights();
     let x = vol.control_mut();
     x.iter_mut().for_each(|c| *c = c.clamp(lo, hi));
-    let targets = &data.values;
-    let mut residual = vec![0.0; targets.len()];
-    let mut step = vec![0.0; x.len()];
-    let mut previous = f64::INFINITY;
-    let mut iterations = 0;
-    loop {
-        residual_into(&mut op, x, targets, &mut residual);
-        let now = rms(&residual);
-        let converged = settled(previous, now, options.tolerance, 1e-15);
-        if converged || iterations >= options.max_iterations {
-            let (rms_error, max_error) = norm_stats(&residual);
-            return Ok((
-                vol,
-                FitReport {
-                    iterations: free.iterations + iterations,
-                    rms_error,
-                    max_error,
-                    converged,
-                },
-                outside,
-            ));
-        }
-        previous = now;
-        op.adjoint(&residual, &mut step);
-        x.par_iter_mut()
-            .zip(step.par_iter().zip(weights.par_iter()))
-            .for_each(|(c, (&s, &w))| {
-                if w > 0.0 {
-                    *c = (*c + s * w).clamp(lo, hi);
-                }
-            });
-        iterations += 1;
-    }
+    let fit = projected_lspia(&mut op, x, &data.values, &weights, options, &|c| {
+        *c = c.clamp(lo, hi)
+    });
+    let report = FitReport {
+        iterations: free.iterations + fit.iterations,
+        ..fit
+    };
+    Ok((vol, report, outside))
 }
 
 #[cfg(test)]

@@ -54,9 +54,8 @@ const THICKNESS_MARK: &str = "[porospline: sheet thickness ";
 /// reader expects, and porospline reads the exact counts from the mark.
 const PERIODS_MARK: &str = "[porospline: cells ";
 
-/// The comment that opens the thickness-field block.
-pub const THICKNESS_FIELD_MARK: &str =
-    "#porospline: sheet thickness field (after the TBSS: the authors' reader stops before it)";
+/// The comment that opens the thickness-field block (the reader looks for this start).
+pub const THICKNESS_FIELD_MARK: &str = "#porospline: sheet thickness field";
 
 /// The TPMS codes, both directions: (code m, the type in the authors' conventions, the type in
 /// Table 1's). The authors' reader knows codes 0 to 3; porospline writes 4 and up only with
@@ -166,16 +165,15 @@ impl<'a> Reader<'a> {
             last_line = i + 1;
             let t = l.trim();
             if t.starts_with('#') {
-                if let Some(p) = t.find(PERIODS_MARK) {
-                    let rest = &t[p + PERIODS_MARK.len()..];
-                    periods = Some((i + 1, rest.trim_end_matches(']').trim()));
-                }
-                if t.starts_with(&THICKNESS_FIELD_MARK[..30]) && thickness_field.is_none() {
+                // A mark's value: what follows it, up to its closing bracket.
+                let value = |mark: &str| {
+                    t.find(mark)
+                        .map(|p| (i + 1, t[p + mark.len()..].trim_end_matches(']').trim()))
+                };
+                periods = value(PERIODS_MARK).or(periods);
+                thickness = value(THICKNESS_MARK).or(thickness);
+                if t.starts_with(THICKNESS_FIELD_MARK) && thickness_field.is_none() {
                     thickness_field = Some(i + 1);
-                }
-                if let Some(p) = t.find(THICKNESS_MARK) {
-                    let rest = &t[p + THICKNESS_MARK.len()..];
-                    thickness = Some((i + 1, rest.trim_end_matches(']').trim()));
                 }
                 if first_comment.is_none() && lines.is_empty() {
                     first_comment = Some(t);
@@ -391,14 +389,8 @@ impl TdfFile {
         }
         let thickness_field = match (r.lines.get(r.pos), r.thickness_field) {
             (None, _) => None,
-            (Some(&(line, _)), mark) if mark.is_none_or(|m| m > line) => {
-                return Err(r.err(
-                    line,
-                    "end of file",
-                    "unexpected data after the last knot vector",
-                ))
-            }
-            (Some(_), Some(mark)) => {
+            // Data after the TBSS is a thickness field only below its mark.
+            (Some(&(line, _)), Some(mark)) if mark < line => {
                 if n[0] != 2 {
                     return Err(r.err(
                         mark,
@@ -423,7 +415,13 @@ impl TdfFile {
                 }
                 Some(t)
             }
-            (Some(_), None) => unreachable!("matched above"),
+            (Some(&(line, _)), _) => {
+                return Err(r.err(
+                    line,
+                    "end of file",
+                    "unexpected data after the last knot vector",
+                ))
+            }
         };
         let knots: [KnotVector; 3] = knots.try_into().expect("three knot vectors");
         let tbss = Tbss::from_parts(knots, ctrl).map_err(|e| match e {
@@ -589,7 +587,10 @@ impl TdfFile {
             let _ = writeln!(s, "{}", join(b.knots()));
         }
         if let Some(t) = &self.thickness_field {
-            let _ = writeln!(s, "{THICKNESS_FIELD_MARK}");
+            let _ = writeln!(
+                s,
+                "{THICKNESS_FIELD_MARK} (after the TBSS: the authors' reader stops before it)"
+            );
             write_scalar_spline(&mut s, t, "sheet thickness");
         }
         s

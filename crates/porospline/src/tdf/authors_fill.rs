@@ -238,6 +238,39 @@ fn smooth_inner(x: &mut [f64], n: usize) {
 /// The authors' filling of `tbss` (module docs), mapped onto `valid` and fitted onto
 /// `control`^3 cubic controls.
 pub fn authors_fill(tbss: &Tbss, valid: (f64, f64), control: usize) -> Result<AuthorsFill> {
+    let (grid, inner_at_low_end, curvature_range) = authors_grid(tbss, valid);
+    let knots = KnotVector::clamped_uniform(3, control).map_err(|source| TdfError::Fit {
+        field: "tdf.control",
+        source,
+    })?;
+    let mut spline = BSplineVolume::new(
+        [knots.clone(), knots.clone(), knots],
+        vec![0.0; control * control * control],
+    )
+    .map_err(|source| TdfError::Fit {
+        field: "tdf.control",
+        source,
+    })?;
+    let fit = lspia_refine(
+        &mut spline,
+        &grid,
+        FitOptions {
+            tolerance: 0.0,
+            max_iterations: AUTHORS_ITERATIONS,
+        },
+    );
+    Ok(AuthorsFill {
+        spline,
+        grid,
+        fit,
+        inner_at_low_end,
+        curvature_range,
+    })
+}
+
+/// Steps 1 to 4 of the authors' filling (module docs): the 101^3 grid values mapped onto
+/// `valid`, the share of inner nodes within 0.01 of its low end, and the range of H.
+pub fn authors_grid(tbss: &Tbss, valid: (f64, f64)) -> (GridData<f64>, f64, (f64, f64)) {
     let n = AUTHORS_NODES;
     let mut x = vec![0.0; n * n * n];
     let curvature = boundary_mean_curvature(tbss, n);
@@ -284,33 +317,7 @@ pub fn authors_fill(tbss: &Tbss, valid: (f64, f64), control: usize) -> Result<Au
         params: [unit_grid(n), unit_grid(n), unit_grid(n)],
         values: a,
     };
-    let knots = KnotVector::clamped_uniform(3, control).map_err(|source| TdfError::Fit {
-        field: "tdf.control",
-        source,
-    })?;
-    let mut spline = BSplineVolume::new(
-        [knots.clone(), knots.clone(), knots],
-        vec![0.0; control * control * control],
-    )
-    .map_err(|source| TdfError::Fit {
-        field: "tdf.control",
-        source,
-    })?;
-    let fit = lspia_refine(
-        &mut spline,
-        &grid,
-        FitOptions {
-            tolerance: 0.0,
-            max_iterations: AUTHORS_ITERATIONS,
-        },
-    );
-    Ok(AuthorsFill {
-        spline,
-        grid,
-        fit,
-        inner_at_low_end: low as f64 / inner as f64,
-        curvature_range,
-    })
+    (grid, low as f64 / inner as f64, curvature_range)
 }
 
 /// Pearson's correlation of two equally long lists (0 when either is constant).

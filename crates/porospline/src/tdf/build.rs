@@ -19,7 +19,9 @@ use crate::bspline::{
 use crate::expr::{Condition, Expr};
 use crate::tbss::curvature::Face;
 use crate::tbss::{unit_grid, Tbss};
-use crate::tpms::{PorosityCurve, SizeCurve, SizeQuantity, Structure, TpmsKind, CURVE_SAMPLES};
+use crate::tpms::{
+    InverseTable, PorosityCurve, SizeCurve, SizeQuantity, Structure, TpmsKind, CURVE_SAMPLES,
+};
 
 /// A built TDF: the fitted spline, the grid values it was fitted to, and what was done.
 #[derive(Debug, Clone)]
@@ -66,7 +68,7 @@ pub struct TdfReport {
 }
 
 /// The grid data of `n` vertices per axis filled by `f(u, v, w, a, b, c)`.
-pub(super) fn fill_grid(
+fn fill_grid(
     n: [usize; 3],
     f: impl Fn(f64, f64, f64, usize, usize, usize) -> f64 + Sync,
 ) -> GridData<f64> {
@@ -87,7 +89,7 @@ pub(super) fn fill_grid(
 }
 
 /// The (u, v, w) of the first grid vertex a target could not reach (its value NaN).
-pub(super) fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
+fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
     let i = g.values.iter().position(|x| x.is_nan())?;
     let [_, nb, nc] = g.dims();
     Some([
@@ -95,6 +97,67 @@ pub(super) fn first_unreachable(g: &GridData<f64>) -> Option<[f64; 3]> {
         g.params[1][i / nc % nb],
         g.params[2][i % nc],
     ])
+}
+
+/// The grid of thresholds (or sheet thicknesses) whose unit cells have the porosity `e`
+/// gives at each vertex, by `table`; an unreachable porosity is refused in `field`, naming
+/// where, what `reach`es it and the reachable range, then `hint`.
+pub(super) fn porosity_grid(
+    n: [usize; 3],
+    e: &Expr,
+    table: &InverseTable,
+    field: &'static str,
+    reach: &str,
+    hint: &str,
+) -> Result<GridData<f64>> {
+    let g = fill_grid(n, |u, v, w, _, _, _| {
+        table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
+    });
+    if let Some(at) = first_unreachable(&g) {
+        let (a, b) = table.range();
+        return Err(TdfError::value(
+            field,
+            format!(
+                "porosity {} at u,v,w = {at:?} is outside what {reach} ({a:.3} to {b:.3}){hint}",
+                e.eval(&at)
+            ),
+        ));
+    }
+    Ok(g)
+}
+
+/// The grid of size-curve parameters (thresholds, or a sheet's thicknesses) that give the
+/// size in mm `e` gives at each vertex, at cells of `cell_mm`; an unreachable size is refused
+/// in `field`, naming where, `who` misses it and the reachable range.
+pub(super) fn size_grid(
+    n: [usize; 3],
+    e: &Expr,
+    curve: &SizeCurve,
+    quantity: SizeQuantity,
+    cell_mm: f64,
+    field: &'static str,
+    who: &str,
+) -> Result<GridData<f64>> {
+    let inverse = curve.inverse(quantity);
+    let g = fill_grid(n, |u, v, w, _, _, _| {
+        inverse
+            .parameter(e.eval(&[u, v, w]) / cell_mm)
+            .unwrap_or(f64::NAN)
+    });
+    if let Some(at) = first_unreachable(&g) {
+        let (a, b) = curve.reach(quantity);
+        return Err(TdfError::value(
+            field,
+            format!(
+                "{} {} mm at u,v,w = {at:?} is outside what {who} reaches with {cell_mm:.3} mm cells ({:.3} to {:.3} mm): change the cell size or the target",
+                quantity.words(),
+                e.eval(&at),
+                a * cell_mm,
+                b * cell_mm
+            ),
+        ));
+    }
+    Ok(g)
 }
 
 impl TdfBuild {
@@ -123,23 +186,16 @@ impl TdfSpec {
             TdfMethod::Porosity(f) => {
                 let e = Expr::parse(f, &["u", "v", "w"]).map_err(TdfError::expr("tdf.porosity"))?;
                 let table = PorosityCurve::new(tpms, CURVE_SAMPLES).inverse_table(structure);
-                let g = fill_grid(n, |u, v, w, _, _, _| {
-                    table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
-                });
-                if let Some(at) = first_unreachable(&g) {
-                    let (a, b) = table.range();
-                    return Err(TdfError::value(
-                        "tdf.porosity",
-                        format!(
-                            "porosity {} at u,v,w = {at:?} is outside what {} {} reaches in its valid range ({a:.3} to {b:.3}){}",
-                            e.eval(&at),
-                            tpms.name(),
-                            structure.name(),
-                            structure.porosity_hint()
-                        ),
-                    ));
-                }
-                Ok((g, None))
+                let reach = format!(
+                    "{} {} reaches in its valid range",
+                    tpms.name(),
+                    structure.name()
+                );
+                let hint = structure.porosity_hint();
+                Ok((
+                    porosity_grid(n, &e, &table, "tdf.porosity", &reach, hint)?,
+                    None,
+                ))
             }
             TdfMethod::Size {
                 quantity,
@@ -153,38 +209,19 @@ impl TdfSpec {
                 if let Structure::Sheet { .. } = structure {
                     return Err(TdfError::value(
                         field,
-                        "a sheet's thickness is one number for the whole sheet, so its sizes cannot vary: give a number",
+                        "a sheet's sizes are set by its thickness: build its thickness field (tdf::build_sheet)",
                     ));
                 }
                 let e = Expr::parse(expr, &["u", "v", "w"]).map_err(TdfError::expr(field))?;
                 let curve = SizeCurve::cached(tpms, structure);
-                let inverse = curve.inverse(*quantity);
-                let g = fill_grid(n, |u, v, w, _, _, _| {
-                    inverse
-                        .parameter(e.eval(&[u, v, w]) / cell_mm)
-                        .unwrap_or(f64::NAN)
-                });
-                if let Some(at) = first_unreachable(&g) {
-                    let (a, b) = curve.reach(*quantity);
-                    return Err(TdfError::value(
-                        field,
-                        format!(
-                            "{} {} mm at u,v,w = {at:?} is outside what {} {} reaches with {cell_mm:.3} mm cells ({:.3} to {:.3} mm): change the cell size or the target",
-                            quantity.words(),
-                            e.eval(&at),
-                            tpms.name(),
-                            structure.name(),
-                            a * cell_mm,
-                            b * cell_mm
-                        ),
-                    ));
-                }
+                let who = format!("{} {}", tpms.name(), structure.name());
+                let g = size_grid(n, &e, &curve, *quantity, *cell_mm, field, &who)?;
                 Ok((g, None))
             }
             TdfMethod::Function(f) => Ok((function_grid(f, n)?, None)),
             // The authors' grid is theirs (101^3), already mapped onto the valid range.
             TdfMethod::FillAuthors => Ok((
-                super::authors_fill(tbss, tpms.valid_range(structure), self.control[0])?.grid,
+                super::authors_fill::authors_grid(tbss, tpms.valid_range(structure)).0,
                 None,
             )),
             TdfMethod::Layers(l) => Ok((layers(l, n)?, None)),

@@ -354,7 +354,7 @@ pub fn build_physical(
     }
     let (grid, _) = spec.grid_values(tbss, tpms, structure)?;
     let valid = tpms.valid_range(structure);
-    correct(
+    let (mut build, regions) = correct(
         spec,
         target,
         grid,
@@ -362,7 +362,9 @@ pub fn build_physical(
         Corrected::Threshold(structure),
         (tbss, tpms, periods),
         start,
-    )
+    )?;
+    build.report.method = "porosity (physical)".into();
+    Ok((build, regions))
 }
 
 /// Fits `grid` within `valid` and corrects it region by region (see the module docs) until
@@ -434,14 +436,7 @@ pub(super) fn correct(
         after = p;
         whole_after = whole;
     }
-    let mut report = build.report.clone();
-    report.method = match field {
-        Corrected::Threshold(_) => "porosity (physical)",
-        Corrected::CentredSheet { .. } => "sheet thickness for porosity (physical)",
-    }
-    .into();
-    report.seconds = start.elapsed().as_secs_f64();
-    build.report = report;
+    build.report.seconds = start.elapsed().as_secs_f64();
     Ok((
         build,
         RegionPorosity {

@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 
-use super::build::{fill_grid, first_unreachable};
+use super::build::{porosity_grid, size_grid};
 use super::physical::{correct, Corrected, RegionPorosity};
 use super::{Result, TdfBuild, TdfError, TdfSpec};
 use crate::bspline::BSplineVolume;
@@ -84,47 +84,18 @@ pub fn build_sheet(
     let grid = match target {
         SheetTarget::Porosity(_) => {
             let table = PorosityCurve::new(tpms, CURVE_SAMPLES).centred_sheet_table();
-            let g = fill_grid(n, |u, v, w, _, _, _| {
-                table.threshold(e.eval(&[u, v, w])).unwrap_or(f64::NAN)
-            });
-            if let Some(at) = first_unreachable(&g) {
-                let (a, b) = table.range();
-                return Err(TdfError::value(
-                    "porosity",
-                    format!(
-                        "porosity {} at u,v,w = {at:?} is outside what a {} sheet reaches with its band in the valid range ({a:.3} to {b:.3})",
-                        e.eval(&at),
-                        tpms.name(),
-                    ),
-                ));
-            }
-            g
+            let reach = format!(
+                "a {} sheet reaches with its band in the valid range",
+                tpms.name()
+            );
+            porosity_grid(n, &e, &table, "porosity", &reach, "")?
         }
         SheetTarget::Size {
             quantity, cell_mm, ..
         } => {
             let curve = SizeCurve::cached(tpms, sheet);
-            let inverse = curve.inverse(quantity);
-            let g = fill_grid(n, |u, v, w, _, _, _| {
-                inverse
-                    .parameter(e.eval(&[u, v, w]) / cell_mm)
-                    .unwrap_or(f64::NAN)
-            });
-            if let Some(at) = first_unreachable(&g) {
-                let (a, b) = curve.reach(quantity);
-                return Err(TdfError::value(
-                    field,
-                    format!(
-                        "{} {} mm at u,v,w = {at:?} is outside what a {} sheet reaches with {cell_mm:.3} mm cells ({:.3} to {:.3} mm): change the cell size or the target",
-                        quantity.words(),
-                        e.eval(&at),
-                        tpms.name(),
-                        a * cell_mm,
-                        b * cell_mm
-                    ),
-                ));
-            }
-            g
+            let who = format!("a {} sheet", tpms.name());
+            size_grid(n, &e, &curve, quantity, cell_mm, field, &who)?
         }
     };
     let centre = tpms.sheet_centre();

@@ -171,6 +171,42 @@ fn region_porosity_mc(
     )
 }
 
+/// The balljoint design for the porosity `target` held in `space` (parametric or physical),
+/// as `structure` (the file's when `None`), writing nowhere yet (`out` in `dir`).
+fn balljoint_for_porosity(
+    structure: Option<&str>,
+    target: &str,
+    space: &str,
+    dir: &std::path::Path,
+) -> porospline::job::Job {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::NumOrExpr;
+    porospline::job::Job::new(&DesignSpec {
+        from: Some(shared_file("balljoint.tdf")),
+        structure: structure.map(String::from),
+        porosity: Some(NumOrExpr::parse(target)),
+        porosity_space: Some(space.to_string()),
+        voxel: Some(0.0),
+        out: Some(dir.join("b.stl")),
+        ..DesignSpec::default()
+    })
+    .unwrap()
+}
+
+/// The largest |porosity - target| over `regions` by [`region_porosity_mc`] at `n`^3 points.
+fn largest_region_error(
+    d: &Design,
+    target: &porospline::expr::Expr,
+    regions: [usize; 3],
+    n: usize,
+) -> f64 {
+    let (p, t) = region_porosity_mc(d, target, regions, n);
+    p.iter()
+        .zip(&t)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 #[cfg_attr(
     not(shared_data),
@@ -181,25 +217,13 @@ fn porosity_targets_hold_in_each_region_of_the_balljoint_by_monte_carlo() {
     // miss it by up to 0.13; with it, every region is within 2 points. Measured (stratified
     // Monte Carlo, 160^3 points): constant 0.5, 0.127 -> 0.012; graded 0.3 + 0.4 w,
     // 0.129 -> 0.019 (its low end is near the porosity P pore reaches in its valid range).
-    use porospline::io::design_file::DesignSpec;
-    use porospline::job::Job;
-    use porospline::tdf::NumOrExpr;
-    let path = shared_file("balljoint.tdf");
     let dir = tempfile::tempdir().unwrap();
     for target in ["0.5", "0.3 + 0.4*w"] {
         let expr = porospline::expr::Expr::parse(target, &["u", "v", "w"]).unwrap();
         let mut worst = [0.0f64; 2];
         let mut regions = [0usize; 3];
         for (i, space) in ["parametric", "physical"].iter().enumerate() {
-            let job = Job::new(&DesignSpec {
-                from: Some(path.clone()),
-                porosity: Some(NumOrExpr::parse(target)),
-                porosity_space: Some(space.to_string()),
-                voxel: Some(0.0),
-                out: Some(dir.path().join("b.stl")),
-                ..DesignSpec::default()
-            })
-            .unwrap();
+            let job = balljoint_for_porosity(None, target, space, dir.path());
             if *space == "physical" {
                 let r = job.porosity_regions.as_ref().expect("a corrected target");
                 assert_eq!(r.regions, regions);
@@ -211,29 +235,7 @@ fn porosity_targets_hold_in_each_region_of_the_balljoint_by_monte_carlo() {
                 assert!(job.porosity_regions.is_none());
                 regions = porospline::tdf::regions_for(job.design.periods);
             }
-            let (p, t) = region_porosity_mc(&job.design, &expr, regions, 160);
-            if std::env::var("DEBUG_MC").is_ok() {
-                let (p2, _) = region_porosity_mc(&job.design, &expr, regions, 240);
-                let mut e: Vec<(f64, usize)> = p
-                    .iter()
-                    .zip(&t)
-                    .enumerate()
-                    .map(|(i, (a, b))| ((a - b).abs(), i))
-                    .collect();
-                e.sort_by(|a, b| b.0.total_cmp(&a.0));
-                for &(err, i) in e.iter().take(6) {
-                    let own = job
-                        .porosity_regions
-                        .as_ref()
-                        .map(|r| (r.after[i], r.target[i]));
-                    eprintln!("{space} region {i}: mc160 {:.4} mc240 {:.4} target {:.4} err {err:.4} own {own:?}", p[i], p2[i], t[i]);
-                }
-            }
-            worst[i] = p
-                .iter()
-                .zip(&t)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            worst[i] = largest_region_error(&job.design, &expr, regions, 160);
         }
         eprintln!(
             "{target}: {regions:?} regions, Monte Carlo largest error {:.4} in the cube's porosity, {:.4} corrected",
@@ -282,28 +284,21 @@ fn sheet_porosity_targets_hold_in_each_region_of_the_balljoint_by_monte_carlo() 
     // the minimal surface), by region of the part: stratified Monte Carlo over the TBSS from
     // psi, C and t directly. Within 1 point over the whole part and 2 points in every region,
     // with the correction; the cube's thickness alone is reported for comparison.
-    use porospline::io::design_file::DesignSpec;
-    use porospline::job::Job;
-    use porospline::tdf::NumOrExpr;
-    let path = shared_file("balljoint.tdf");
     let dir = tempfile::tempdir().unwrap();
+    // SHEET_MC=N samples N^3 points instead (320 measures the noise away, slowly).
+    let n = std::env::var("SHEET_MC")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(160);
     for target in ["0.8", "0.9", "0.75 + 0.15*w"] {
         let expr = porospline::expr::Expr::parse(target, &["u", "v", "w"]).unwrap();
         let mut worst = [0.0f64; 2];
         let mut whole = [0.0f64; 2];
         let mut regions = [0usize; 3];
         for (i, space) in ["parametric", "physical"].iter().enumerate() {
-            let job = Job::new(&DesignSpec {
-                from: Some(path.clone()),
-                structure: Some("sheet".into()),
-                porosity: Some(NumOrExpr::parse(target)),
-                porosity_space: Some(space.to_string()),
-                voxel: Some(0.0),
-                out: Some(dir.path().join("b.stl")),
-                ..DesignSpec::default()
-            })
-            .unwrap();
-            assert!(job.design.sheet_thickness.is_some() || !target.contains('w') && i == 0);
+            let job = balljoint_for_porosity(Some("sheet"), target, space, dir.path());
+            // A thickness field, but for a constant target in the cube (one thickness).
+            assert!(job.design.sheet_thickness.is_some() || (!target.contains('w') && i == 0));
             regions = porospline::tdf::regions_for(job.design.periods);
             if *space == "physical" {
                 assert!(
@@ -311,17 +306,7 @@ fn sheet_porosity_targets_hold_in_each_region_of_the_balljoint_by_monte_carlo() 
                     "{target}: a corrected sheet"
                 );
             }
-            // SHEET_MC=N samples N^3 points instead (320 measures the noise away, slowly).
-            let n = std::env::var("SHEET_MC")
-                .ok()
-                .and_then(|x| x.parse().ok())
-                .unwrap_or(160);
-            let (p, t) = region_porosity_mc(&job.design, &expr, regions, n);
-            worst[i] = p
-                .iter()
-                .zip(&t)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            worst[i] = largest_region_error(&job.design, &expr, regions, n);
             whole[i] = monte_carlo_porosity(&job.design, 400_000);
         }
         eprintln!(
