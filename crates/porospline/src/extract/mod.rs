@@ -12,6 +12,8 @@
 //!
 //! Work goes slab by slab along u (the planes I and I+1 of the grid), in batches of slabs run in
 //! parallel; memory holds one batch of planes, so it grows with the square of the resolution.
+//! [`extract_batches`] hands each batch's vertices and triangles on as they come (for
+//! streaming), [`extract`] gathers them.
 //!
 //! Layer: above [`crate::tpms`] and [`crate::tdf`] (the sampled field); below [`crate::mesh`],
 //! which takes the [`ExtractBuffer`] over as a mesh.
@@ -71,6 +73,114 @@ pub trait FieldSource: Sync {
     fn sample_plane(&self, i: usize, out: &mut [f64]);
 }
 
+/// One batch of slabs of [`extract_batches`]: the vertices it created and its triangles.
+#[derive(Debug, Clone, Copy)]
+pub struct Batch<'a> {
+    /// The id of `positions[0]`: ids are given in order, batch after batch.
+    pub first_id: u32,
+    /// The new vertices (u, v, w), in id order.
+    pub positions: &'a [DVec3],
+    /// The batch's triangles (ids of this batch's vertices and of earlier ones from
+    /// `keep_from` on), counter-clockwise seen from outside the material.
+    pub triangles: &'a [[u32; 3]],
+    /// Vertices with ids below this one are used by no later batch.
+    pub keep_from: u32,
+    /// Slabs done so far, and in all.
+    pub slabs: (usize, usize),
+}
+
+/// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis and
+/// hands it to `sink` batch by batch, keeping only the planes in flight: memory grows with the
+/// square of the resolution. The concatenated batches are what [`extract`] returns.
+///
+/// `levels` are `(sign, offset)` pairs applied to the sampled g. An error from `sink` stops
+/// the extraction and is returned.
+pub fn extract_batches<E: From<ExtractError>>(
+    field: &dyn FieldSource,
+    cells: [usize; 3],
+    levels: &[(f64, f64)],
+    sink: &mut dyn FnMut(Batch<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    assert!(
+        (1..=2).contains(&levels.len()),
+        "extract takes one or two levels"
+    );
+    if cells.iter().any(|&c| c == 0 || c > MAX_CELLS) {
+        return Err(ExtractError::BadResolution(cells).into());
+    }
+    let grid = polygonize::Grid::new(cells, levels);
+    let nx = cells[0];
+    let batch = (4 * rayon::current_num_threads()).max(8);
+    // The positions of ids `base..`, and the first id not yet handed to the sink.
+    let mut window: Vec<DVec3> = Vec::new();
+    let mut base: u64 = 0;
+    let mut emitted: u64 = 0;
+    let mut offset: u64 = 0;
+    // Plane 0 starts the first batch.
+    let mut first = grid.plane(field, 0);
+    offset += first.finish_ids(offset) as u64;
+    window.append(&mut first.positions);
+    let mut i0 = 0;
+    while i0 < nx {
+        let i1 = (i0 + batch).min(nx);
+        // Planes i0+1 ..= i1, in parallel, then their ids in order.
+        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
+            .into_par_iter()
+            .map(|i| grid.plane(field, i))
+            .collect();
+        let mut keep_from = offset;
+        for p in planes.iter_mut() {
+            keep_from = offset;
+            offset += p.finish_ids(offset) as u64;
+            window.append(&mut p.positions);
+        }
+        planes.insert(0, first);
+        // Crossing vertices of slabs i0 .. i1, then their ids in order.
+        let mut slabs: Vec<polygonize::Slab> = (i0..i1)
+            .into_par_iter()
+            .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
+            .collect();
+        for s in slabs.iter_mut() {
+            offset += s.finish_ids(offset) as u64;
+            window.append(&mut s.positions);
+        }
+        if offset > u32::MAX as u64 {
+            return Err(ExtractError::TooLarge.into());
+        }
+        let view = polygonize::Window {
+            base: base as u32,
+            positions: &window,
+        };
+        let tris: Vec<Vec<[u32; 3]>> = (i0..i1)
+            .into_par_iter()
+            .map(|i| {
+                grid.slab_triangles(
+                    i,
+                    &planes[i - i0],
+                    &planes[i - i0 + 1],
+                    &slabs[i - i0],
+                    view,
+                )
+            })
+            .collect();
+        let triangles = tris.concat();
+        drop(tris);
+        sink(Batch {
+            first_id: emitted as u32,
+            positions: &window[(emitted - base) as usize..],
+            triangles: &triangles,
+            keep_from: keep_from as u32,
+            slabs: (i1, nx),
+        })?;
+        emitted = offset;
+        window.drain(..(keep_from - base) as usize);
+        base = keep_from;
+        first = planes.pop().expect("last plane");
+        i0 = i1;
+    }
+    Ok(())
+}
+
 /// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis.
 ///
 /// `levels` are `(sign, offset)` pairs applied to the sampled g. `progress` is called after
@@ -82,68 +192,13 @@ pub fn extract(
     progress: &(dyn Fn(usize, usize) + Sync),
     out: &mut ExtractBuffer,
 ) -> Result<()> {
-    assert!(
-        (1..=2).contains(&levels.len()),
-        "extract takes one or two levels"
-    );
-    if cells.iter().any(|&c| c == 0 || c > MAX_CELLS) {
-        return Err(ExtractError::BadResolution(cells));
-    }
-    let grid = polygonize::Grid::new(cells, levels);
-    let nx = cells[0];
-    let batch = (4 * rayon::current_num_threads()).max(8);
     out.reset();
-    let mesh = out;
-    let mut offset: u64 = 0;
-    // Plane 0 starts the first batch.
-    let mut first = grid.plane(field, 0);
-    offset += first.finish_ids(offset) as u64;
-    mesh.positions.append(&mut first.positions);
-    let mut i0 = 0;
-    while i0 < nx {
-        let i1 = (i0 + batch).min(nx);
-        // Planes i0+1 ..= i1, in parallel, then their ids in order.
-        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
-            .into_par_iter()
-            .map(|i| grid.plane(field, i))
-            .collect();
-        for p in planes.iter_mut() {
-            offset += p.finish_ids(offset) as u64;
-            mesh.positions.append(&mut p.positions);
-        }
-        planes.insert(0, first);
-        // Crossing vertices of slabs i0 .. i1, then their ids in order.
-        let mut slabs: Vec<polygonize::Slab> = (i0..i1)
-            .into_par_iter()
-            .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
-            .collect();
-        for s in slabs.iter_mut() {
-            offset += s.finish_ids(offset) as u64;
-            mesh.positions.append(&mut s.positions);
-        }
-        if offset > u32::MAX as u64 {
-            return Err(ExtractError::TooLarge);
-        }
-        let tris: Vec<Vec<[u32; 3]>> = (i0..i1)
-            .into_par_iter()
-            .map(|i| {
-                grid.slab_triangles(
-                    i,
-                    &planes[i - i0],
-                    &planes[i - i0 + 1],
-                    &slabs[i - i0],
-                    &mesh.positions,
-                )
-            })
-            .collect();
-        for mut t in tris {
-            mesh.triangles.append(&mut t);
-        }
-        first = planes.pop().expect("last plane");
-        i0 = i1;
-        progress(i0, nx);
-    }
-    Ok(())
+    extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
+        out.positions.extend_from_slice(b.positions);
+        out.triangles.extend_from_slice(b.triangles);
+        progress(b.slabs.0, b.slabs.1);
+        Ok(())
+    })
 }
 
 /// A field given by a closure over the node parameters (u, v, w): simple, and used by tests.

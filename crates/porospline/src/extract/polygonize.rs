@@ -228,7 +228,7 @@ impl Grid {
         p0: &Plane,
         p1: &Plane,
         slab: &Slab,
-        positions: &[DVec3],
+        positions: Window<'_>,
     ) -> Vec<[u32; 3]> {
         let ctx = SlabCtx {
             g: self,
@@ -292,7 +292,14 @@ struct SlabCtx<'a> {
     i: usize,
     planes: [&'a Plane; 2],
     slab: &'a Slab,
-    positions: &'a [DVec3],
+    positions: Window<'a>,
+}
+
+/// The positions of the vertices with ids `base..base + positions.len()`.
+#[derive(Clone, Copy)]
+pub(super) struct Window<'a> {
+    pub(super) base: u32,
+    pub(super) positions: &'a [DVec3],
 }
 
 impl SlabCtx<'_> {
@@ -334,7 +341,7 @@ impl SlabCtx<'_> {
 
     #[inline]
     fn pos(&self, id: u32) -> DVec3 {
-        self.positions[id as usize]
+        self.positions.positions[(id - self.positions.base) as usize]
     }
 
     /// Pushes triangle (a, b, c), flipped if its normal does not point along `out_dir`.

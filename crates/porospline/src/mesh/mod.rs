@@ -6,9 +6,11 @@
 
 mod check;
 pub mod render;
+mod stream_check;
 pub mod thickness;
 
 pub use check::MeshCheck;
+pub use stream_check::{CheckStream, ChunkedSum, MeshBatch, VertexWindow};
 
 use crate::extract::ExtractBuffer;
 use crate::tbss::{Orientation, Tbss};
@@ -39,7 +41,7 @@ impl Mesh {
     fn triangle_sum(&self, f: impl Fn(&[u32; 3]) -> f64 + Sync) -> f64 {
         let partial: Vec<f64> = self
             .triangles
-            .par_chunks(4096)
+            .par_chunks(stream_check::SUM_CHUNK)
             .map(|c| c.iter().map(&f).sum::<f64>())
             .collect();
         partial.iter().sum()
