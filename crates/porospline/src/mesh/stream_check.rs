@@ -398,6 +398,9 @@ mod test {
     use crate::extract::{extract_batches, ExtractError, FnField};
     use crate::mesh::Mesh;
 
+    /// A batch kept: first id, new positions, triangles, keep_from.
+    type Kept = (u32, Vec<DVec3>, Vec<[u32; 3]>, u32);
+
     /// The batches of an extraction, mapped by `map`, with `edit` applied to each batch's
     /// triangles; and the whole mesh they make.
     fn batches(
@@ -406,7 +409,7 @@ mod test {
         f: impl Fn(f64, f64, f64) -> f64 + Sync,
         map: impl Fn(DVec3) -> DVec3,
         mut edit: impl FnMut(usize, &mut Vec<[u32; 3]>),
-    ) -> (Vec<(u32, Vec<DVec3>, Vec<[u32; 3]>, u32)>, Mesh) {
+    ) -> (Vec<Kept>, Mesh) {
         let mut out = Vec::new();
         let mut mesh = Mesh::default();
         let mut k = 0;
@@ -429,7 +432,7 @@ mod test {
         (out, mesh)
     }
 
-    fn streamed(b: &[(u32, Vec<DVec3>, Vec<[u32; 3]>, u32)], bound: f64) -> MeshCheck {
+    fn streamed(b: &[Kept], bound: f64) -> MeshCheck {
         let mut c = CheckStream::new(bound);
         for (first_id, p, t, keep_from) in b {
             c.push(&MeshBatch {
