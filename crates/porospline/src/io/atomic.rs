@@ -56,6 +56,7 @@ fn temp_name(path: &Path) -> PathBuf {
 fn open_unnamed(dir: &Path) -> std::io::Result<File> {
     use std::os::unix::fs::OpenOptionsExt;
     std::fs::OpenOptions::new()
+        .read(true)
         .write(true)
         .custom_flags(libc::O_TMPFILE)
         .mode(0o644)
@@ -81,6 +82,7 @@ fn open_temporary(path: &Path) -> std::io::Result<(File, Option<Registered>)> {
     let tmp = temp_name(path);
     let reg = Registered::new(&tmp);
     let f = std::fs::OpenOptions::new()
+        .read(true)
         .write(true)
         .create_new(true)
         .open(&tmp)?;
@@ -190,30 +192,150 @@ pub fn stage(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<Staged> {
-    let (file, named) = open_temporary(path).map_err(|e| IoError::io(path, e))?;
-    let delay = std::env::var(ENV_WRITE_DELAY_MS)
+    let mut f = StagedFile::create(path)?;
+    write(&mut f).map_err(|e| IoError::io(path, e))?;
+    f.finish()
+}
+
+/// A file being staged, written (and seeked) as data comes: [`StagedFile::finish`] flushes it
+/// into a [`Staged`]. Dropped unfinished, it vanishes.
+#[derive(Debug)]
+pub struct StagedFile {
+    buf: std::io::BufWriter<Throttled>,
+    target: PathBuf,
+    named: Option<Registered>,
+}
+
+fn write_delay() -> Option<std::time::Duration> {
+    std::env::var(ENV_WRITE_DELAY_MS)
         .ok()
         .and_then(|d| d.parse::<u64>().ok())
-        .map(std::time::Duration::from_millis);
-    let result = (|| -> std::io::Result<(File, u64)> {
-        let mut buf = std::io::BufWriter::with_capacity(1 << 20, Throttled { file, delay });
-        write(&mut buf)?;
-        let file = buf.into_inner().map_err(|e| e.into_error())?.file;
-        file.sync_all()?;
-        let len = file.metadata()?.len();
-        Ok((file, len))
-    })();
-    match result {
-        Ok((file, len)) => Ok(Staged {
-            file,
+        .map(std::time::Duration::from_millis)
+}
+
+impl StagedFile {
+    /// Opens the temporary that will become `path`.
+    pub fn create(path: &Path) -> Result<StagedFile> {
+        let (file, named) = open_temporary(path).map_err(|e| IoError::io(path, e))?;
+        Ok(StagedFile {
+            buf: std::io::BufWriter::with_capacity(
+                1 << 20,
+                Throttled {
+                    file,
+                    delay: write_delay(),
+                },
+            ),
             target: path.to_path_buf(),
             named,
-            len,
-        }),
-        Err(e) => Err(IoError::io(path, e)),
+        })
+    }
+
+    /// The file it will become.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Flushes the data to disk.
+    pub fn finish(self) -> Result<Staged> {
+        let path = self.target.clone();
+        let named = self.named;
+        let result = (|| -> std::io::Result<(File, u64)> {
+            let file = self.buf.into_inner().map_err(|e| e.into_error())?.file;
+            file.sync_all()?;
+            let len = file.metadata()?.len();
+            Ok((file, len))
+        })();
+        match result {
+            Ok((file, len)) => Ok(Staged {
+                file,
+                target: path,
+                named,
+                len,
+            }),
+            Err(e) => Err(IoError::io(&path, e)),
+        }
     }
 }
 
+impl Write for StagedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.buf.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.buf.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.buf.flush()
+    }
+}
+
+impl std::io::Seek for StagedFile {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.buf.seek(pos)
+    }
+}
+
+/// A temporary file beside `path` for data that must wait (the faces of a format that lists
+/// its vertices first): written, then copied out once. It is never named where `O_TMPFILE`
+/// works, and removed on drop and on signals where it is named.
+#[derive(Debug)]
+pub struct Spool {
+    buf: std::io::BufWriter<File>,
+    path: PathBuf,
+    _named: Option<Registered>,
+}
+
+impl Spool {
+    /// A spool beside `path` (errors name `path`).
+    pub fn beside(path: &Path) -> Result<Spool> {
+        let spool_path = folder_of(path).join(format!(
+            "{}.spool",
+            path.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        ));
+        let (file, named) = open_temporary(&spool_path).map_err(|e| IoError::io(path, e))?;
+        Ok(Spool {
+            buf: std::io::BufWriter::with_capacity(1 << 20, file),
+            path: path.to_path_buf(),
+            _named: named,
+        })
+    }
+
+    /// Copies everything written to `out`, and removes the spool.
+    pub fn copy_into(self, out: &mut dyn Write) -> Result<u64> {
+        use std::io::{Read, Seek};
+        let path = self.path.clone();
+        let io = |e| IoError::io(&path, e);
+        let mut file = self.buf.into_inner().map_err(|e| io(e.into_error()))?;
+        file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+        let mut chunk = vec![0u8; 1 << 20];
+        let mut n = 0u64;
+        loop {
+            let k = file.read(&mut chunk).map_err(io)?;
+            if k == 0 {
+                break;
+            }
+            out.write_all(&chunk[..k]).map_err(io)?;
+            n += k as u64;
+        }
+        Ok(n)
+    }
+}
+
+impl Write for Spool {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.buf.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.buf.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.buf.flush()
+    }
+}
+
+#[derive(Debug)]
 struct Throttled {
     file: File,
     delay: Option<std::time::Duration>,
@@ -228,6 +350,12 @@ impl Write for Throttled {
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.file.flush()
+    }
+}
+
+impl std::io::Seek for Throttled {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
     }
 }
 

@@ -10,6 +10,7 @@ pub mod design_file;
 pub mod gismo;
 pub mod limits;
 pub mod mesh_format;
+pub mod mesh_stream;
 mod obj;
 mod ply;
 pub mod png;

@@ -7,12 +7,25 @@ use super::mesh_format::parse_point;
 use super::{IoError, Result};
 use crate::mesh::Mesh;
 
+pub(super) const OBJ_HEAD: &str = "# porospline\n";
+
 pub(super) fn write_obj(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
-    writeln!(w, "# porospline")?;
-    for p in &mesh.positions {
+    w.write_all(OBJ_HEAD.as_bytes())?;
+    obj_vertices(&mesh.positions, w)?;
+    obj_faces(&mesh.triangles, w)
+}
+
+/// `v` lines.
+pub(super) fn obj_vertices(positions: &[glam::DVec3], w: &mut dyn Write) -> std::io::Result<()> {
+    for p in positions {
         writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
     }
-    for t in &mesh.triangles {
+    Ok(())
+}
+
+/// `f` lines (1-based).
+pub(super) fn obj_faces(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io::Result<()> {
+    for t in triangles {
         writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
     }
     Ok(())

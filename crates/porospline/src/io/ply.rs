@@ -10,27 +10,43 @@ use super::{IoError, Result};
 use crate::mesh::Mesh;
 
 pub(super) fn write_ply(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
+    ply_header(mesh.positions.len(), mesh.triangles.len(), w)?;
+    let mut buf = Vec::new();
+    ply_vertices(&mesh.positions, &mut buf);
+    w.write_all(&buf)?;
+    ply_faces(&mesh.triangles, &mut buf);
+    w.write_all(&buf)
+}
+
+/// The header of a binary PLY of `vertices` vertices and `faces` triangles.
+pub(super) fn ply_header(vertices: usize, faces: usize, w: &mut dyn Write) -> std::io::Result<()> {
     write!(
         w,
-        "ply\nformat binary_little_endian 1.0\ncomment porospline\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar uint vertex_indices\nend_header\n",
-        mesh.positions.len(),
-        mesh.triangles.len()
-    )?;
-    let mut buf = Vec::with_capacity(mesh.positions.len() * 12);
-    for p in &mesh.positions {
+        "ply\nformat binary_little_endian 1.0\ncomment porospline\nelement vertex {vertices}\nproperty float x\nproperty float y\nproperty float z\nelement face {faces}\nproperty list uchar uint vertex_indices\nend_header\n",
+    )
+}
+
+/// The vertex records of `positions`, into `buf` (cleared first).
+pub(super) fn ply_vertices(positions: &[glam::DVec3], buf: &mut Vec<u8>) {
+    buf.clear();
+    buf.reserve(positions.len() * 12);
+    for p in positions {
         for c in [p.x, p.y, p.z] {
             buf.extend_from_slice(&(c as f32).to_le_bytes());
         }
     }
-    w.write_all(&buf)?;
+}
+
+/// The face records of `triangles`, into `buf` (cleared first).
+pub(super) fn ply_faces(triangles: &[[u32; 3]], buf: &mut Vec<u8>) {
     buf.clear();
-    for t in &mesh.triangles {
+    buf.reserve(triangles.len() * 13);
+    for t in triangles {
         buf.push(3u8);
         for &i in t {
             buf.extend_from_slice(&i.to_le_bytes());
         }
     }
-    w.write_all(&buf)
 }
 
 pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {

@@ -10,8 +10,10 @@ use super::mesh_format::parse_point;
 use super::{IoError, Result};
 use crate::mesh::Mesh;
 
-fn normal(mesh: &Mesh, t: &[u32; 3]) -> DVec3 {
-    let p = |i: u32| mesh.positions[i as usize];
+/// A vertex position by id.
+pub(super) type Lookup<'a> = &'a (dyn Fn(u32) -> DVec3 + Sync);
+
+fn normal(p: Lookup<'_>, t: &[u32; 3]) -> DVec3 {
     (p(t[1]) - p(t[0]))
         .cross(p(t[2]) - p(t[0]))
         .normalize_or_zero()
@@ -21,12 +23,12 @@ fn normal(mesh: &Mesh, t: &[u32; 3]) -> DVec3 {
 const CHUNK: usize = 32 * 1024;
 
 /// The 50-byte binary STL records of `triangles`, into `out`.
-fn encode_records(mesh: &Mesh, triangles: &[[u32; 3]], out: &mut Vec<u8>) {
+fn encode_records(p: Lookup<'_>, triangles: &[[u32; 3]], out: &mut Vec<u8>) {
     out.clear();
     out.reserve(50 * triangles.len());
     for t in triangles {
-        let n = normal(mesh, t);
-        for v in std::iter::once(n).chain(t.iter().map(|&i| mesh.positions[i as usize])) {
+        let n = normal(p, t);
+        for v in std::iter::once(n).chain(t.iter().map(|&i| p(i))) {
             for c in [v.x, v.y, v.z] {
                 out.extend_from_slice(&(c as f32).to_le_bytes());
             }
@@ -38,20 +40,34 @@ fn encode_records(mesh: &Mesh, triangles: &[[u32; 3]], out: &mut Vec<u8>) {
 /// Binary STL. The records are encoded in parallel, a batch of chunks at a time (a few MB in
 /// flight whatever the mesh's size), and written in order: the same bytes as one thread.
 pub(super) fn write_stl_binary(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
-    use rayon::prelude::*;
+    stl_binary_header(mesh.triangles.len() as u32, w)?;
+    stl_binary_records(&|i| mesh.positions[i as usize], &mesh.triangles, w)
+}
+
+/// The 84-byte binary STL header for `triangles` triangles.
+pub(super) fn stl_binary_header(triangles: u32, w: &mut dyn Write) -> std::io::Result<()> {
     let mut header = [0u8; 80];
     let text = b"porospline binary STL";
     header[..text.len()].copy_from_slice(text);
     w.write_all(&header)?;
-    w.write_all(&(mesh.triangles.len() as u32).to_le_bytes())?;
+    w.write_all(&triangles.to_le_bytes())
+}
+
+/// The binary records of `triangles`, encoded in parallel a batch of chunks at a time.
+pub(super) fn stl_binary_records(
+    p: Lookup<'_>,
+    triangles: &[[u32; 3]],
+    w: &mut dyn Write,
+) -> std::io::Result<()> {
+    use rayon::prelude::*;
     let batch = 4 * rayon::current_num_threads().max(1);
     let mut buffers: Vec<Vec<u8>> = vec![Vec::new(); batch];
-    for group in mesh.triangles.chunks(CHUNK * batch) {
+    for group in triangles.chunks(CHUNK * batch) {
         let chunks: Vec<&[[u32; 3]]> = group.chunks(CHUNK).collect();
         buffers[..chunks.len()]
             .par_iter_mut()
             .zip(chunks.par_iter())
-            .for_each(|(b, c)| encode_records(mesh, c, b));
+            .for_each(|(b, c)| encode_records(p, c, b));
         for b in &buffers[..chunks.len()] {
             w.write_all(b)?;
         }
@@ -59,26 +75,39 @@ pub(super) fn write_stl_binary(mesh: &Mesh, w: &mut dyn Write) -> std::io::Resul
     Ok(())
 }
 
+pub(super) const STL_ASCII_HEAD: &str = "solid porospline\n";
+pub(super) const STL_ASCII_TAIL: &str = "endsolid porospline\n";
+
 pub(super) fn write_stl_ascii(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
-    writeln!(w, "solid porospline")?;
-    for t in &mesh.triangles {
-        let n = normal(mesh, t);
+    w.write_all(STL_ASCII_HEAD.as_bytes())?;
+    stl_ascii_facets(&|i| mesh.positions[i as usize], &mesh.triangles, w)?;
+    w.write_all(STL_ASCII_TAIL.as_bytes())
+}
+
+/// The ASCII facets of `triangles`.
+pub(super) fn stl_ascii_facets(
+    p: Lookup<'_>,
+    triangles: &[[u32; 3]],
+    w: &mut dyn Write,
+) -> std::io::Result<()> {
+    for t in triangles {
+        let n = normal(p, t);
         writeln!(
             w,
             "facet normal {:e} {:e} {:e}\nouter loop",
             n.x as f32, n.y as f32, n.z as f32
         )?;
         for &i in t {
-            let p = mesh.positions[i as usize];
+            let q = p(i);
             writeln!(
                 w,
                 "vertex {:e} {:e} {:e}",
-                p.x as f32, p.y as f32, p.z as f32
+                q.x as f32, q.y as f32, q.z as f32
             )?;
         }
         writeln!(w, "endloop\nendfacet")?;
     }
-    writeln!(w, "endsolid porospline")
+    Ok(())
 }
 
 fn merge_soup(soup: Vec<[DVec3; 3]>) -> Mesh {

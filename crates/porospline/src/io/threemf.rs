@@ -17,8 +17,46 @@ fn escape(s: &str) -> String {
 }
 
 pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std::io::Result<()> {
-    use std::fmt::Write as _;
     let mut model = String::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
+    model_head(meta, &mut model);
+    vertex_xml(&mesh.positions, &mut model);
+    model.push_str(MODEL_MIDDLE);
+    triangle_xml(&mesh.triangles, &mut model);
+    model.push_str(MODEL_TAIL);
+    let mut zip = open_package(std::io::Cursor::new(Vec::new()))?;
+    zip.write_all(model.as_bytes())?;
+    let cursor = zip.finish().map_err(to_io)?;
+    w.write_all(cursor.get_ref())
+}
+
+pub(super) fn to_io(e: zip::result::ZipError) -> std::io::Error {
+    std::io::Error::other(e)
+}
+
+/// Starts a 3MF package on `w`: the content types and relationships, then the model part,
+/// open for its XML.
+pub(super) fn open_package<W: Write + std::io::Seek>(w: W) -> std::io::Result<zip::ZipWriter<W>> {
+    let content_types = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\"><Default Extension=\"rels\" ContentType=\"application/vnd.openxmlformats-package.relationships+xml\"/><Default Extension=\"model\" ContentType=\"application/vnd.ms-package.3dmanufacturing-3dmodel+xml\"/></Types>\n";
+    let rels = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\"><Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>\n";
+    let mut zip = zip::ZipWriter::new(w);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        // Level 3: measured on the default scaffold (470k triangles), the write takes 0.29 s
+        // against level 6's 0.72 s, for a file 6.6 % larger (5.47 MB against 5.13 MB).
+        .compression_level(Some(3))
+        // Models past 4 GiB (streamed, fine grids) need the zip64 extension.
+        .large_file(true);
+    zip.start_file("[Content_Types].xml", opts).map_err(to_io)?;
+    zip.write_all(content_types.as_bytes())?;
+    zip.start_file("_rels/.rels", opts).map_err(to_io)?;
+    zip.write_all(rels.as_bytes())?;
+    zip.start_file("3D/3dmodel.model", opts).map_err(to_io)?;
+    Ok(zip)
+}
+
+/// The model XML up to its first vertex.
+pub(super) fn model_head(meta: &MeshMeta, model: &mut String) {
+    use std::fmt::Write as _;
     model.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" xml:lang=\"en-US\" xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">\n");
     for (k, v) in [
         ("Title", meta.name.as_str()),
@@ -38,39 +76,35 @@ pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std:
         " <resources>\n  <object id=\"1\" name=\"{}\" type=\"model\">\n   <mesh>\n    <vertices>\n",
         escape(if meta.name.is_empty() { "scaffold" } else { &meta.name })
     );
-    for p in &mesh.positions {
+}
+
+/// Between the vertices and the triangles.
+pub(super) const MODEL_MIDDLE: &str = "    </vertices>\n    <triangles>\n";
+/// After the triangles.
+pub(super) const MODEL_TAIL: &str = "    </triangles>\n   </mesh>\n  </object>\n </resources>\n <build>\n  <item objectid=\"1\"/>\n </build>\n</model>\n";
+
+/// `<vertex>` elements.
+pub(super) fn vertex_xml(positions: &[DVec3], model: &mut String) {
+    use std::fmt::Write as _;
+    for p in positions {
         let _ = writeln!(
             model,
             "     <vertex x=\"{}\" y=\"{}\" z=\"{}\"/>",
             p.x as f32, p.y as f32, p.z as f32
         );
     }
-    model.push_str("    </vertices>\n    <triangles>\n");
-    for t in &mesh.triangles {
+}
+
+/// `<triangle>` elements.
+pub(super) fn triangle_xml(triangles: &[[u32; 3]], model: &mut String) {
+    use std::fmt::Write as _;
+    for t in triangles {
         let _ = writeln!(
             model,
             "     <triangle v1=\"{}\" v2=\"{}\" v3=\"{}\"/>",
             t[0], t[1], t[2]
         );
     }
-    model.push_str("    </triangles>\n   </mesh>\n  </object>\n </resources>\n <build>\n  <item objectid=\"1\"/>\n </build>\n</model>\n");
-    let content_types = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\"><Default Extension=\"rels\" ContentType=\"application/vnd.openxmlformats-package.relationships+xml\"/><Default Extension=\"model\" ContentType=\"application/vnd.ms-package.3dmanufacturing-3dmodel+xml\"/></Types>\n";
-    let rels = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\"><Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>\n";
-    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        // Level 3: measured on the default scaffold (470k triangles), the write takes 0.29 s
-        // against level 6's 0.72 s, for a file 6.6 % larger (5.47 MB against 5.13 MB).
-        .compression_level(Some(3));
-    let to_io = |e: zip::result::ZipError| std::io::Error::other(e);
-    zip.start_file("[Content_Types].xml", opts).map_err(to_io)?;
-    zip.write_all(content_types.as_bytes())?;
-    zip.start_file("_rels/.rels", opts).map_err(to_io)?;
-    zip.write_all(rels.as_bytes())?;
-    zip.start_file("3D/3dmodel.model", opts).map_err(to_io)?;
-    zip.write_all(model.as_bytes())?;
-    let cursor = zip.finish().map_err(to_io)?;
-    w.write_all(cursor.get_ref())
 }
 
 /// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
