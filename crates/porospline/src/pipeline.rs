@@ -8,8 +8,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use glam::DVec3;
+use rayon::prelude::*;
+
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
-use crate::mesh::{Mesh, MeshCheck};
+use crate::mesh::{CheckStream, ChunkedSum, Mesh, MeshBatch, MeshCheck, VertexWindow};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
 use crate::tpms::{PeriodCoefficients, Structure, TpmsKind};
@@ -591,6 +594,9 @@ pub enum Stage {
     Map,
     /// The mesh check.
     Check,
+    /// Extraction, mapping, the check and writing together, batch by batch of slabs
+    /// ([`generate_streamed`]).
+    Stream,
     /// The wall and pore thickness measure ([`crate::job`]).
     Measure,
     /// Encoding and writing the outputs, one by one ([`crate::job`]).
@@ -606,6 +612,7 @@ impl Stage {
             Stage::Extract => "extract",
             Stage::Map => "map",
             Stage::Check => "check",
+            Stage::Stream => "stream",
             Stage::Measure => "measure",
             Stage::Write => "write",
         }
@@ -707,13 +714,20 @@ pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> 
     generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
 }
 
-/// [`generate`], reporting progress to `progress`.
-pub fn generate_with_progress(
-    design: &Design,
+/// What [`generate`] and [`generate_streamed`] do before extraction: the det J report, the
+/// solid's volume, the refusals, and the field to sample.
+struct Prepared<'a> {
+    jacobian: JacobianReport,
+    tbss_volume: f64,
+    jac_seconds: f64,
+    field: Timed<'a>,
+}
+
+fn prepare<'a>(
+    design: &'a Design,
     options: &GenerateOptions,
     progress: &dyn Progress,
-) -> Result<Scaffold> {
-    let start = Instant::now();
+) -> Result<Prepared<'a>> {
     check_grid(design.periods, options.resolution)?;
     let t = Instant::now();
     progress.update(Stage::Jacobian, 0, 1);
@@ -767,27 +781,30 @@ pub fn generate_with_progress(
     if let Some(t) = design.thickness_field() {
         inner = inner.with_thickness(t);
     }
-    let field = Timed {
-        inner,
-        nanos: AtomicU64::new(0),
-        non_finite: AtomicU64::new(0),
-        first_non_finite: AtomicU64::new(u64::MAX),
-    };
-    let t = Instant::now();
-    let mut solid = ExtractBuffer::default();
-    extract::extract(
-        &field,
-        options.resolution,
-        &design.levels(),
-        &|done, total| progress.update(Stage::Extract, done, total),
-        &mut solid,
-    )?;
-    // Every sampled value is checked, not a coarser grid: a thin region where the threshold is
-    // NaN leaves holes in the mesh.
-    let count = field.non_finite.load(Ordering::Relaxed);
-    if count > 0 {
-        let key = field.first_non_finite.load(Ordering::Relaxed);
-        let [n0, n1, n2] = options.resolution;
+    Ok(Prepared {
+        jacobian,
+        tbss_volume: tbss_volume.signed.abs(),
+        jac_seconds,
+        field: Timed {
+            inner,
+            nanos: AtomicU64::new(0),
+            non_finite: AtomicU64::new(0),
+            first_non_finite: AtomicU64::new(u64::MAX),
+        },
+    })
+}
+
+impl Timed<'_> {
+    /// Refuses the run when a sample was not finite: the holes it leaves are not a solid.
+    fn refuse_non_finite(&self, design: &Design, resolution: [usize; 3]) -> Result<()> {
+        // Every sampled value is checked, not a coarser grid: a thin region where the
+        // threshold is NaN leaves holes in the mesh.
+        let count = self.non_finite.load(Ordering::Relaxed);
+        if count == 0 {
+            return Ok(());
+        }
+        let key = self.first_non_finite.load(Ordering::Relaxed);
+        let [n0, n1, n2] = resolution;
         let (i, k) = ((key >> 40) as usize, (key & ((1 << 40) - 1)) as usize);
         let (j, l) = (k / (n2 + 1), k % (n2 + 1));
         let at = [
@@ -795,29 +812,41 @@ pub fn generate_with_progress(
             j as f64 / n1 as f64,
             l as f64 / n2 as f64,
         ];
-        return Err(match design.thickness_field() {
+        Err(match design.thickness_field() {
             Some(_) => PipelineError::NonFiniteSheet { at, count },
             None => PipelineError::NonFiniteThreshold { at, count },
-        });
+        })
     }
-    let param_mesh = Mesh::from(solid);
-    let loop_seconds = t.elapsed().as_secs_f64();
-    let threads = rayon::current_num_threads().max(1) as f64;
-    let sample = (field.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds);
-    let t = Instant::now();
-    let mesh = param_mesh.map_through_with_progress(&design.tbss, jacobian.orientation, &|d, n| {
-        progress.update(Stage::Map, d, n)
-    });
-    let map = t.elapsed().as_secs_f64();
-    progress.update(Stage::Check, 0, 1);
-    let t = Instant::now();
-    let check = mesh.check();
-    let check_seconds = t.elapsed().as_secs_f64();
-    progress.update(Stage::Check, 1, 1);
+
+    /// The seconds spent sampling, per worker thread, at most `loop_seconds`.
+    fn sample_seconds(&self, loop_seconds: f64) -> f64 {
+        let threads = rayon::current_num_threads().max(1) as f64;
+        (self.nanos.load(Ordering::Relaxed) as f64 * 1e-9 / threads).min(loop_seconds)
+    }
+}
+
+/// What the report is made of, however the mesh was made.
+struct Measured {
+    check: MeshCheck,
+    bbox: [[f64; 3]; 2],
+    vertices: usize,
+    param_volume: f64,
+    seconds: Seconds,
+}
+
+fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measured) -> Report {
+    let Measured {
+        check,
+        bbox,
+        vertices,
+        param_volume,
+        seconds,
+    } = m;
+    let jacobian = &p.jacobian;
     let volume_solid = check.volume;
-    let volume_tbss = tbss_volume.signed.abs();
+    let volume_tbss = p.tbss_volume;
     let range = design.range_check();
-    let report = Report {
+    Report {
         tpms: design.tpms.name().to_string(),
         structure: design.structure.name().to_string(),
         sheet_thickness: design
@@ -832,18 +861,18 @@ pub fn generate_with_progress(
         resolution: options.resolution,
         samples_per_cell: [0, 1, 2].map(|a| options.resolution[a] as f64 / design.periods.0[a]),
         cell_size_mm: CellSize::of(&design.tbss, design.periods),
-        bbox_mm: mesh_bbox(&mesh),
+        bbox_mm: bbox,
         scale_to_mm: None,
         specific_surface_per_mm: check.area / check.volume,
         thickness: None,
         threshold: design.threshold.describe(),
         threshold_range: [range.range.0, range.range.1],
         valid_range: [range.valid.0, range.valid.1],
-        triangles: mesh.triangles.len(),
-        vertices: mesh.positions.len(),
+        triangles: check.triangles,
+        vertices,
         closed: check.closed,
         porosity: 1.0 - volume_solid / volume_tbss,
-        porosity_parametric: 1.0 - param_mesh.signed_volume(),
+        porosity_parametric: 1.0 - param_volume,
         volume_solid,
         volume_tbss,
         jacobian_min: jacobian.min,
@@ -851,20 +880,9 @@ pub fn generate_with_progress(
         orientation: jacobian.orientation,
         folded_fraction: jacobian.folded_fraction,
         folds: jacobian.folds.clone(),
-        seconds: Seconds {
-            tdf: None,
-            sample,
-            extract: loop_seconds - sample,
-            map,
-            check: check_seconds,
-            write: 0.0,
-            jacobian: jac_seconds,
-            design: None,
-            thickness: None,
-            total: start.elapsed().as_secs_f64(),
-        },
+        seconds,
         bytes: Bytes {
-            stl_equivalent: 84 + 50 * mesh.triangles.len() as u64,
+            stl_equivalent: 84 + 50 * check.triangles as u64,
             ..Bytes::default()
         },
         storage_saving: None,
@@ -874,11 +892,218 @@ pub fn generate_with_progress(
         size_target: None,
         porosity_regions: None,
         check,
+    }
+}
+
+/// [`generate`], reporting progress to `progress`.
+pub fn generate_with_progress(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+) -> Result<Scaffold> {
+    let start = Instant::now();
+    let prepared = prepare(design, options, progress)?;
+    let field = &prepared.field;
+    let t = Instant::now();
+    let mut solid = ExtractBuffer::default();
+    extract::extract(
+        field,
+        options.resolution,
+        &design.levels(),
+        &|done, total| progress.update(Stage::Extract, done, total),
+        &mut solid,
+    )?;
+    field.refuse_non_finite(design, options.resolution)?;
+    let param_mesh = Mesh::from(solid);
+    let loop_seconds = t.elapsed().as_secs_f64();
+    let sample = field.sample_seconds(loop_seconds);
+    let t = Instant::now();
+    let orientation = prepared.jacobian.orientation;
+    let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, &|d, n| {
+        progress.update(Stage::Map, d, n)
+    });
+    let map = t.elapsed().as_secs_f64();
+    progress.update(Stage::Check, 0, 1);
+    let t = Instant::now();
+    let check = mesh.check();
+    let check_seconds = t.elapsed().as_secs_f64();
+    progress.update(Stage::Check, 1, 1);
+    let measured = Measured {
+        bbox: mesh_bbox(&mesh),
+        vertices: mesh.positions.len(),
+        param_volume: param_mesh.signed_volume(),
+        seconds: Seconds {
+            tdf: None,
+            sample,
+            extract: loop_seconds - sample,
+            map,
+            check: check_seconds,
+            write: 0.0,
+            jacobian: prepared.jac_seconds,
+            design: None,
+            thickness: None,
+            total: start.elapsed().as_secs_f64(),
+        },
+        check,
     };
+    let report = report(design, options, &prepared, measured);
     Ok(Scaffold {
         param_mesh,
         mesh,
         report,
-        jacobian,
+        jacobian: prepared.jacobian,
     })
+}
+
+/// A scaffold generated by [`generate_streamed`]: its report, the meshes having gone to the
+/// consumer.
+#[derive(Debug, Clone)]
+pub struct Streamed {
+    /// Measurements: the same as [`generate`]'s, accumulated batch by batch.
+    pub report: Report,
+    /// The full Jacobian report.
+    pub jacobian: JacobianReport,
+}
+
+/// [`generate`] in memory that grows with the square of the resolution: the solid is made,
+/// mapped and checked batch by batch of slabs, and each batch goes to `consumer` as (the
+/// parameter-cube batch, the physical batch) with the same vertices, in the order of
+/// [`generate`]'s meshes. The report is [`generate`]'s, the check accumulated
+/// ([`CheckStream`]); its `seconds.write` is the time spent in `consumer`. Progress comes as
+/// [`Stage::Stream`], by slabs. An error from `consumer` stops the run.
+pub fn generate_streamed<E: From<PipelineError>>(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+    consumer: &mut dyn FnMut(&MeshBatch<'_>, &MeshBatch<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<Streamed, E> {
+    let start = Instant::now();
+    let prepared = prepare(design, options, progress)?;
+    let field = &prepared.field;
+    let orientation = prepared.jacobian.orientation;
+    let (clo, chi) = control_box(&design.tbss);
+    let mut check = CheckStream::new((chi - clo).length() * (1.0 + 1e-9));
+    let mut param_window = VertexWindow::default();
+    let mut param_volume = ChunkedSum::default();
+    let (mut map, mut checking, mut writing) = (0.0, 0.0, 0.0);
+    let t = Instant::now();
+    progress.update(Stage::Stream, 0, options.resolution[0]);
+    let tbss = &design.tbss;
+    extract::extract_batches(
+        field,
+        options.resolution,
+        &design.levels(),
+        &mut |b: extract::Batch<'_>| -> std::result::Result<(), Stop<E>> {
+            let t = Instant::now();
+            let param = MeshBatch {
+                first_id: b.first_id,
+                positions: b.positions,
+                triangles: b.triangles,
+                keep_from: b.keep_from,
+            };
+            let mut positions = vec![DVec3::ZERO; b.positions.len()];
+            positions
+                .par_chunks_mut(4096)
+                .zip(b.positions.par_chunks(4096))
+                .for_each(|(o, p)| {
+                    for (x, q) in o.iter_mut().zip(p) {
+                        *x = tbss.eval(q.x, q.y, q.z);
+                    }
+                });
+            let flipped: Vec<[u32; 3]>;
+            let triangles = if orientation == Orientation::Negative {
+                flipped = b.triangles.par_iter().map(|t| [t[0], t[2], t[1]]).collect();
+                &flipped[..]
+            } else {
+                b.triangles
+            };
+            let physical = MeshBatch {
+                first_id: b.first_id,
+                positions: &positions,
+                triangles,
+                keep_from: b.keep_from,
+            };
+            map += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            param_window.add(&param);
+            let w = &param_window;
+            let terms: Vec<f64> = b
+                .triangles
+                .par_iter()
+                .map(|t| {
+                    let (a, b, c) = (w.get(t[0]), w.get(t[1]), w.get(t[2]));
+                    a.dot(b.cross(c))
+                })
+                .collect();
+            param_volume.extend(&terms);
+            param_window.retire(b.keep_from);
+            check.push(&physical);
+            checking += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            consumer(&param, &physical).map_err(Stop::Consumer)?;
+            writing += t.elapsed().as_secs_f64();
+            progress.update(Stage::Stream, b.slabs.0, b.slabs.1);
+            Ok(())
+        },
+    )
+    .map_err(|e| match e {
+        Stop::Extract(e) => E::from(PipelineError::from(e)),
+        Stop::Consumer(e) => e,
+    })?;
+    field.refuse_non_finite(design, options.resolution)?;
+    let loop_seconds = t.elapsed().as_secs_f64() - map - checking - writing;
+    let sample = field.sample_seconds(loop_seconds);
+    let (lo, hi) = check.bounding_box();
+    let t = Instant::now();
+    let check = check.finish();
+    checking += t.elapsed().as_secs_f64();
+    let bbox = if check.vertices == 0 && check.triangles == 0 && lo.x > hi.x {
+        [[0.0; 3]; 2]
+    } else {
+        [lo.to_array(), hi.to_array()]
+    };
+    let measured = Measured {
+        bbox,
+        vertices: param_window.top() as usize,
+        param_volume: param_volume.total() / 6.0,
+        seconds: Seconds {
+            tdf: None,
+            sample,
+            extract: loop_seconds - sample,
+            map,
+            check: checking,
+            write: writing,
+            jacobian: prepared.jac_seconds,
+            design: None,
+            thickness: None,
+            total: start.elapsed().as_secs_f64(),
+        },
+        check,
+    };
+    let report = report(design, options, &prepared, measured);
+    Ok(Streamed {
+        report,
+        jacobian: prepared.jacobian,
+    })
+}
+
+/// Why a streamed extraction stopped.
+enum Stop<E> {
+    Extract(ExtractError),
+    Consumer(E),
+}
+
+impl<E> From<ExtractError> for Stop<E> {
+    fn from(e: ExtractError) -> Self {
+        Stop::Extract(e)
+    }
+}
+
+/// The box of a TBSS's control points, which holds the solid (a B-spline lies in the convex
+/// hull of its control points).
+fn control_box(tbss: &Tbss) -> (DVec3, DVec3) {
+    tbss.volume().control().iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    )
 }

@@ -7,7 +7,8 @@
 //! - OBJ: the `v` lines as they come; the `f` lines wait in a spool (an unnamed temporary
 //!   beside the output) and are copied after the last vertex.
 //! - PLY: the header needs both counts, so vertices and faces wait in two spools.
-//! - 3MF: the model's vertices go into the zip as they come, the triangles wait in a spool.
+//! - 3MF: the model's metadata (the design's measured porosity and size) comes before the
+//!   vertices, so vertices and triangles wait in two spools, and the model is zipped last.
 
 use std::io::{Seek, SeekFrom, Write};
 use std::path::Path;
@@ -45,14 +46,15 @@ enum Kind {
         faces: Spool,
     },
     ThreeMf {
-        zip: Box<zip::ZipWriter<StagedFile>>,
+        file: StagedFile,
+        vertices: Spool,
         faces: Spool,
     },
 }
 
 impl MeshWriter {
-    /// Starts `path` in `format`, with `meta` where the format keeps it.
-    pub fn create(path: &Path, format: MeshFormat, meta: &MeshMeta) -> Result<MeshWriter> {
+    /// Starts `path` in `format`.
+    pub fn create(path: &Path, format: MeshFormat) -> Result<MeshWriter> {
         let io = |e| IoError::io(path, e);
         let mut file = StagedFile::create(path)?;
         let kind = match format {
@@ -82,16 +84,11 @@ impl MeshWriter {
                 vertices: Spool::beside(path)?,
                 faces: Spool::beside(path)?,
             },
-            MeshFormat::ThreeMf => {
-                let mut zip = threemf::open_package(file).map_err(io)?;
-                let mut head = String::new();
-                threemf::model_head(meta, &mut head);
-                zip.write_all(head.as_bytes()).map_err(io)?;
-                Kind::ThreeMf {
-                    zip: Box::new(zip),
-                    faces: Spool::beside(path)?,
-                }
-            }
+            MeshFormat::ThreeMf => Kind::ThreeMf {
+                file,
+                vertices: Spool::beside(path)?,
+                faces: Spool::beside(path)?,
+            },
         };
         Ok(MeshWriter {
             path: path.to_path_buf(),
@@ -139,10 +136,12 @@ impl MeshWriter {
                 ply::ply_faces(b.triangles, &mut buf);
                 faces.write_all(&buf).map_err(io)?;
             }
-            Kind::ThreeMf { zip, faces } => {
+            Kind::ThreeMf {
+                vertices, faces, ..
+            } => {
                 let mut xml = String::new();
                 threemf::vertex_xml(b.positions, &mut xml);
-                zip.write_all(xml.as_bytes()).map_err(io)?;
+                vertices.write_all(xml.as_bytes()).map_err(io)?;
                 xml.clear();
                 threemf::triangle_xml(b.triangles, &mut xml);
                 faces.write_all(xml.as_bytes()).map_err(io)?;
@@ -151,8 +150,9 @@ impl MeshWriter {
         Ok(())
     }
 
-    /// Completes the file (counts, spooled parts, the zip's directory) and flushes it.
-    pub fn finish(self) -> Result<Staged> {
+    /// Completes the file (counts, spooled parts, the zip's directory, `meta` where the
+    /// format keeps it) and flushes it.
+    pub fn finish(self, meta: &MeshMeta) -> Result<Staged> {
         let path = self.path;
         let io = |e| IoError::io(&path, e);
         let file = match self.kind {
@@ -182,10 +182,19 @@ impl MeshWriter {
                 faces.copy_into(&mut file)?;
                 file
             }
-            Kind::ThreeMf { mut zip, faces } => {
+            Kind::ThreeMf {
+                file,
+                vertices,
+                faces,
+            } => {
+                let mut zip = threemf::open_package(file).map_err(io)?;
+                let mut head = String::new();
+                threemf::model_head(meta, &mut head);
+                zip.write_all(head.as_bytes()).map_err(io)?;
+                vertices.copy_into(&mut zip)?;
                 zip.write_all(threemf::MODEL_MIDDLE.as_bytes())
                     .map_err(io)?;
-                faces.copy_into(&mut *zip)?;
+                faces.copy_into(&mut zip)?;
                 zip.write_all(threemf::MODEL_TAIL.as_bytes()).map_err(io)?;
                 zip.finish().map_err(|e| io(threemf::to_io(e)))?
             }
@@ -230,7 +239,7 @@ mod test {
         ];
         let mut writers: Vec<MeshWriter> = formats
             .iter()
-            .map(|(n, f)| MeshWriter::create(&dir.path().join(n), *f, &meta).unwrap())
+            .map(|(n, f)| MeshWriter::create(&dir.path().join(n), *f).unwrap())
             .collect();
         let mut mesh = Mesh::default();
         let mut batches = 0;
@@ -257,7 +266,10 @@ mod test {
         )
         .unwrap();
         assert!(batches > 2 && mesh.triangles.len() > 1000);
-        let staged: Vec<Staged> = writers.into_iter().map(|w| w.finish().unwrap()).collect();
+        let staged: Vec<Staged> = writers
+            .into_iter()
+            .map(|w| w.finish(&meta).unwrap())
+            .collect();
         for ((name, format), s) in formats.iter().zip(staged) {
             let mut whole = Vec::new();
             encode_mesh_with(&mesh, *format, &meta, &mut whole).unwrap();

@@ -116,126 +116,190 @@ fn render_with(
     colors: Option<&[[u8; 3]]>,
     marks: &[(DVec3, DVec3)],
 ) -> Image {
-    let mut rgb = vec![255u8; width * height * 3];
-    let mut depth = vec![f64::INFINITY; width * height];
-    let (lo, hi) = mesh.bounding_box();
-    let center = 0.5 * (lo + hi);
-    let f = view.normalize_or(DVec3::NEG_Z);
-    let r = f.cross(up).normalize_or(DVec3::X);
-    let u = r.cross(f);
-    // Screen coordinates: x along r, y along u, depth along f.
-    let radius = 0.5 * (hi - lo).length().max(1e-300);
-    let scale = 0.95 * (width.min(height) as f64) / (2.0 * radius);
-    let project = |p: DVec3| {
-        let d = p - center;
-        (
-            width as f64 * 0.5 + d.dot(r) * scale,
-            height as f64 * 0.5 - d.dot(u) * scale,
-            d.dot(f),
-        )
-    };
-    let light = (-f + 0.6 * u - 0.4 * r).normalize();
-    for (ti, t) in mesh.triangles.iter().enumerate() {
-        let (a, b, c) = (
-            mesh.positions[t[0] as usize],
-            mesh.positions[t[1] as usize],
-            mesh.positions[t[2] as usize],
-        );
-        let n = (b - a).cross(c - a);
-        let len = n.length();
-        if len == 0.0 {
-            continue;
-        }
-        let n = n / len;
-        let front = n.dot(f) < 0.0;
-        let shade = 0.25 + 0.75 * n.dot(light).abs();
-        let color = if let (true, Some(cs)) = (front, colors) {
-            let c = cs.get(ti).copied().unwrap_or([200, 200, 200]);
-            let k = 0.35 + 0.65 * shade;
-            c.map(|x| (x as f64 * k) as u8)
-        } else if front {
-            [
-                (150.0 * shade + 40.0) as u8,
-                (170.0 * shade + 40.0) as u8,
-                (200.0 * shade + 50.0) as u8,
-            ]
-        } else {
-            [
-                (200.0 * shade + 55.0) as u8,
-                (40.0 * shade) as u8,
-                (40.0 * shade) as u8,
-            ]
-        };
-        let (p0, p1, p2) = (project(a), project(b), project(c));
-        let xmin = p0.0.min(p1.0).min(p2.0).floor().max(0.0) as usize;
-        let xmax = (p0.0.max(p1.0).max(p2.0).ceil() as isize).min(width as isize - 1);
-        let ymin = p0.1.min(p1.1).min(p2.1).floor().max(0.0) as usize;
-        let ymax = (p0.1.max(p1.1).max(p2.1).ceil() as isize).min(height as isize - 1);
-        if xmax < 0 || ymax < 0 {
-            continue;
-        }
-        let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
-        if area.abs() < 1e-12 {
-            continue;
-        }
-        for y in ymin..=ymax as usize {
-            for x in xmin..=xmax as usize {
-                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-                let w0 = ((p1.0 - px) * (p2.1 - py) - (p2.0 - px) * (p1.1 - py)) / area;
-                let w1 = ((p2.0 - px) * (p0.1 - py) - (p0.0 - px) * (p2.1 - py)) / area;
-                let w2 = 1.0 - w0 - w1;
-                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
-                    continue;
-                }
-                let z = w0 * p0.2 + w1 * p1.2 + w2 * p2.2;
-                let i = y * width + x;
-                if z < depth[i] {
-                    depth[i] = z;
-                    rgb[3 * i..3 * i + 3].copy_from_slice(&color);
-                }
-            }
+    let mut canvas = Canvas::new(mesh.bounding_box(), view, up, width, height);
+    canvas.draw(&|i| mesh.positions[i as usize], &mesh.triangles, colors);
+    canvas.finish(marks)
+}
+
+/// A picture drawn triangle by triangle (a mesh that comes in batches), framed on a box
+/// given first: [`Canvas::draw`] each batch, then [`Canvas::finish`].
+#[derive(Debug, Clone)]
+pub struct Canvas {
+    width: usize,
+    height: usize,
+    rgb: Vec<u8>,
+    depth: Vec<f64>,
+    center: DVec3,
+    scale: f64,
+    f: DVec3,
+    r: DVec3,
+    u: DVec3,
+    light: DVec3,
+}
+
+impl Canvas {
+    /// A white canvas framing the box `(lo, hi)`, seen along `view` (from the eye towards the
+    /// box), `up` roughly up.
+    pub fn new(
+        (lo, hi): (DVec3, DVec3),
+        view: DVec3,
+        up: DVec3,
+        width: usize,
+        height: usize,
+    ) -> Canvas {
+        let center = 0.5 * (lo + hi);
+        let f = view.normalize_or(DVec3::NEG_Z);
+        let r = f.cross(up).normalize_or(DVec3::X);
+        let u = r.cross(f);
+        // Screen coordinates: x along r, y along u, depth along f.
+        let radius = 0.5 * (hi - lo).length().max(1e-300);
+        let scale = 0.95 * (width.min(height) as f64) / (2.0 * radius);
+        Canvas {
+            width,
+            height,
+            rgb: vec![255u8; width * height * 3],
+            depth: vec![f64::INFINITY; width * height],
+            center,
+            scale,
+            f,
+            r,
+            u,
+            light: (-f + 0.6 * u - 0.4 * r).normalize(),
         }
     }
-    // Marks: box edges, 2 pixels wide, over everything.
-    for &(lo, hi) in marks {
-        let corner = |i: usize| {
-            DVec3::new(
-                if i & 1 == 0 { lo.x } else { hi.x },
-                if i & 2 == 0 { lo.y } else { hi.y },
-                if i & 4 == 0 { lo.z } else { hi.z },
-            )
-        };
-        for (a, b) in [
-            (0, 1),
-            (2, 3),
-            (4, 5),
-            (6, 7),
-            (0, 2),
-            (1, 3),
-            (4, 6),
-            (5, 7),
-            (0, 4),
-            (1, 5),
-            (2, 6),
-            (3, 7),
-        ] {
-            let (p, q) = (project(corner(a)), project(corner(b)));
-            let steps = ((q.0 - p.0).abs().max((q.1 - p.1).abs()).ceil() as usize)
-                .clamp(1, 4 * (width + height));
-            for s in 0..=steps {
-                let t = s as f64 / steps as f64;
-                let (x, y) = (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));
-                for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
-                    let (px, py) = ((x + dx).floor(), (y + dy).floor());
-                    if px >= 0.0 && py >= 0.0 && (px as usize) < width && (py as usize) < height {
-                        let i = py as usize * width + px as usize;
-                        rgb[3 * i..3 * i + 3].copy_from_slice(&[230, 0, 230]);
+
+    /// A square canvas for [`preview`]'s view from `eye`.
+    pub fn preview(bounds: (DVec3, DVec3), eye: DVec3, up: DVec3, size: usize) -> Canvas {
+        let size = size.clamp(16, 8192);
+        Canvas::new(bounds, -eye, up, size, size)
+    }
+
+    fn project(&self, p: DVec3) -> (f64, f64, f64) {
+        let d = p - self.center;
+        (
+            self.width as f64 * 0.5 + d.dot(self.r) * self.scale,
+            self.height as f64 * 0.5 - d.dot(self.u) * self.scale,
+            d.dot(self.f),
+        )
+    }
+
+    /// Draws `triangles` (vertex positions by id from `position`), the front faces of
+    /// triangle `t` coloured `colors[t]` when given.
+    pub fn draw(
+        &mut self,
+        position: &dyn Fn(u32) -> DVec3,
+        triangles: &[[u32; 3]],
+        colors: Option<&[[u8; 3]]>,
+    ) {
+        let (width, height, f, light) = (self.width, self.height, self.f, self.light);
+        for (ti, t) in triangles.iter().enumerate() {
+            let (a, b, c) = (position(t[0]), position(t[1]), position(t[2]));
+            let n = (b - a).cross(c - a);
+            let len = n.length();
+            if len == 0.0 {
+                continue;
+            }
+            let n = n / len;
+            let front = n.dot(f) < 0.0;
+            let shade = 0.25 + 0.75 * n.dot(light).abs();
+            let color = if let (true, Some(cs)) = (front, colors) {
+                let c = cs.get(ti).copied().unwrap_or([200, 200, 200]);
+                let k = 0.35 + 0.65 * shade;
+                c.map(|x| (x as f64 * k) as u8)
+            } else if front {
+                [
+                    (150.0 * shade + 40.0) as u8,
+                    (170.0 * shade + 40.0) as u8,
+                    (200.0 * shade + 50.0) as u8,
+                ]
+            } else {
+                [
+                    (200.0 * shade + 55.0) as u8,
+                    (40.0 * shade) as u8,
+                    (40.0 * shade) as u8,
+                ]
+            };
+            let (p0, p1, p2) = (self.project(a), self.project(b), self.project(c));
+            let xmin = p0.0.min(p1.0).min(p2.0).floor().max(0.0) as usize;
+            let xmax = (p0.0.max(p1.0).max(p2.0).ceil() as isize).min(width as isize - 1);
+            let ymin = p0.1.min(p1.1).min(p2.1).floor().max(0.0) as usize;
+            let ymax = (p0.1.max(p1.1).max(p2.1).ceil() as isize).min(height as isize - 1);
+            if xmax < 0 || ymax < 0 {
+                continue;
+            }
+            let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            for y in ymin..=ymax as usize {
+                for x in xmin..=xmax as usize {
+                    let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+                    let w0 = ((p1.0 - px) * (p2.1 - py) - (p2.0 - px) * (p1.1 - py)) / area;
+                    let w1 = ((p2.0 - px) * (p0.1 - py) - (p0.0 - px) * (p2.1 - py)) / area;
+                    let w2 = 1.0 - w0 - w1;
+                    if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                        continue;
+                    }
+                    let z = w0 * p0.2 + w1 * p1.2 + w2 * p2.2;
+                    let i = y * width + x;
+                    if z < self.depth[i] {
+                        self.depth[i] = z;
+                        self.rgb[3 * i..3 * i + 3].copy_from_slice(&color);
                     }
                 }
             }
         }
     }
-    Image { width, height, rgb }
+
+    /// The picture, with the edges of the boxes `marks` drawn over it in magenta, 2 pixels
+    /// wide.
+    pub fn finish(mut self, marks: &[(DVec3, DVec3)]) -> Image {
+        let (width, height) = (self.width, self.height);
+        for &(lo, hi) in marks {
+            let corner = |i: usize| {
+                DVec3::new(
+                    if i & 1 == 0 { lo.x } else { hi.x },
+                    if i & 2 == 0 { lo.y } else { hi.y },
+                    if i & 4 == 0 { lo.z } else { hi.z },
+                )
+            };
+            for (a, b) in [
+                (0, 1),
+                (2, 3),
+                (4, 5),
+                (6, 7),
+                (0, 2),
+                (1, 3),
+                (4, 6),
+                (5, 7),
+                (0, 4),
+                (1, 5),
+                (2, 6),
+                (3, 7),
+            ] {
+                let (p, q) = (self.project(corner(a)), self.project(corner(b)));
+                let steps = ((q.0 - p.0).abs().max((q.1 - p.1).abs()).ceil() as usize)
+                    .clamp(1, 4 * (width + height));
+                for s in 0..=steps {
+                    let t = s as f64 / steps as f64;
+                    let (x, y) = (p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1));
+                    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                        let (px, py) = ((x + dx).floor(), (y + dy).floor());
+                        if px >= 0.0 && py >= 0.0 && (px as usize) < width && (py as usize) < height
+                        {
+                            let i = py as usize * width + px as usize;
+                            self.rgb[3 * i..3 * i + 3].copy_from_slice(&[230, 0, 230]);
+                        }
+                    }
+                }
+            }
+        }
+        Image {
+            width,
+            height,
+            rgb: self.rgb,
+        }
+    }
 }
 
 #[cfg(test)]

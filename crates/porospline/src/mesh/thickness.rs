@@ -68,63 +68,100 @@ impl VoxelGrid {
 
 /// Which voxel centres are inside the closed mesh `mesh` (orientation does not matter).
 pub fn voxelize(mesh: &Mesh, grid: &VoxelGrid) -> Vec<bool> {
-    let [nx, ny, nz] = grid.dims;
-    let h = grid.spacing;
-    // The rays run along x through the voxel centres, nudged off the grid by an irrational
-    // fraction so that they never pass exactly through a vertex or along an edge.
-    let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
-    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); ny * nz];
-    let p = &mesh.positions;
-    for t in &mesh.triangles {
-        let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-        let lo = a.min(b).min(c);
-        let hi = a.max(b).max(c);
-        // One column more on each side than the box covers: rounding must never drop a
-        // column whose nudged ray the triangle does cover (the barycentric test decides).
-        let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-        let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
-        let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-        let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
-        if j1 < 0 || k1 < 0 {
-            continue;
+    let mut v = Voxelizer::new(grid.clone());
+    v.add(&|i| mesh.positions[i as usize], &mesh.triangles);
+    v.finish()
+}
+
+/// [`voxelize`] for a mesh that comes in batches: [`Voxelizer::add`] each batch's triangles,
+/// then [`Voxelizer::finish`]. Memory holds the grid's ray crossings, not the mesh.
+#[derive(Debug, Clone)]
+pub struct Voxelizer {
+    grid: VoxelGrid,
+    columns: Vec<Vec<f64>>,
+}
+
+impl Voxelizer {
+    /// An empty voxelization on `grid`.
+    pub fn new(grid: VoxelGrid) -> Voxelizer {
+        let [_, ny, nz] = grid.dims;
+        Voxelizer {
+            columns: vec![Vec::new(); ny * nz],
+            grid,
         }
-        for k in k0..=(k1 as usize).min(nz - 1) {
-            for j in j0..=(j1 as usize).min(ny - 1) {
-                let y = grid.origin.y + (j as f64 + 0.5) * h + dy;
-                let z = grid.origin.z + (k as f64 + 0.5) * h + dz;
-                // Barycentric coordinates of (y, z) in the triangle's projection.
-                let (e1, e2) = (b - a, c - a);
-                let det = e1.y * e2.z - e1.z * e2.y;
-                if det == 0.0 {
-                    continue;
-                }
-                let (qy, qz) = (y - a.y, z - a.z);
-                let s = (qy * e2.z - qz * e2.y) / det;
-                let r = (e1.y * qz - e1.z * qy) / det;
-                if s >= 0.0 && r >= 0.0 && s + r <= 1.0 {
-                    columns[j + ny * k].push(a.x + s * e1.x + r * e2.x);
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &VoxelGrid {
+        &self.grid
+    }
+
+    /// Adds the ray crossings of `triangles` (vertex positions by id from `p`).
+    pub fn add(&mut self, p: &dyn Fn(u32) -> DVec3, triangles: &[[u32; 3]]) {
+        let grid = &self.grid;
+        let [_, ny, nz] = grid.dims;
+        let h = grid.spacing;
+        // The rays run along x through the voxel centres, nudged off the grid by an irrational
+        // fraction so that they never pass exactly through a vertex or along an edge.
+        let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
+        for t in triangles {
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            let lo = a.min(b).min(c);
+            let hi = a.max(b).max(c);
+            // One column more on each side than the box covers: rounding must never drop a
+            // column whose nudged ray the triangle does cover (the barycentric test decides).
+            let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+            let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
+            let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+            let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
+            if j1 < 0 || k1 < 0 {
+                continue;
+            }
+            for k in k0..=(k1 as usize).min(nz - 1) {
+                for j in j0..=(j1 as usize).min(ny - 1) {
+                    let y = grid.origin.y + (j as f64 + 0.5) * h + dy;
+                    let z = grid.origin.z + (k as f64 + 0.5) * h + dz;
+                    // Barycentric coordinates of (y, z) in the triangle's projection.
+                    let (e1, e2) = (b - a, c - a);
+                    let det = e1.y * e2.z - e1.z * e2.y;
+                    if det == 0.0 {
+                        continue;
+                    }
+                    let (qy, qz) = (y - a.y, z - a.z);
+                    let s = (qy * e2.z - qz * e2.y) / det;
+                    let r = (e1.y * qz - e1.z * qy) / det;
+                    if s >= 0.0 && r >= 0.0 && s + r <= 1.0 {
+                        self.columns[j + ny * k].push(a.x + s * e1.x + r * e2.x);
+                    }
                 }
             }
         }
     }
-    let mut inside = vec![false; grid.len()];
-    inside
-        .par_chunks_mut(nx)
-        .zip(columns.par_iter_mut())
-        .for_each(|(row, xs)| {
-            xs.sort_by(|a, b| a.total_cmp(b));
-            for pair in xs.chunks_exact(2) {
-                let i0 = ((pair[0] - grid.origin.x) / h - 0.5).ceil().max(0.0) as usize;
-                let i1 = ((pair[1] - grid.origin.x) / h - 0.5).floor();
-                if i1 < 0.0 {
-                    continue;
+
+    /// Which voxel centres are inside.
+    pub fn finish(mut self) -> Vec<bool> {
+        let grid = &self.grid;
+        let nx = grid.dims[0];
+        let h = grid.spacing;
+        let mut inside = vec![false; grid.len()];
+        inside
+            .par_chunks_mut(nx)
+            .zip(self.columns.par_iter_mut())
+            .for_each(|(row, xs)| {
+                xs.sort_by(|a, b| a.total_cmp(b));
+                for pair in xs.chunks_exact(2) {
+                    let i0 = ((pair[0] - grid.origin.x) / h - 0.5).ceil().max(0.0) as usize;
+                    let i1 = ((pair[1] - grid.origin.x) / h - 0.5).floor();
+                    if i1 < 0.0 {
+                        continue;
+                    }
+                    for v in row.iter_mut().take((i1 as usize + 1).min(nx)).skip(i0) {
+                        *v = true;
+                    }
                 }
-                for v in row.iter_mut().take((i1 as usize + 1).min(nx)).skip(i0) {
-                    *v = true;
-                }
-            }
-        });
-    inside
+            });
+        inside
+    }
 }
 
 pub use crate::voxel::{local_thickness, squared_distance};
@@ -325,8 +362,15 @@ impl WallField {
     pub fn of(solid: &Mesh, spacing: f64) -> WallField {
         let (lo, hi) = solid.bounding_box();
         let grid = VoxelGrid::around(lo, hi, spacing);
-        let values = local_thickness(&voxelize(solid, &grid), grid.dims);
-        WallField { grid, values }
+        WallField::from_inside(&voxelize(solid, &grid), grid)
+    }
+
+    /// The local thickness of the voxels `inside` of `grid`.
+    pub fn from_inside(inside: &[bool], grid: VoxelGrid) -> WallField {
+        WallField {
+            values: local_thickness(inside, grid.dims),
+            grid,
+        }
     }
 
     /// The distribution in mm.
@@ -342,15 +386,21 @@ impl WallField {
     /// The local thickness (mm) at each triangle of `mesh`: the largest among the voxels within
     /// a voxel of its centroid (a surface voxel's centre may lie just outside).
     pub fn per_triangle(&self, mesh: &Mesh) -> Vec<f64> {
+        self.per_triangle_of(&|i| mesh.positions[i as usize], &mesh.triangles)
+    }
+
+    /// [`WallField::per_triangle`] for `triangles`, vertex positions by id from `p`.
+    pub fn per_triangle_of(
+        &self,
+        p: &(dyn Fn(u32) -> DVec3 + Sync),
+        triangles: &[[u32; 3]],
+    ) -> Vec<f64> {
         let grid = &self.grid;
         let [nx, ny, nz] = grid.dims;
-        mesh.triangles
+        triangles
             .par_iter()
             .map(|t| {
-                let c = (mesh.positions[t[0] as usize]
-                    + mesh.positions[t[1] as usize]
-                    + mesh.positions[t[2] as usize])
-                    / 3.0;
+                let c = (p(t[0]) + p(t[1]) + p(t[2])) / 3.0;
                 let g = (c - grid.origin) / grid.spacing - DVec3::splat(0.5);
                 let (i, j, k) = (g.x.round() as i64, g.y.round() as i64, g.z.round() as i64);
                 let mut best = 0.0f64;
@@ -382,14 +432,30 @@ impl WallField {
 /// they fall below `mins`. Also returns the wall field, for colouring a preview without
 /// measuring again.
 pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> (Thickness, WallField) {
-    let (lo, hi) = part.bounding_box();
-    let grid = VoxelGrid::around(lo, hi, spacing);
+    let grid = measure_grid(part, spacing);
     let s = voxelize(solid, &grid);
+    measure_voxelized(&s, part, grid, mins)
+}
+
+/// The grid [`measure`] voxelizes on: voxels of side `spacing` around the part's box.
+pub fn measure_grid(part: &Mesh, spacing: f64) -> VoxelGrid {
+    let (lo, hi) = part.bounding_box();
+    VoxelGrid::around(lo, hi, spacing)
+}
+
+/// [`measure`] from the solid already voxelized on `grid` (`s`, from [`measure_grid`]).
+pub fn measure_voxelized(
+    s: &[bool],
+    part: &Mesh,
+    grid: VoxelGrid,
+    mins: Minimums,
+) -> (Thickness, WallField) {
+    let spacing = grid.spacing;
     let p = voxelize(part, &grid);
-    let void: Vec<bool> = p.iter().zip(&s).map(|(&p, &s)| p && !s).collect();
+    let void: Vec<bool> = p.iter().zip(s).map(|(&p, &s)| p && !s).collect();
     let pore = local_thickness(&void, grid.dims);
     let wall = WallField {
-        values: local_thickness(&s, grid.dims),
+        values: local_thickness(s, grid.dims),
         grid,
     };
     let t = Thickness {
@@ -400,7 +466,7 @@ pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> (Thic
         pore_mm: Distribution::of(&pore, spacing),
         thin_walls: mins.wall.map(|m| wall.violation(m)),
         narrow_pores: mins.pore.map(|m| Violation::of(&pore, &wall.grid, m)),
-        porosity_profile: Profile::of(&s, &p, &wall.grid, PROFILE_SLABS),
+        porosity_profile: Profile::of(s, &p, &wall.grid, PROFILE_SLABS),
     };
     (t, wall)
 }
