@@ -513,16 +513,26 @@ fn bad_inputs() {
 #[test]
 fn work_past_the_machine_is_refused_at_once_with_what_would_fit() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_porospline"))
-        .current_dir(dir.path())
-        .args(["generate", "--resolution", "3000"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("of memory") && err.contains("The largest resolution that fits is about"),
-        "{err}"
-    );
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    // Held in memory (a budget no machine here has), 4096^3 does not fit the memory; streamed
+    // (the default past the budget), it fits the memory but not the disk.
+    for (budget, what) in [("64T", "of memory"), ("0", "the outputs would take about")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_porospline"))
+            .current_dir(dir.path())
+            .args([
+                "generate",
+                "--resolution",
+                "4096",
+                "--memory-budget",
+                budget,
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(what) && err.contains("The largest resolution that fits is about"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
 }

@@ -9,21 +9,24 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::io::atomic::Staged;
 use crate::io::atomic::{check_outputs, commit_all, stage};
 use crate::io::design_file::DesignSpec;
-use crate::io::limits::{available_memory, free_disk, human};
+use crate::io::limits::{available_memory, free_disk, human, parse_size, peak_memory};
 use crate::io::mesh_format::{encode_mesh, encode_mesh_with, MeshFormat, MeshMeta};
+use crate::io::mesh_stream::MeshWriter;
 use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, IoError};
-use crate::mesh::{render, thickness};
+use crate::mesh::{render, thickness, Mesh, MeshBatch, VertexWindow};
 
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
-    check_grid, generate_with_progress, AutoResolution, Design, GenerateOptions, PipelineError,
-    Progress, Scaffold, SizeTargetReport, Stage, MIN_SAMPLES_PER_CELL,
+    check_grid, generate_streamed, generate_with_progress, AutoResolution, CellSize, Design,
+    GenerateOptions, MemoryUse, PipelineError, Progress, Report, Scaffold, SizeTargetReport, Stage,
+    Streamed, MIN_SAMPLES_PER_CELL,
 };
-use crate::tbss::Tbss;
+use crate::tbss::{JacobianReport, Tbss};
 use crate::tdf::{
     build_sheet, thickness_bounds, NumOrExpr, PerAxis, SheetBuild, SheetTarget, TdfBuild, TdfError,
     TdfMethod, TdfReport, TdfSpec, Threshold,
@@ -302,9 +305,24 @@ pub struct Outputs {
     pub min_wall: Option<f64>,
     /// The narrowest printable pore (mm).
     pub min_pore: Option<f64>,
+    /// The memory the run may take before it streams (bytes; `None`: a quarter of the
+    /// available memory).
+    pub memory_budget: Option<u64>,
 }
 
 impl Outputs {
+    /// The memory budget in bytes: as given, else a quarter of the available memory (8 GiB
+    /// when that cannot be told).
+    pub fn budget(&self) -> u64 {
+        self.memory_budget
+            .unwrap_or_else(|| available_memory().map_or(8 << 30, |m| m / 4))
+    }
+
+    /// Whether a run on this grid streams: its estimated memory in memory exceeds the budget.
+    pub fn streams(&self, periods: PeriodCoefficients, resolution: [usize; 3]) -> bool {
+        estimated_memory(periods, resolution, self).0 > self.budget() as f64
+    }
+
     /// Every output file, named by its field.
     pub fn files(&self) -> Vec<(&'static str, &Path)> {
         let mut v = vec![("out", self.out.as_path())];
@@ -471,9 +489,16 @@ fn choose_resolution(design: &Design, tolerance: f64) -> Result<AutoResolution> 
 pub struct Outcome {
     /// The design generated (its threshold fitted to a spline when a TDF file was saved).
     pub design: Design,
-    /// The scaffold (both meshes) and its full report: as generated, with the TDF
-    /// construction, file sizes and timings filled in.
-    pub scaffold: Scaffold,
+    /// The full report: as generated, with the TDF construction, file sizes, timings and
+    /// memory filled in.
+    pub report: Report,
+    /// The full Jacobian report.
+    pub jacobian: JacobianReport,
+    /// The solid in the parameter cube, when the run held it in memory (`None` when it
+    /// streamed).
+    pub param_mesh: Option<Mesh>,
+    /// The physical solid, likewise.
+    pub mesh: Option<Mesh>,
     /// Facts about what the run did beyond the design (fits, removed fragments, files).
     pub notes: Vec<String>,
     /// Why the result failed its check (written anyway, as `keep_invalid` asked); empty for a
@@ -565,6 +590,15 @@ impl Job {
             voxel: spec.voxel,
             min_wall: spec.min_wall,
             min_pore: spec.min_pore,
+            memory_budget: spec
+                .memory_budget
+                .as_deref()
+                .map(parse_size)
+                .transpose()
+                .map_err(|message| JobError::Value {
+                    field: "memory_budget",
+                    message,
+                })?,
             preview_thickness: match spec.preview_color.as_deref() {
                 None | Some("plain") => false,
                 Some("thickness") => true,
@@ -1007,7 +1041,9 @@ impl Job {
 
     /// Generates the scaffold and writes every output. When a TDF file is to be saved, an
     /// expression threshold is fitted to a B-spline first and the fit is what is generated, so
-    /// the file regenerates the same mesh.
+    /// the file regenerates the same mesh. When the meshes would take more memory than the
+    /// budget ([`Outputs::budget`]), the run streams ([`generate_streamed`]): the same files
+    /// and report, in memory that grows with the square of the resolution.
     pub fn run(mut self, progress: &dyn Progress) -> Result<Outcome> {
         let start = Instant::now();
         let mut notes = std::mem::take(&mut self.notes);
@@ -1021,14 +1057,24 @@ impl Job {
                 ));
             }
         }
+        let (whole, streamed) =
+            estimated_memory(self.design.periods, self.options.resolution, &self.outputs);
+        let budget = self.outputs.budget();
+        let memory = MemoryUse {
+            streamed: whole > budget as f64,
+            budget_bytes: budget,
+            estimated_in_memory_bytes: whole as u64,
+            estimated_streamed_bytes: streamed as u64,
+            peak_bytes: None,
+        };
+        if memory.streamed {
+            return self.run_streamed(progress, start, notes, memory);
+        }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
         if let Some(size) = self.size_mm {
             // The solid was scaled by its sampled bounding box; the mesh's own box decides.
-            let [lo, hi] = scaffold.report.bbox_mm;
-            let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
-            if longest > 0.0 && size != longest {
-                let f = size / longest;
+            if let Some(f) = size_factor(size, scaffold.report.bbox_mm) {
                 scaffold.rescale(f);
                 self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
                 self.scale_to_mm *= f;
@@ -1045,86 +1091,26 @@ impl Job {
         if !defects.is_empty() && !self.outputs.keep_invalid {
             return Err(JobError::Invalid(defects));
         }
-        // The wall field of the measure, kept for a thickness-coloured preview.
-        let mut wall_field = None;
-        if self.outputs.voxel != Some(0.0) && !scaffold.mesh.triangles.is_empty() {
-            let measuring = Instant::now();
-            progress.update(Stage::Measure, 0, 1);
-            let r = &scaffold.report;
-            let [lo, hi] = r.bbox_mm;
-            let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
-            let h = self.outputs.voxel.unwrap_or_else(|| {
-                let cell = r
-                    .cell_size_mm
-                    .mean
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min);
-                (cell / 30.0).max((box_volume / MAX_THICKNESS_VOXELS * 8.0).cbrt())
-            });
-            let part = thickness::part_surface(&self.design.tbss, 64);
-            let mins = thickness::Minimums {
-                wall: self.outputs.min_wall,
-                pore: self.outputs.min_pore,
-            };
-            let (mut t, mut field) = thickness::measure(&scaffold.mesh, &part, h, mins);
-            // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
-            let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
-            let wanted = t.wall_mm.median / 10.0;
-            if self.outputs.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
-                let fine = wanted.max(finest);
-                field = thickness::WallField::of(&scaffold.mesh, fine);
-                t.wall_mm = field.distribution();
-                t.thin_walls = mins.wall.map(|m| field.violation(m));
-                t.wall_voxel_mm = fine;
-                t.voxels = t.voxels.max(field.grid.len());
-            }
-            wall_field = Some(field);
-            if self.options.strict {
-                let bad: Vec<String> = [("walls thinner", t.thin_walls), ("pores narrower", t.narrow_pores)]
-                    .iter()
-                    .filter_map(|(what, v)| v.filter(|v| v.fraction > 0.0).map(|v| {
-                        format!(
-                            "{:.2}% of the {} than {} mm, within x,y,z [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}] mm",
-                            100.0 * v.fraction,
-                            what,
-                            v.min_mm,
-                            v.xyz_min[0], v.xyz_min[1], v.xyz_min[2],
-                            v.xyz_max[0], v.xyz_max[1], v.xyz_max[2]
-                        )
-                    }))
-                    .collect();
-                if !bad.is_empty() {
-                    return Err(JobError::Printability(bad));
-                }
-            }
-            if let Some(mut target) = self.size_target.take() {
-                let achieved = match target.quantity {
-                    SizeQuantity::PoreSize => t.pore_mm.median,
-                    SizeQuantity::WallThickness => t.wall_mm.median,
-                };
-                target.achieved_mm = Some(achieved);
-                let [lo, hi] = target.target_mm;
-                if lo == hi && lo > 0.0 {
-                    target.relative_error = Some((achieved - lo) / lo);
-                }
-                scaffold.report.size_target = Some(target);
-            }
-            scaffold.report.thickness = Some(t);
-            scaffold.report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
-            progress.update(Stage::Measure, 1, 1);
-        }
         let Scaffold {
             mesh,
             param_mesh,
-            report,
-            ..
-        } = &mut scaffold;
-        report.seconds.tdf = self.tdf.as_ref().map(|t| t.seconds);
-        report.tdf = self.tdf;
-        report.sources = self.sources;
-        report.auto_resolution = self.auto_resolution;
-        report.porosity_regions = self.porosity_regions;
+            mut report,
+            jacobian,
+        } = scaffold;
+        let part = thickness::part_surface(&self.design.tbss, 64);
+        let mut size_target = self.size_target.take();
+        // The wall field of the measure, kept for a thickness-coloured preview.
+        let wall_field = measure(
+            &self.outputs,
+            self.options.strict,
+            &mut size_target,
+            &mut report,
+            &part,
+            &mut |g| Ok(thickness::voxelize(&mesh, g)),
+            progress,
+        )?;
+        report.size_target = size_target;
+        self.fill_report(&mut report, memory);
         let t = Instant::now();
         let out = &self.outputs;
         let outputs_in_all = out.files().len();
@@ -1132,38 +1118,285 @@ impl Job {
         // Every output is staged (complete, flushed, unnamed) before any is put in place.
         let mut staged = Vec::new();
         let format = MeshFormat::from_path(&out.out, out.ascii)?;
-        let [lo, hi] = report.bbox_mm;
-        let meta = MeshMeta {
-            name: out
-                .out
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            description: format!(
-                "{} {}, cells {:?}, threshold {}, {:.2} x {:.2} x {:.2} mm, porosity {:.4}",
-                report.tpms,
-                report.structure,
-                report.cells,
-                report.threshold,
-                hi[0] - lo[0],
-                hi[1] - lo[1],
-                hi[2] - lo[2],
-                report.porosity
-            ),
-        };
+        let meta = mesh_meta(&out.out, &report);
         staged.push(stage(&out.out, |w| {
-            encode_mesh_with(mesh, format, &meta, w)
+            encode_mesh_with(&mesh, format, &meta, w)
         })?);
         progress.update(Stage::Write, staged.len(), outputs_in_all);
         report.bytes.mesh = staged[0].len();
         if let Some(p) = &out.param_out {
             let format = MeshFormat::from_path(p, out.ascii)?;
-            let s = stage(p, |w| encode_mesh(param_mesh, format, w))?;
+            let s = stage(p, |w| encode_mesh(&param_mesh, format, w))?;
             report.bytes.param_mesh = Some(s.len());
             staged.push(s);
             progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
-        if let Some(p) = &out.save_tdf {
+        self.stage_tdf(&mut report, &mut staged)?;
+        progress.update(Stage::Write, staged.len(), outputs_in_all);
+        if let Some(p) = &out.preview {
+            let (eye, up) = render::named_view("iso").expect("a named view");
+            let colors = if out.preview_thickness {
+                let field = wall_field.unwrap_or_else(|| {
+                    thickness::WallField::of(&mesh, report.cell_size_mm.mean[0] / 30.0)
+                });
+                let t = field.per_triangle(&mesh);
+                let lo = t
+                    .iter()
+                    .copied()
+                    .filter(|&x| x > 0.0)
+                    .fold(f64::INFINITY, f64::min);
+                let hi = t.iter().copied().fold(0.0, f64::max);
+                notes.push(thickness_note(lo, hi, field.grid.spacing));
+                Some(t.iter().map(|&x| ramp(x, lo, hi)).collect::<Vec<_>>())
+            } else {
+                None
+            };
+            let marks = fold_marks(&report, &mut notes);
+            let image = render::preview_marked(&mesh, eye, up, 800, colors.as_deref(), &marks);
+            stage_png(p, &image, &mut staged, &mut notes)?;
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
+        }
+        report.seconds.write = t.elapsed().as_secs_f64();
+        self.finish(report, staged, start, progress, outputs_in_all)
+            .map(|report| Outcome {
+                design: self.design,
+                report,
+                jacobian,
+                param_mesh: Some(param_mesh),
+                mesh: Some(mesh),
+                notes,
+                defects,
+            })
+    }
+
+    /// [`Job::run`] streamed: the mesh is made, checked, written, voxelized for the measure
+    /// and drawn for the preview batch by batch of slabs. What needs the whole mesh first (its
+    /// box for `size`, a finer voxelization for thin walls, a preview coloured by a measured
+    /// thickness) takes another streamed pass.
+    fn run_streamed(
+        mut self,
+        progress: &dyn Progress,
+        start: Instant,
+        mut notes: Vec<String>,
+        memory: MemoryUse,
+    ) -> Result<Outcome> {
+        if self.outputs.drop_fragments.is_some() {
+            return Err(JobError::Value {
+                field: "drop_fragments",
+                message: format!(
+                    "needs the whole mesh in memory, and this run streams (the meshes would take about {}, over the memory budget of {}): raise --memory-budget or lower the resolution",
+                    human(memory.estimated_in_memory_bytes),
+                    human(memory.budget_bytes)
+                ),
+            });
+        }
+        notes.push(format!(
+            "streamed: the meshes would take about {} in memory, over the budget of {}; made, checked and written slab by slab instead (about {})",
+            human(memory.estimated_in_memory_bytes),
+            human(memory.budget_bytes),
+            human(memory.estimated_streamed_bytes)
+        ));
+        let mut passes = 1;
+        if let Some(size) = self.size_mm {
+            // The mesh's own box decides the size: a first pass measures it.
+            let first = generate_streamed(&self.design, &self.options, progress, &mut |_, _| {
+                Ok::<(), JobError>(())
+            })?;
+            passes += 1;
+            if let Some(f) = size_factor(size, first.report.bbox_mm) {
+                self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
+                self.scale_to_mm *= f;
+            }
+        }
+        let out = self.outputs.clone();
+        let part = thickness::part_surface(&self.design.tbss, 64);
+        let first_grid = (out.voxel != Some(0.0)).then(|| {
+            let cell = CellSize::of(&self.design.tbss, self.design.periods);
+            thickness::measure_grid(&part, first_spacing(&out, &part, &cell))
+        });
+        let mut voxelizer = first_grid.map(thickness::Voxelizer::new);
+        let (eye, up) = render::named_view("iso").expect("a named view");
+        let preview_bounds = part.bounding_box();
+        let mut canvas = (out.preview.is_some() && !out.preview_thickness)
+            .then(|| render::Canvas::preview(preview_bounds, eye, up, 800));
+        let mut writer = MeshWriter::create(&out.out, MeshFormat::from_path(&out.out, out.ascii)?)?;
+        let mut param_writer = match &out.param_out {
+            Some(p) => Some(MeshWriter::create(p, MeshFormat::from_path(p, out.ascii)?)?),
+            None => None,
+        };
+        let mut window = VertexWindow::default();
+        let streamed = generate_streamed(
+            &self.design,
+            &self.options,
+            progress,
+            &mut |param: &MeshBatch<'_>, mesh: &MeshBatch<'_>| -> Result<()> {
+                writer.push(mesh)?;
+                if let Some(w) = &mut param_writer {
+                    w.push(param)?;
+                }
+                if voxelizer.is_some() || canvas.is_some() {
+                    window.add(mesh);
+                    let w = &window;
+                    if let Some(v) = &mut voxelizer {
+                        v.add(&|i| w.get(i), mesh.triangles);
+                    }
+                    if let Some(c) = &mut canvas {
+                        c.draw(&|i| w.get(i), mesh.triangles, None);
+                    }
+                    window.retire(mesh.keep_from);
+                }
+                Ok(())
+            },
+        )?;
+        let Streamed {
+            mut report,
+            jacobian,
+        } = streamed;
+        let writing = report.seconds.write;
+        report.scale_to_mm = Some(self.scale_to_mm);
+        let defects = report.check.defects();
+        if !defects.is_empty() && !out.keep_invalid {
+            return Err(JobError::Invalid(defects));
+        }
+        // The measure voxelizes on the grid voxelized during the pass, and streams again for
+        // any other grid.
+        let mut first = voxelizer.map(|v| (v.grid().clone(), v.finish()));
+        let mut extra = 0;
+        let design = &self.design;
+        let options = &self.options;
+        let mut voxelize = |grid: &thickness::VoxelGrid| -> Result<Vec<bool>> {
+            if let Some((_, inside)) = first.take_if(|(g, _)| g == grid) {
+                return Ok(inside);
+            }
+            extra += 1;
+            let mut v = thickness::Voxelizer::new(grid.clone());
+            let mut window = VertexWindow::default();
+            generate_streamed(design, options, progress, &mut |_, mesh: &MeshBatch<'_>| {
+                window.add(mesh);
+                let w = &window;
+                v.add(&|i| w.get(i), mesh.triangles);
+                window.retire(mesh.keep_from);
+                Ok::<(), JobError>(())
+            })?;
+            Ok(v.finish())
+        };
+        let mut size_target = self.size_target.take();
+        let wall_field = measure(
+            &out,
+            options.strict,
+            &mut size_target,
+            &mut report,
+            &part,
+            &mut voxelize,
+            progress,
+        )?;
+        report.size_target = size_target;
+        let fallback_field =
+            if out.preview.is_some() && out.preview_thickness && wall_field.is_none() {
+                let grid = thickness::measure_grid(&part, report.cell_size_mm.mean[0] / 30.0);
+                let inside = voxelize(&grid)?;
+                Some(thickness::WallField::from_inside(&inside, grid))
+            } else {
+                None
+            };
+        passes += extra;
+        self.fill_report(&mut report, memory);
+        let t = Instant::now();
+        let outputs_in_all = out.files().len();
+        progress.update(Stage::Write, 0, outputs_in_all);
+        let mut staged = vec![writer.finish(&mesh_meta(&out.out, &report))?];
+        report.bytes.mesh = staged[0].len();
+        progress.update(Stage::Write, staged.len(), outputs_in_all);
+        if let Some(w) = param_writer {
+            let s = w.finish(&MeshMeta::default())?;
+            report.bytes.param_mesh = Some(s.len());
+            staged.push(s);
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
+        }
+        self.stage_tdf(&mut report, &mut staged)?;
+        progress.update(Stage::Write, staged.len(), outputs_in_all);
+        if let Some(p) = &out.preview {
+            let canvas = match canvas {
+                Some(c) => c,
+                None => {
+                    // Coloured by the wall field: one more pass, each batch's triangles
+                    // coloured as they come, on the field's range of thickness.
+                    let field = wall_field.or(fallback_field).expect("a wall field");
+                    let d = field.distribution();
+                    let (lo, hi) = (d.min.max(field.grid.spacing), d.max);
+                    notes.push(thickness_note(lo, hi, field.grid.spacing));
+                    let mut c = render::Canvas::preview(preview_bounds, eye, up, 800);
+                    let mut window = VertexWindow::default();
+                    let (design, options) = (&self.design, &self.options);
+                    generate_streamed(
+                        design,
+                        options,
+                        progress,
+                        &mut |_, mesh: &MeshBatch<'_>| {
+                            window.add(mesh);
+                            let w = &window;
+                            let colors: Vec<[u8; 3]> = field
+                                .per_triangle_of(&|i| w.get(i), mesh.triangles)
+                                .iter()
+                                .map(|&x| ramp(x, lo, hi))
+                                .collect();
+                            c.draw(&|i| w.get(i), mesh.triangles, Some(&colors));
+                            window.retire(mesh.keep_from);
+                            Ok::<(), JobError>(())
+                        },
+                    )?;
+                    passes += 1;
+                    c
+                }
+            };
+            let marks = fold_marks(&report, &mut notes);
+            stage_png(p, &canvas.finish(&marks), &mut staged, &mut notes)?;
+            progress.update(Stage::Write, staged.len(), outputs_in_all);
+        }
+        if passes > 1 {
+            notes.push(format!(
+                "streamed in {passes} passes over the grid ({})",
+                [
+                    self.size_mm
+                        .map(|_| "one for the mesh's box, for the size asked"),
+                    Some("one to make, check and write the mesh"),
+                    (extra > 0).then_some("more to voxelize the solid finer for the measure"),
+                    (out.preview_thickness && out.preview.is_some())
+                        .then_some("one to draw the preview coloured by the measure"),
+                ]
+                .into_iter()
+                .flatten()
+                .collect::<Vec<_>>()
+                .join(", ")
+            ));
+        }
+        report.seconds.write = writing + t.elapsed().as_secs_f64();
+        self.finish(report, staged, start, progress, outputs_in_all)
+            .map(|report| Outcome {
+                design: self.design,
+                report,
+                jacobian,
+                param_mesh: None,
+                mesh: None,
+                notes,
+                defects,
+            })
+    }
+
+    /// What the job knows that the generation does not: the TDF, the sources, the resolution
+    /// and region reports, memory.
+    fn fill_report(&mut self, report: &mut Report, memory: MemoryUse) {
+        report.seconds.tdf = self.tdf.as_ref().map(|t| t.seconds);
+        report.tdf = self.tdf.take();
+        report.sources = std::mem::take(&mut self.sources);
+        report.auto_resolution = self.auto_resolution.take();
+        report.porosity_regions = self.porosity_regions.take();
+        report.memory = Some(memory);
+    }
+
+    /// Stages the TDF file, when one is asked for.
+    fn stage_tdf(&self, report: &mut Report, staged: &mut Vec<Staged>) -> Result<()> {
+        if let Some(p) = &self.outputs.save_tdf {
             let file = TdfFile::from_design(&self.design)
                 .ok_or_else(|| IoError::NotSpline { file: p.clone() })?;
             let text = file.to_text();
@@ -1172,65 +1405,27 @@ impl Job {
             report.bytes.tdf = Some(bytes);
             report.storage_saving = Some(1.0 - bytes as f64 / report.bytes.stl_equivalent as f64);
             staged.push(s);
-            progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
-        if let Some(p) = &out.preview {
-            let (eye, up) = render::named_view("iso").expect("a named view");
-            let colors = if out.preview_thickness {
-                let field = wall_field.unwrap_or_else(|| {
-                    thickness::WallField::of(mesh, report.cell_size_mm.mean[0] / 30.0)
-                });
-                let h = field.grid.spacing;
-                let t = field.per_triangle(mesh);
-                let lo = t
-                    .iter()
-                    .copied()
-                    .filter(|&x| x > 0.0)
-                    .fold(f64::INFINITY, f64::min);
-                let hi = t.iter().copied().fold(0.0, f64::max);
-                notes.push(format!(
-                    "preview coloured by wall thickness: purple {lo:.3} mm to yellow {hi:.3} mm ({h:.4} mm voxels)"
-                ));
-                Some(
-                    t.iter()
-                        .map(|&x| render::ramp((x - lo) / (hi - lo).max(1e-12)))
-                        .collect::<Vec<_>>(),
-                )
-            } else {
-                None
-            };
-            // The TBSS's folds, as boxes around their folded samples (padded so that a single
-            // sample still shows).
-            let [blo, bhi] = report.bbox_mm;
-            let pad = 0.01 * (0..3).map(|a| bhi[a] - blo[a]).fold(0.0, f64::max);
-            let marks: Vec<(glam::DVec3, glam::DVec3)> = report
-                .folds
-                .iter()
-                .map(|f| {
-                    (
-                        glam::DVec3::from_array(f.xyz_min) - pad,
-                        glam::DVec3::from_array(f.xyz_max) + pad,
-                    )
-                })
-                .collect();
-            if !marks.is_empty() {
-                notes.push(format!(
-                    "preview marks {} fold regions of the TBSS in magenta",
-                    marks.len()
-                ));
-            }
-            let image = render::preview_marked(mesh, eye, up, 800, colors.as_deref(), &marks);
-            let png = png::encode_png(&image, p)?;
-            let s = stage(p, |w| w.write_all(&png))?;
-            notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));
-            staged.push(s);
-            progress.update(Stage::Write, staged.len(), outputs_in_all);
-        }
-        report.seconds.write = t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The last of a run: timings, peak memory, the report file, and every output put in
+    /// place.
+    fn finish(
+        &self,
+        mut report: Report,
+        mut staged: Vec<Staged>,
+        start: Instant,
+        progress: &dyn Progress,
+        outputs_in_all: usize,
+    ) -> Result<Report> {
         report.seconds.design = Some(self.seconds);
         report.seconds.total = self.seconds + start.elapsed().as_secs_f64();
-        if let Some(p) = &out.report {
-            let json = serde_json::to_string_pretty(&*report).map_err(|e| JobError::Value {
+        if let Some(m) = &mut report.memory {
+            m.peak_bytes = peak_memory();
+        }
+        if let Some(p) = &self.outputs.report {
+            let json = serde_json::to_string_pretty(&report).map_err(|e| JobError::Value {
                 field: "report",
                 message: e.to_string(),
             })?;
@@ -1238,13 +1433,170 @@ impl Job {
             progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
         commit_all(staged)?;
-        Ok(Outcome {
-            design: self.design,
-            scaffold,
-            notes,
-            defects,
-        })
+        Ok(report)
     }
+}
+
+/// The factor that makes the longest side of the box `bbox` equal to `size`, when it is not.
+fn size_factor(size: f64, [lo, hi]: [[f64; 3]; 2]) -> Option<f64> {
+    let longest = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
+    (longest > 0.0 && size != longest).then(|| size / longest)
+}
+
+/// What a mesh file says about its design (3MF keeps it).
+fn mesh_meta(out: &Path, report: &Report) -> MeshMeta {
+    let [lo, hi] = report.bbox_mm;
+    MeshMeta {
+        name: out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        description: format!(
+            "{} {}, cells {:?}, threshold {}, {:.2} x {:.2} x {:.2} mm, porosity {:.4}",
+            report.tpms,
+            report.structure,
+            report.cells,
+            report.threshold,
+            hi[0] - lo[0],
+            hi[1] - lo[1],
+            hi[2] - lo[2],
+            report.porosity
+        ),
+    }
+}
+
+/// The colour of thickness `x` on the ramp from `lo` to `hi`.
+fn ramp(x: f64, lo: f64, hi: f64) -> [u8; 3] {
+    render::ramp((x - lo) / (hi - lo).max(1e-12))
+}
+
+fn thickness_note(lo: f64, hi: f64, h: f64) -> String {
+    format!("preview coloured by wall thickness: purple {lo:.3} mm to yellow {hi:.3} mm ({h:.4} mm voxels)")
+}
+
+/// The TBSS's folds, as boxes around their folded samples (padded so that a single sample
+/// still shows); notes how many.
+fn fold_marks(report: &Report, notes: &mut Vec<String>) -> Vec<(glam::DVec3, glam::DVec3)> {
+    let [blo, bhi] = report.bbox_mm;
+    let pad = 0.01 * (0..3).map(|a| bhi[a] - blo[a]).fold(0.0, f64::max);
+    let marks: Vec<(glam::DVec3, glam::DVec3)> = report
+        .folds
+        .iter()
+        .map(|f| {
+            (
+                glam::DVec3::from_array(f.xyz_min) - pad,
+                glam::DVec3::from_array(f.xyz_max) + pad,
+            )
+        })
+        .collect();
+    if !marks.is_empty() {
+        notes.push(format!(
+            "preview marks {} fold regions of the TBSS in magenta",
+            marks.len()
+        ));
+    }
+    marks
+}
+
+/// Encodes and stages a preview.
+fn stage_png(
+    p: &Path,
+    image: &render::Image,
+    staged: &mut Vec<Staged>,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let png = png::encode_png(image, p)?;
+    let s = stage(p, |w| w.write_all(&png))?;
+    notes.push(format!("wrote preview {} ({} bytes)", p.display(), s.len()));
+    staged.push(s);
+    Ok(())
+}
+
+/// The voxel side of the measure's first voxelization: the smallest mean cell size over 30,
+/// coarsened to at most a eighth of [`MAX_THICKNESS_VOXELS`] over the part's box; or as given.
+fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
+    let (lo, hi) = part.bounding_box();
+    let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
+    out.voxel.unwrap_or_else(|| {
+        let c = cell.mean.iter().copied().fold(f64::INFINITY, f64::min);
+        (c / 30.0).max((box_volume / MAX_THICKNESS_VOXELS * 8.0).cbrt())
+    })
+}
+
+/// The wall and pore thickness measure on the solid that `voxelize` voxelizes (any grid),
+/// into `report`; refuses under `strict` what falls below the minimums; fills `size_target`'s
+/// achieved value. Returns the wall field (for a coloured preview); `None` when skipped.
+fn measure(
+    out: &Outputs,
+    strict: bool,
+    size_target: &mut Option<SizeTargetReport>,
+    report: &mut Report,
+    part: &Mesh,
+    voxelize: &mut dyn FnMut(&thickness::VoxelGrid) -> Result<Vec<bool>>,
+    progress: &dyn Progress,
+) -> Result<Option<thickness::WallField>> {
+    if out.voxel == Some(0.0) || report.triangles == 0 {
+        return Ok(None);
+    }
+    let measuring = Instant::now();
+    progress.update(Stage::Measure, 0, 1);
+    let h = first_spacing(out, part, &report.cell_size_mm);
+    let (lo, hi) = part.bounding_box();
+    let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
+    let mins = thickness::Minimums {
+        wall: out.min_wall,
+        pore: out.min_pore,
+    };
+    let grid = thickness::measure_grid(part, h);
+    let inside = voxelize(&grid)?;
+    let (mut t, mut field) = thickness::measure_voxelized(&inside, part, grid, mins);
+    drop(inside);
+    // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
+    let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
+    let wanted = t.wall_mm.median / 10.0;
+    if out.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
+        let fine = wanted.max(finest);
+        let grid = thickness::measure_grid(part, fine);
+        let inside = voxelize(&grid)?;
+        field = thickness::WallField::from_inside(&inside, grid);
+        t.wall_mm = field.distribution();
+        t.thin_walls = mins.wall.map(|m| field.violation(m));
+        t.wall_voxel_mm = fine;
+        t.voxels = t.voxels.max(field.grid.len());
+    }
+    if strict {
+        let bad: Vec<String> = [("walls thinner", t.thin_walls), ("pores narrower", t.narrow_pores)]
+            .iter()
+            .filter_map(|(what, v)| v.filter(|v| v.fraction > 0.0).map(|v| {
+                format!(
+                    "{:.2}% of the {} than {} mm, within x,y,z [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}] mm",
+                    100.0 * v.fraction,
+                    what,
+                    v.min_mm,
+                    v.xyz_min[0], v.xyz_min[1], v.xyz_min[2],
+                    v.xyz_max[0], v.xyz_max[1], v.xyz_max[2]
+                )
+            }))
+            .collect();
+        if !bad.is_empty() {
+            return Err(JobError::Printability(bad));
+        }
+    }
+    if let Some(target) = size_target {
+        let achieved = match target.quantity {
+            SizeQuantity::PoreSize => t.pore_mm.median,
+            SizeQuantity::WallThickness => t.wall_mm.median,
+        };
+        target.achieved_mm = Some(achieved);
+        let [lo, hi] = target.target_mm;
+        if lo == hi && lo > 0.0 {
+            target.relative_error = Some((achieved - lo) / lo);
+        }
+    }
+    report.thickness = Some(t);
+    report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
+    progress.update(Stage::Measure, 1, 1);
+    Ok(Some(field))
 }
 
 /// True when the last layer that sets either of cells and cell_size sets both (a later layer
@@ -1351,12 +1703,36 @@ fn cells_for_size(tbss: &Tbss, size: [f64; 3]) -> Result<PeriodCoefficients> {
 
 /// Refuses, with the figures, a run whose estimated memory or output bytes exceed what the
 /// machine has, naming the largest resolution that fits.
+/// Bytes of memory a run on this grid needs: (holding the meshes whole, streaming). Both
+/// count the thickness measure's voxels (at most [`MAX_THICKNESS_VOXELS`], 48 bytes each).
+/// Streaming holds a batch of planes of the grid (sampled values and vertex ids, about 60
+/// bytes per node) and a batch of slabs' vertices and triangles (about 250 bytes per
+/// triangle, for the batch's buffers, the check's edges and the writers' encodings).
+pub fn estimated_memory(
+    periods: PeriodCoefficients,
+    resolution: [usize; 3],
+    outputs: &Outputs,
+) -> (f64, f64) {
+    let triangles = estimated_triangles(periods, resolution);
+    let voxels = if outputs.voxel == Some(0.0) {
+        0.0
+    } else {
+        MAX_THICKNESS_VOXELS * 48.0
+    };
+    let batch = (4 * rayon::current_num_threads()).max(8) as f64 + 1.0;
+    let plane = ((resolution[1] + 1) * (resolution[2] + 1)) as f64;
+    let per_slab = triangles / resolution[0].max(1) as f64;
+    let streamed = batch * (plane * 60.0 + per_slab * 250.0) + voxels + 64e6;
+    (triangles * MEMORY_PER_TRIANGLE + voxels, streamed)
+}
+
 fn check_limits(
     periods: PeriodCoefficients,
     resolution: [usize; 3],
     outputs: &Outputs,
 ) -> Result<()> {
     let triangles = estimated_triangles(periods, resolution);
+    let streams = outputs.streams(periods, resolution);
     // Bytes scale with the squared resolution: the largest factor that fits `have`.
     let fits = |need: f64, have: u64| -> Option<String> {
         let f = (have as f64 / need).sqrt() * 0.9;
@@ -1366,14 +1742,8 @@ fn check_limits(
         })
     };
     let res = format!("{},{},{}", resolution[0], resolution[1], resolution[2]);
-    // The thickness measure's voxels (distance, radius and thickness per voxel): at most
-    // MAX_THICKNESS_VOXELS, 48 bytes each.
-    let voxels = if outputs.voxel == Some(0.0) {
-        0.0
-    } else {
-        MAX_THICKNESS_VOXELS * 48.0
-    };
-    let memory = triangles * MEMORY_PER_TRIANGLE + voxels;
+    let (whole, streamed) = estimated_memory(periods, resolution, outputs);
+    let memory = if streams { streamed } else { whole };
     if let Some(have) = available_memory() {
         if let Some(r) = fits(memory, have) {
             return Err(JobError::TooLarge(format!(
@@ -1387,8 +1757,14 @@ fn check_limits(
     let mut per_disk: Vec<(PathBuf, f64)> = Vec::new();
     for (field, p) in outputs.files() {
         let bytes = match field {
+            // Streamed, every format but STL waits in spools beside the file first.
             "out" | "param_out" => MeshFormat::from_path(p, outputs.ascii)
-                .map(|f| f.bytes_per_triangle() as f64 * triangles)
+                .map(|f| {
+                    let spooled =
+                        streams && !matches!(f, MeshFormat::StlBinary | MeshFormat::StlAscii);
+                    let k = if spooled { 2.0 } else { 1.0 };
+                    k * f.bytes_per_triangle() as f64 * triangles
+                })
                 .unwrap_or(0.0),
             "report" | "save_tdf" => 1e6,
             _ => 2e6,

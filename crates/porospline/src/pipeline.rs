@@ -395,6 +395,9 @@ pub struct Report {
     /// knows ([`crate::job`] fills it in).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub sources: std::collections::BTreeMap<String, String>,
+    /// How the run used memory (set by [`crate::job`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub memory: Option<MemoryUse>,
 }
 
 impl Report {
@@ -467,6 +470,22 @@ impl Report {
         }
         n
     }
+}
+
+/// How a run used memory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MemoryUse {
+    /// The mesh was made, checked and written batch by batch of slabs, never whole.
+    pub streamed: bool,
+    /// The budget the run had (bytes): it streams when the estimate in memory exceeds it.
+    pub budget_bytes: u64,
+    /// The estimated memory to hold the meshes whole (bytes).
+    pub estimated_in_memory_bytes: u64,
+    /// The estimated memory streaming takes (bytes).
+    pub estimated_streamed_bytes: u64,
+    /// The most memory the process held, measured at the end of the run (bytes; Linux).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_bytes: Option<u64>,
 }
 
 /// A generated scaffold: the solid in the parameter cube, in physical space, and the report.
@@ -891,6 +910,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         auto_resolution: None,
         size_target: None,
         porosity_regions: None,
+        memory: None,
         check,
     }
 }

@@ -101,6 +101,12 @@ pub struct GenerateArgs {
     /// degenerate, inverted or empty); the run still exits with status 1.
     #[arg(long)]
     pub keep_invalid: bool,
+    /// The memory the run may take before it streams: the mesh is then made, checked and
+    /// written slab by slab, in memory that grows with the square of the resolution (same
+    /// file, same report). A size: 512M, 2G, 1.5GiB; 0 streams always. Default: a quarter of
+    /// the available memory.
+    #[arg(long, value_name = "SIZE")]
+    pub memory_budget: Option<String>,
     /// Print the design file (TOML) these options amount to, and stop.
     #[arg(long)]
     pub print_design: bool,
@@ -151,6 +157,7 @@ impl GenerateArgs {
         flags.drop_fragments = self.drop_fragments;
         flags.preview = self.preview.clone();
         flags.keep_invalid = self.keep_invalid.then_some(true);
+        flags.memory_budget = self.memory_budget.clone();
         flags.voxel = self.voxel;
         flags.preview_color = self.preview_color.clone();
         flags.min_wall = self.min_wall;
@@ -221,19 +228,16 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     let outcome = job.run(&progress);
     bar.finish_and_clear();
     let outcome = outcome?;
-    if let (Some(path), Some(r)) = (
-        &args.regions_plot,
-        &outcome.scaffold.report.porosity_regions,
-    ) {
+    if let (Some(path), Some(r)) = (&args.regions_plot, &outcome.report.porosity_regions) {
         draw_regions(path, r)?;
         if !args.quiet {
             eprintln!("wrote {}", path.display());
         }
     }
     if !args.quiet {
-        print_report(&outcome.design, &outcome.scaffold.report);
-        print_written(&outputs, &outcome.scaffold.report, &outcome.notes);
-        for w in outcome.scaffold.report.warnings() {
+        print_report(&outcome.design, &outcome.report);
+        print_written(&outputs, &outcome.report, &outcome.notes);
+        for w in outcome.report.warnings() {
             eprintln!("warning: {w}");
         }
     }

@@ -88,6 +88,11 @@ pub struct DesignSpec {
     pub min_pore: Option<f64>,
     /// Write the outputs even when the result fails its check (the run still fails).
     pub keep_invalid: Option<bool>,
+    /// The memory a run may take before it streams (makes, checks and writes the mesh slab
+    /// by slab, in memory that grows with the square of the resolution): a size such as
+    /// "512M", "2G" or "1.5GiB"; "0" streams always. Default: a quarter of the available
+    /// memory.
+    pub memory_budget: Option<String>,
     /// How to build a B-spline TDF (the paper's methods).
     pub tdf: Option<TdfSpec>,
 }
@@ -183,6 +188,7 @@ impl DesignSpec {
             min_wall,
             min_pore,
             keep_invalid,
+            memory_budget,
             tdf
         );
         self

@@ -55,7 +55,7 @@ fn unit_scale_and_size_give_the_bounding_box_asked_for() {
         "{:?}",
         extents(&m)
     );
-    assert_eq!(o.scaffold.report.scale_to_mm, Some(10.0));
+    assert_eq!(o.report.scale_to_mm, Some(10.0));
     let (_, m) = run(DesignSpec {
         tbss: Some("box:1,2,3".into()),
         unit: Some("in".into()),
@@ -80,10 +80,10 @@ fn unit_scale_and_size_give_the_bounding_box_asked_for() {
         (e.iter().copied().fold(0.0, f64::max) - 25.0).abs() < 1e-5,
         "{e:?}"
     );
-    let [lo, hi] = o.scaffold.report.bbox_mm;
+    let [lo, hi] = o.report.bbox_mm;
     assert!((hi[0] - lo[0] - 25.0).abs() < 1e-9, "{lo:?} {hi:?}");
     // The report's volumes follow the scale: tube's default is 40 mm wide, so (25/40)^3.
-    let v = o.scaffold.report.volume_tbss;
+    let v = o.report.volume_tbss;
     let want = 0.5 * std::f64::consts::PI * (20.0f64.powi(2) - 10.0f64.powi(2)) * 10.0;
     assert!(
         (v - want * (25.0f64 / 40.0).powi(3)).abs() < 1e-3 * v,
@@ -98,7 +98,7 @@ fn cell_size_gives_cell_counts_from_the_solids_lengths() {
         cell_size: Some(PerAxis::One(2.5)),
         ..DesignSpec::default()
     });
-    let r = &o.scaffold.report;
+    let r = &o.report;
     assert_eq!(r.cells, [8.0, 4.0, 4.0]);
     assert!(
         close(r.cell_size_mm.mean, [2.5; 3], 1e-12),
@@ -113,7 +113,7 @@ fn cell_size_gives_cell_counts_from_the_solids_lengths() {
         cell_size: Some(PerAxis::One(5.0)),
         ..DesignSpec::default()
     });
-    let r = &o.scaffold.report;
+    let r = &o.report;
     assert_eq!(r.cells, [2.0, 9.0, 2.0]);
     let c = r.cell_size_mm;
     assert!(
@@ -132,7 +132,7 @@ fn a_part_under_a_millimetre_is_warned_about() {
         cells: Some(PerAxis::One(1.0)),
         ..DesignSpec::default()
     });
-    let w = o.scaffold.report.warnings();
+    let w = o.report.warnings();
     assert!(w.iter().any(|w| w.contains("under 1 mm")), "{w:?}");
 }
 
@@ -273,7 +273,7 @@ fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
         ..DesignSpec::default()
     };
     let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
-    let t = o.scaffold.report.thickness.unwrap();
+    let t = o.report.thickness.unwrap();
     // The default sheet (eps 0.2) of 5 mm cells has walls of about 0.1 to 0.2 mm.
     assert!(t.wall_mm.p90 < 0.3, "{:?}", t.wall_mm);
     assert_eq!(t.thin_walls.unwrap().fraction, 1.0);
@@ -288,7 +288,7 @@ fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
     .unwrap()
     .run(&|_, _, _| {})
     .unwrap();
-    let v = p.scaffold.report.thickness.unwrap().thin_walls.unwrap();
+    let v = p.report.thickness.unwrap().thin_walls.unwrap();
     assert!(v.fraction < 0.02, "{v:?}");
     let strict = DesignSpec {
         strict: Some(true),
@@ -330,7 +330,7 @@ fn auto_resolution_meets_its_tolerance_against_a_fine_grid() {
     let a = auto.auto_resolution.clone().unwrap();
     assert!(a.estimated_error <= tolerance * 1.0001, "{a:?}");
     assert!((1.0..3.0).contains(&a.order), "{a:?}");
-    let p_auto = auto.run(&|_, _, _| {}).unwrap().scaffold.report.porosity;
+    let p_auto = auto.run(&|_, _, _| {}).unwrap().report.porosity;
     let reference = Job::new(&DesignSpec {
         resolution: Some(PerAxis::Three([80, 320, 80])),
         out: Some(dir.path().join("r.stl")),
@@ -339,7 +339,6 @@ fn auto_resolution_meets_its_tolerance_against_a_fine_grid() {
     .unwrap()
     .run(&|_, _, _| {})
     .unwrap()
-    .scaffold
     .report
     .porosity;
     assert!(
@@ -391,7 +390,7 @@ fn size_run(spec: DesignSpec) -> Result<porospline::pipeline::SizeTargetReport, 
     };
     let job = Job::new(&spec).map_err(|e| e.to_string())?;
     let o = job.run(&|_, _, _| {}).map_err(|e| e.to_string())?;
-    Ok(o.scaffold.report.size_target.expect("a size target"))
+    Ok(o.report.size_target.expect("a size target"))
 }
 
 #[test]
@@ -510,6 +509,6 @@ fn a_graded_porosity_target_is_kept_not_stretched_over_the_valid_range() {
     .unwrap()
     .run(&|_, _, _| {})
     .unwrap();
-    let p = o.scaffold.report.porosity;
+    let p = o.report.porosity;
     assert!((p - 0.675).abs() < 0.01, "{p}");
 }

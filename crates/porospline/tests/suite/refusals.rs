@@ -67,7 +67,7 @@ fn an_explicit_design_takes_neutral_defaults_and_says_where_each_value_came_from
         "20 grid cells per unit cell, at most 200^3 in all"
     );
     let outcome = job.run(&|_, _, _| {}).unwrap();
-    assert_eq!(outcome.scaffold.report.sources, s);
+    assert_eq!(outcome.report.sources, s);
     assert!(outcome.defects.is_empty());
     assert_eq!(files_in(dir.path()), ["a.stl"]);
     // No design field at all: the embedded default, said so.

@@ -111,7 +111,7 @@ fn auto_resolution_on_balljoint_is_within_its_tolerance_of_the_continuous_porosi
     .unwrap();
     let a = job.auto_resolution.clone().unwrap();
     assert!(a.estimated_error <= tolerance, "{a:?}");
-    let p = job.run(&|_, _, _| {}).unwrap().scaffold.report.porosity;
+    let p = job.run(&|_, _, _| {}).unwrap().report.porosity;
     let mc = monte_carlo_porosity(&TdfFile::read_design(&path).unwrap(), 1_000_000);
     eprintln!(
         "balljoint auto: {:.1} per cell, porosity {p:.4}, estimated error {:.1e}, Monte Carlo {mc:.4}",

@@ -50,7 +50,7 @@ fn sheet_porosity_targets_solve_the_thickness_and_are_met_on_the_mesh() {
                 ..DesignSpec::default()
             })
             .unwrap();
-            let r = &o.scaffold.report;
+            let r = &o.report;
             eprintln!(
                 "{tpms} sheet porosity {target}: thickness {:?}, mesh {:.4}",
                 r.sheet_thickness, r.porosity
@@ -90,7 +90,7 @@ fn a_graded_thickness_grades_the_porosity_along_the_part() {
         ..DesignSpec::default()
     })
     .unwrap();
-    let r = &o.scaffold.report;
+    let r = &o.report;
     assert!(r.check.ok, "{:?}", r.check);
     let (_, [lo, hi]) = r.sheet_thickness_field.clone().expect("a graded sheet");
     assert!(
@@ -129,7 +129,7 @@ fn a_graded_porosity_on_a_sheet_becomes_a_thickness_field() {
         ..DesignSpec::default()
     })
     .unwrap();
-    let r = &o.scaffold.report;
+    let r = &o.report;
     assert!(r.check.ok);
     assert!(r.sheet_thickness_field.is_some());
     assert!(r
@@ -163,7 +163,7 @@ fn a_graded_wall_thickness_on_a_sheet_grades_its_thickness() {
         ..DesignSpec::default()
     })
     .unwrap();
-    let r = &o.scaffold.report;
+    let r = &o.report;
     let (_, [lo, hi]) = r.sheet_thickness_field.clone().expect("graded");
     assert!(hi > lo + 0.05, "{lo} {hi}");
     let t = r.size_target.as_ref().unwrap();
@@ -208,7 +208,7 @@ fn a_graded_sheet_round_trips_through_its_tdf_file() {
         read_mesh(&dir.path().join("b.ply")).unwrap(),
     );
     assert_eq!(ma.triangles.len(), mb.triangles.len());
-    let (ra, rb) = (&a.scaffold.report, &b.scaffold.report);
+    let (ra, rb) = (&a.report, &b.report);
     assert!((ra.porosity - rb.porosity).abs() < 1e-12);
     // And the authors' reader stops before the block: everything up to the TBSS's last
     // knot vector is their layout (the block starts after it).
