@@ -8,4 +8,5 @@ mod refusals;
 mod scaffold;
 mod shared_data;
 mod sheets;
+mod streaming;
 mod tdf_files;

@@ -1,0 +1,193 @@
+//! Streaming (issue 11): past the memory budget the mesh is made, checked and written slab by
+//! slab; the files are the same bytes and the report the same as a run held in memory.
+
+use std::path::Path;
+use std::sync::Mutex;
+
+use porospline::io::design_file::DesignSpec;
+use porospline::job::{Job, Outcome};
+use porospline::pipeline::Stage;
+use porospline::tdf::{NumOrExpr, PerAxis};
+
+use super::common::shared_file;
+
+/// Runs `spec` into `dir` (same file names for both runs, so that 3MF names match) with the
+/// memory budget `budget`; returns the outcome and the stages seen.
+fn run_in(dir: &Path, spec: &DesignSpec, ext: &str, budget: &str) -> (Outcome, Vec<Stage>) {
+    let spec = DesignSpec {
+        out: Some(dir.join(format!("part.{ext}"))),
+        param_out: Some(dir.join(format!("cube.{ext}"))),
+        report: Some(dir.join("report.json")),
+        preview: Some(dir.join("preview.png")),
+        memory_budget: Some(budget.into()),
+        ..spec.clone()
+    };
+    let seen = Mutex::new(Vec::new());
+    let record = |s: Stage, _: usize, _: usize| seen.lock().unwrap().push(s);
+    let o = Job::new(&spec).unwrap().run(&record).unwrap();
+    let mut stages = seen.into_inner().unwrap();
+    stages.dedup();
+    (o, stages)
+}
+
+/// The report as JSON without what differs by nature between two runs (timings, memory).
+fn comparable(o: &Outcome) -> serde_json::Value {
+    let mut v = serde_json::to_value(&o.report).unwrap();
+    let m = v.as_object_mut().unwrap();
+    for k in ["seconds", "memory", "tdf", "porosity_regions"] {
+        m.remove(k);
+    }
+    v
+}
+
+/// Streamed and held runs of `spec` give the same files and reports, in every format.
+fn same_streamed_or_held(spec: &DesignSpec, formats: &[&str]) {
+    for ext in formats {
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (held, held_stages) = run_in(a.path(), spec, ext, "64G");
+        let (streamed, stages) = run_in(b.path(), spec, ext, "0");
+        assert!(!held.report.memory.unwrap().streamed && held.mesh.is_some());
+        assert!(streamed.report.memory.unwrap().streamed && streamed.mesh.is_none());
+        assert!(held_stages.contains(&Stage::Extract) && !held_stages.contains(&Stage::Stream));
+        assert!(stages.contains(&Stage::Stream) && !stages.contains(&Stage::Extract));
+        assert!(held.report.check.ok && held.report.triangles > 1000);
+        assert_eq!(comparable(&held), comparable(&streamed), "{ext}");
+        for name in [format!("part.{ext}"), format!("cube.{ext}")] {
+            let x = std::fs::read(a.path().join(&name)).unwrap();
+            let y = std::fs::read(b.path().join(&name)).unwrap();
+            assert!(
+                x == y,
+                "{name}: streamed file differs ({} vs {} bytes)",
+                x.len(),
+                y.len()
+            );
+        }
+        // Nothing but the outputs is left (no spool).
+        assert_eq!(std::fs::read_dir(b.path()).unwrap().count(), 4);
+        let png = std::fs::read(b.path().join("preview.png")).unwrap();
+        assert!(png.len() > 1000);
+    }
+}
+
+#[test]
+fn streamed_runs_write_the_same_files_and_report() {
+    // A graded pore structure with its porosity corrected in the part, and a graded sheet
+    // with a preview coloured by the measured thickness (a second streamed pass); both have
+    // many batches along u.
+    same_streamed_or_held(
+        &DesignSpec {
+            tbss: Some("tube".into()),
+            tpms: Some("g".into()),
+            structure: Some("pore".into()),
+            cells: Some(PerAxis::Three([2.0, 6.0, 2.0])),
+            porosity: Some(NumOrExpr::Expr("0.5 + 0.2*v".into())),
+            resolution: Some(PerAxis::Three([40, 90, 30])),
+            ..DesignSpec::default()
+        },
+        &["stl", "ply", "obj", "3mf"],
+    );
+    same_streamed_or_held(
+        &DesignSpec {
+            tbss: Some("box".into()),
+            tpms: Some("p".into()),
+            structure: Some("sheet".into()),
+            sheet_thickness: Some(NumOrExpr::Expr("0.2 + 0.3*u".into())),
+            threshold: Some(NumOrExpr::Num(0.3)),
+            cells: Some(PerAxis::One(3.0)),
+            resolution: Some(PerAxis::One(45)),
+            preview_color: Some("thickness".into()),
+            ..DesignSpec::default()
+        },
+        &["stl"],
+    );
+}
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf beside the repository"
+)]
+fn the_left_handed_balljoint_streams_to_the_same_file() {
+    // Left-handed, folded near its edges, unit-less: triangles flipped per batch.
+    same_streamed_or_held(
+        &DesignSpec {
+            from: Some(shared_file("balljoint.tdf")),
+            resolution: Some(PerAxis::One(60)),
+            ..DesignSpec::default()
+        },
+        &["stl", "ply"],
+    );
+}
+
+#[test]
+fn a_streamed_size_is_the_size_of_the_written_mesh() {
+    let spec = DesignSpec {
+        tbss: Some("tube".into()),
+        size: Some(25.0),
+        resolution: Some(PerAxis::Three([20, 60, 20])),
+        cells: Some(PerAxis::Three([1.0, 4.0, 1.0])),
+        ..DesignSpec::default()
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (held, _) = run_in(a.path(), &spec, "stl", "64G");
+    let (streamed, _) = run_in(b.path(), &spec, "stl", "0");
+    let mesh = porospline::io::mesh_format::read_mesh(&b.path().join("part.stl")).unwrap();
+    let (lo, hi) = mesh.bounding_box();
+    let longest = (hi - lo).max_element();
+    // 32-bit floats in the file.
+    assert!((longest - 25.0).abs() < 25.0 * 1e-6, "{longest}");
+    let (r, s) = (&held.report, &streamed.report);
+    assert_eq!(r.triangles, s.triangles);
+    assert!(
+        (r.porosity - s.porosity).abs() < 1e-9,
+        "{} {}",
+        r.porosity,
+        s.porosity
+    );
+    assert!((r.volume_solid / s.volume_solid - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn streamed_runs_refuse_what_needs_the_whole_mesh_and_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = DesignSpec {
+        out: Some(dir.path().join("a.stl")),
+        report: Some(dir.path().join("a.json")),
+        memory_budget: Some("0".into()),
+        resolution: Some(PerAxis::One(50)),
+        ..DesignSpec::default()
+    };
+    let e = Job::new(&DesignSpec {
+        drop_fragments: Some(0.01),
+        ..base.clone()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("drop_fragments") && e.contains("--memory-budget"),
+        "{e}"
+    );
+    // A threshold that is not a number on a thin slab (between the 17^3 points looked at
+    // first): found while sampling, after batches were written; nothing is left.
+    let e = Job::new(&DesignSpec {
+        threshold: Some(NumOrExpr::Expr("sqrt(abs(u - 0.62) - 0.003)".into())),
+        porosity: None,
+        ..base.clone()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("not finite"), "{e}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    // Sizes that are not sizes are refused by name.
+    let e = Job::new(&DesignSpec {
+        memory_budget: Some("2".into()),
+        ..base
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("memory_budget") && e.contains("no unit"), "{e}");
+}
