@@ -54,13 +54,21 @@ fn spawn(dir: &Path, fallback: bool) -> Child {
 /// Waits until `pid` writes into `dir` (or fails after 60 s).
 fn wait_for_writing(child: &mut Child, dir: &Path) {
     let start = Instant::now();
-    while !writes_into(child.id(), dir) {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "porospline ended before it wrote"
-        );
-        assert!(start.elapsed() < Duration::from_secs(60), "never wrote");
-        std::thread::sleep(Duration::from_millis(5));
+    loop {
+        while !writes_into(child.id(), dir) {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "porospline ended before it wrote"
+            );
+            assert!(start.elapsed() < Duration::from_secs(60), "never wrote");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // The check that the folder takes files opens one for an instant before the work:
+        // a file still open 50 ms later is the output being written.
+        std::thread::sleep(Duration::from_millis(50));
+        if writes_into(child.id(), dir) {
+            break;
+        }
     }
     // Well inside the write: a few pieces are in the temporary file.
     std::thread::sleep(Duration::from_millis(300));

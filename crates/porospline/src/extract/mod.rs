@@ -83,7 +83,8 @@ pub struct Batch<'a> {
     /// The batch's triangles (ids of this batch's vertices and of earlier ones from
     /// `keep_from` on), counter-clockwise seen from outside the material.
     pub triangles: &'a [[u32; 3]],
-    /// Vertices with ids below this one are used by no later batch.
+    /// Vertices with ids below this one are used by no later batch: the batch's vertices from
+    /// it on (the last plane's) are the only ones later batches use.
     pub keep_from: u32,
     /// Slabs done so far, and in all.
     pub slabs: (usize, usize),
@@ -123,27 +124,31 @@ pub fn extract_batches<E: From<ExtractError>>(
     let mut i0 = 0;
     while i0 < nx {
         let i1 = (i0 + batch).min(nx);
-        // Planes i0+1 ..= i1, in parallel, then their ids in order.
+        // Planes i0+1 ..= i1, in parallel.
         let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
             .into_par_iter()
             .map(|i| grid.plane(field, i))
             .collect();
-        let mut keep_from = offset;
-        for p in planes.iter_mut() {
-            keep_from = offset;
-            offset += p.finish_ids(offset) as u64;
-            window.append(&mut p.positions);
-        }
         planes.insert(0, first);
-        // Crossing vertices of slabs i0 .. i1, then their ids in order.
+        // Crossing vertices of slabs i0 .. i1, in parallel.
         let mut slabs: Vec<polygonize::Slab> = (i0..i1)
             .into_par_iter()
             .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
             .collect();
+        // Ids in order: the inner planes, the slabs, and the last plane last, so that the
+        // vertices later batches use (the last plane's) are the newest.
+        let last = planes.len() - 1;
+        for p in planes[1..last].iter_mut() {
+            offset += p.finish_ids(offset) as u64;
+            window.append(&mut p.positions);
+        }
         for s in slabs.iter_mut() {
             offset += s.finish_ids(offset) as u64;
             window.append(&mut s.positions);
         }
+        let keep_from = offset;
+        offset += planes[last].finish_ids(offset) as u64;
+        window.append(&mut planes[last].positions);
         if offset > u32::MAX as u64 {
             return Err(ExtractError::TooLarge.into());
         }

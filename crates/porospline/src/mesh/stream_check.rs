@@ -31,7 +31,8 @@ pub struct MeshBatch<'a> {
     /// The batch's triangles: ids of its own vertices and of earlier ones from the last
     /// batch's `keep_from` on.
     pub triangles: &'a [[u32; 3]],
-    /// Vertices with ids below this one are used by no later batch.
+    /// Vertices with ids below this one are used by no later batch; those from it on (the
+    /// batch's newest) may be.
     pub keep_from: u32,
 }
 
@@ -117,6 +118,24 @@ impl ChunkedSum {
     }
 }
 
+/// The sorted union (with repeats) of two sorted lists.
+fn merged(a: &[[u64; 3]], b: &[[u64; 3]]) -> Vec<[u64; 3]> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] <= b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
 /// What `sum::<f64>()` of nothing is (the start of every chunk's sum).
 fn empty_sum() -> f64 {
     std::iter::empty::<f64>().sum()
@@ -132,8 +151,8 @@ pub struct CheckStream {
     used: Vec<bool>,
     /// Union-find over the window, by local index.
     parent: Vec<u32>,
-    /// Directed edges `(min << 32 | max, from the larger end)` waiting for the next batch.
-    waiting: Vec<(u64, bool)>,
+    /// Directed edges (global ids) between vertices later batches use, waiting for them.
+    waiting: Vec<[u32; 2]>,
     /// The sorted keys of the vertices retired last, and their duplicates.
     last_keys: Vec<[u64; 3]>,
     last_duplicates: usize,
@@ -253,45 +272,122 @@ impl CheckStream {
                 }
             }
         }
-        let mut edges = std::mem::take(&mut self.waiting);
-        edges.reserve(3 * b.triangles.len());
-        for t in b.triangles {
-            for e in 0..3 {
-                let (x, y) = (t[e], t[(e + 1) % 3]);
-                // A repeated vertex's edge is no edge (as in the whole check).
-                if x == y {
-                    continue;
-                }
-                let (lo, hi) = (x.min(y) as u64, x.max(y) as u64);
-                edges.push(((lo << 32) | hi, x > y));
+        // Directed edges by source (a compressed adjacency list over the window, as the
+        // whole check builds), the waiting ones first; a repeated vertex's edge is no edge.
+        let n = self.used.len();
+        let k0 = b.keep_from - base;
+        let waiting = std::mem::take(&mut self.waiting);
+        let edges = || {
+            waiting.iter().map(|e| (e[0] - base, e[1] - base)).chain(
+                b.triangles
+                    .iter()
+                    .flat_map(|t| (0..3).map(move |e| (t[e] - base, t[(e + 1) % 3] - base))),
+            )
+        };
+        let mut start = vec![0u32; n + 1];
+        for (x, y) in edges() {
+            if x != y {
+                start[x as usize + 1] += 1;
             }
         }
-        edges.par_sort_unstable();
-        self.classify(&edges, Some(b.keep_from));
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut targets = vec![0u32; start[n] as usize];
+        for (x, y) in edges() {
+            if x != y {
+                targets[fill[x as usize] as usize] = y;
+                fill[x as usize] += 1;
+            }
+        }
+        drop(fill);
+        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut targets;
+        for v in 0..n {
+            let (head, tail) = rest.split_at_mut((start[v + 1] - start[v]) as usize);
+            slices.push(head);
+            rest = tail;
+        }
+        slices.par_iter_mut().for_each(|s| s.sort_unstable());
+        let targets = &targets;
+        let start = &start;
+        let out = |v: usize| &targets[start[v] as usize..start[v + 1] as usize];
+        let count = |list: &[u32], x: u32| {
+            let lo = list.partition_point(|&y| y < x);
+            list[lo..].iter().take_while(|&&y| y == x).count()
+        };
+        // Each undirected edge once: at its smaller end, or at the larger end when the smaller
+        // end never leads to it. Edges between two vertices later batches use wait.
+        let (stats, wait) = (0..n)
+            .into_par_iter()
+            .fold(
+                || ([0usize; 4], Vec::new()),
+                |(mut st, mut wait), a| {
+                    let list = out(a);
+                    let mut i = 0;
+                    while i < list.len() {
+                        let y = list[i];
+                        let f = list[i..].iter().take_while(|&&z| z == y).count();
+                        i += f;
+                        let r = count(out(y as usize), a as u32);
+                        if !((y as usize) > a || r == 0) {
+                            continue;
+                        }
+                        if a as u32 >= k0 && y >= k0 {
+                            let (ga, gy) = (a as u32 + base, y + base);
+                            wait.extend(std::iter::repeat_n([ga, gy], f));
+                            wait.extend(std::iter::repeat_n([gy, ga], r));
+                            continue;
+                        }
+                        st[0] += 1;
+                        match f + r {
+                            1 => st[1] += 1,
+                            2 if f == 1 => {}
+                            2 => st[3] += 1,
+                            _ => st[2] += 1,
+                        }
+                    }
+                    (st, wait)
+                },
+            )
+            .reduce(
+                || ([0usize; 4], Vec::new()),
+                |(x, mut wx), (y, wy)| {
+                    wx.extend(wy);
+                    ([x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3]], wx)
+                },
+            );
+        self.add_edge_stats(stats);
+        self.waiting = wait;
     }
 
-    /// Classifies the grouped directed edges whose smaller end is below `keep_from` (all when
-    /// `None`); keeps the others waiting.
-    fn classify(&mut self, edges: &[(u64, bool)], keep_from: Option<u32>) {
-        let mut i = 0;
-        while i < edges.len() {
-            let key = edges[i].0;
-            let n = edges[i..].iter().take_while(|e| e.0 == key).count();
-            let group = &edges[i..i + n];
-            i += n;
-            if keep_from.is_some_and(|k| (key >> 32) as u32 >= k) {
-                self.waiting.extend_from_slice(group);
-                continue;
-            }
+    fn add_edge_stats(&mut self, st: [usize; 4]) {
+        self.edges += st[0];
+        self.boundary += st[1];
+        self.nonmanifold += st[2];
+        self.misoriented += st[3];
+    }
+
+    /// Classifies the waiting edges at the end: every edge is final.
+    fn classify_waiting(&mut self) {
+        let mut keys: Vec<(u64, bool)> = std::mem::take(&mut self.waiting)
+            .iter()
+            .map(|&[x, y]| (((x.min(y) as u64) << 32) | x.max(y) as u64, x > y))
+            .collect();
+        keys.sort_unstable();
+        let mut st = [0usize; 4];
+        for group in keys.chunk_by(|a, b| a.0 == b.0) {
             let back = group.iter().filter(|e| e.1).count();
-            self.edges += 1;
-            match n {
-                1 => self.boundary += 1,
+            st[0] += 1;
+            match group.len() {
+                1 => st[1] += 1,
                 2 if back == 1 => {}
-                2 => self.misoriented += 1,
-                _ => self.nonmanifold += 1,
+                2 => st[3] += 1,
+                _ => st[2] += 1,
             }
         }
+        self.add_edge_stats(st);
     }
 
     /// Retires the vertices below `keep_from`: counts them, their finished components and
@@ -321,8 +417,7 @@ impl CheckStream {
         keys.par_sort_unstable();
         let dups = |k: &[[u64; 3]]| k.windows(2).filter(|w| w[0] == w[1]).count();
         let own = dups(&keys);
-        let mut both: Vec<[u64; 3]> = self.last_keys.iter().chain(&keys).copied().collect();
-        both.par_sort_unstable();
+        let both = merged(&self.last_keys, &keys);
         self.duplicates += dups(&both) - self.last_duplicates;
         self.last_keys = keys;
         self.last_duplicates = own;
@@ -348,8 +443,7 @@ impl CheckStream {
 
     /// The check of the whole mesh.
     pub fn finish(mut self) -> MeshCheck {
-        let waiting = std::mem::take(&mut self.waiting);
-        self.classify(&waiting, None);
+        self.classify_waiting();
         let top = self.window.top();
         self.retire(top);
         let scale = if self.triangles == 0 && self.vertices == 0 {
