@@ -73,6 +73,46 @@ pub fn voxelize(mesh: &Mesh, grid: &VoxelGrid) -> Vec<bool> {
     v.finish()
 }
 
+/// The columns (index j + ny k) whose rays the triangle (a, b, c) crosses, and where along x.
+fn crossings(grid: &VoxelGrid, a: DVec3, b: DVec3, c: DVec3) -> Vec<(u32, f64)> {
+    let [_, ny, nz] = grid.dims;
+    let h = grid.spacing;
+    // The rays run along x through the voxel centres, nudged off the grid by an irrational
+    // fraction so that they never pass exactly through a vertex or along an edge.
+    let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
+    let mut out = Vec::new();
+    let lo = a.min(b).min(c);
+    let hi = a.max(b).max(c);
+    // One column more on each side than the box covers: rounding must never drop a column
+    // whose nudged ray the triangle does cover (the barycentric test decides).
+    let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+    let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
+    let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
+    let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
+    if j1 < 0 || k1 < 0 {
+        return out;
+    }
+    let (e1, e2) = (b - a, c - a);
+    let det = e1.y * e2.z - e1.z * e2.y;
+    if det == 0.0 {
+        return out;
+    }
+    for k in k0..=(k1 as usize).min(nz - 1) {
+        for j in j0..=(j1 as usize).min(ny - 1) {
+            let y = grid.origin.y + (j as f64 + 0.5) * h + dy;
+            let z = grid.origin.z + (k as f64 + 0.5) * h + dz;
+            // Barycentric coordinates of (y, z) in the triangle's projection.
+            let (qy, qz) = (y - a.y, z - a.z);
+            let s = (qy * e2.z - qz * e2.y) / det;
+            let r = (e1.y * qz - e1.z * qy) / det;
+            if s >= 0.0 && r >= 0.0 && s + r <= 1.0 {
+                out.push(((j + ny * k) as u32, a.x + s * e1.x + r * e2.x));
+            }
+        }
+    }
+    out
+}
+
 /// [`voxelize`] for a mesh that comes in batches: [`Voxelizer::add`] each batch's triangles,
 /// then [`Voxelizer::finish`]. Memory holds the grid's ray crossings, not the mesh.
 #[derive(Debug, Clone)]
@@ -96,45 +136,16 @@ impl Voxelizer {
         &self.grid
     }
 
-    /// Adds the ray crossings of `triangles` (vertex positions by id from `p`).
-    pub fn add(&mut self, p: &dyn Fn(u32) -> DVec3, triangles: &[[u32; 3]]) {
+    /// Adds the ray crossings of `triangles` (vertex positions by id from `p`), found in
+    /// parallel (the columns are sorted at the end, so the order does not matter).
+    pub fn add(&mut self, p: &(dyn Fn(u32) -> DVec3 + Sync), triangles: &[[u32; 3]]) {
         let grid = &self.grid;
-        let [_, ny, nz] = grid.dims;
-        let h = grid.spacing;
-        // The rays run along x through the voxel centres, nudged off the grid by an irrational
-        // fraction so that they never pass exactly through a vertex or along an edge.
-        let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
-        for t in triangles {
-            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
-            let lo = a.min(b).min(c);
-            let hi = a.max(b).max(c);
-            // One column more on each side than the box covers: rounding must never drop a
-            // column whose nudged ray the triangle does cover (the barycentric test decides).
-            let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-            let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
-            let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-            let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
-            if j1 < 0 || k1 < 0 {
-                continue;
-            }
-            for k in k0..=(k1 as usize).min(nz - 1) {
-                for j in j0..=(j1 as usize).min(ny - 1) {
-                    let y = grid.origin.y + (j as f64 + 0.5) * h + dy;
-                    let z = grid.origin.z + (k as f64 + 0.5) * h + dz;
-                    // Barycentric coordinates of (y, z) in the triangle's projection.
-                    let (e1, e2) = (b - a, c - a);
-                    let det = e1.y * e2.z - e1.z * e2.y;
-                    if det == 0.0 {
-                        continue;
-                    }
-                    let (qy, qz) = (y - a.y, z - a.z);
-                    let s = (qy * e2.z - qz * e2.y) / det;
-                    let r = (e1.y * qz - e1.z * qy) / det;
-                    if s >= 0.0 && r >= 0.0 && s + r <= 1.0 {
-                        self.columns[j + ny * k].push(a.x + s * e1.x + r * e2.x);
-                    }
-                }
-            }
+        let hits: Vec<(u32, f64)> = triangles
+            .par_iter()
+            .flat_map_iter(|t| crossings(grid, p(t[0]), p(t[1]), p(t[2])))
+            .collect();
+        for (c, x) in hits {
+            self.columns[c as usize].push(x);
         }
     }
 
