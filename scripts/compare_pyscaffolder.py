@@ -19,7 +19,8 @@ tmp = tempfile.mkdtemp()
 subprocess.run(["cargo", "build", "--release", "-q"], check=True)
 exe = os.path.abspath("target/release/porospline")
 shell = os.path.join(tmp, "shell.obj")
-subprocess.run([exe, "generate", "-q", "--from", src, "--threshold=-10", "--resolution", "30", "--out", shell], check=True)
+# The outer surface: a threshold below every psi fills the solid (40 samples: at least 2 per cell).
+subprocess.run([exe, "generate", "-q", "--from", src, "--threshold=-10", "--resolution", "40", "--out", shell], check=True)
 m = trimesh.load(shell, process=False)
 v = np.asarray(m.vertices, dtype=np.float64)
 f = np.asarray(m.faces, dtype=np.int32)
@@ -31,6 +32,11 @@ for n in sizes:
     ours_cli = time.perf_counter() - t
     r = json.load(open(rep))
     ours = r["seconds"]["total"] - r["seconds"]["write"]
+    # The whole command without the thickness measure (--voxel 0), which at fine grids of the
+    # balljoint refines to 16 million voxels and can take as long as the rest.
+    t = time.perf_counter()
+    subprocess.run([exe, "generate", "-q", "--from", src, "--resolution", str(n), "--voxel", "0", "--out", os.path.join(tmp, f"s{n}.stl")], check=True)
+    ours_no_measure = time.perf_counter() - t
     p = PyScaffolder.Parameter()
     p.surface_name = "schwarzp"
     p.grid_size = n
@@ -41,4 +47,5 @@ for n in sizes:
     theirs = time.perf_counter() - t
     print(f"grid {n}: porospline generate {ours:.3f} s without writing ({ours_cli:.3f} s whole command with "
           f"{r['bytes']['mesh'] / 1e6:.0f} MB STL), {r['triangles']} triangles; "
-          f"PyScaffolder {theirs:.3f} s, {len(out.f)} faces; ratio {theirs / ours:.1f}x ({theirs / ours_cli:.1f}x whole command)")
+          f"PyScaffolder {theirs:.3f} s, {len(out.f)} faces; ratio {theirs / ours:.1f}x ({theirs / ours_cli:.1f}x whole command; "
+          f"{ours_no_measure:.3f} s and {theirs / ours_no_measure:.1f}x without the thickness measure)")
