@@ -73,7 +73,7 @@ impl VertexWindow {
 /// The triangles per chunk of [`Mesh::check`]'s sums.
 pub(super) const SUM_CHUNK: usize = 4096;
 
-/// A sum over triangles in fixed chunks of [`SUM_CHUNK`], each summed in order, the chunks
+/// A sum over triangles in fixed chunks of 4096, each summed in order, the chunks
 /// then summed in order: what [`super::Mesh`]'s sums do, fed piece by piece.
 #[derive(Debug, Clone, Default)]
 pub struct ChunkedSum {
