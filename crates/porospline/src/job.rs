@@ -1210,11 +1210,21 @@ impl Job {
         }
         let out = self.outputs.clone();
         let part = thickness::part_surface(&self.design.tbss, 64);
-        let first_grid = (out.voxel != Some(0.0)).then(|| {
+        // The measure's first grid, and the finest it may refine to when walls are thin
+        // (voxelized during the pass too: a ray crossing list per column is cheap, another
+        // pass over a fine grid is not).
+        let mut voxelizers: Vec<thickness::Voxelizer> = Vec::new();
+        if out.voxel != Some(0.0) {
             let cell = CellSize::of(&self.design.tbss, self.design.periods);
-            thickness::measure_grid(&part, first_spacing(&out, &part, &cell))
-        });
-        let mut voxelizer = first_grid.map(thickness::Voxelizer::new);
+            let h = first_spacing(&out, &part, &cell);
+            voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(&part, h)));
+            let finest = finest_spacing(&part);
+            if out.voxel.is_none() && finest < 0.8 * h {
+                voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(
+                    &part, finest,
+                )));
+            }
+        }
         let (eye, up) = render::named_view("iso").expect("a named view");
         let preview_bounds = part.bounding_box();
         let mut canvas = (out.preview.is_some() && !out.preview_thickness)
@@ -1234,10 +1244,10 @@ impl Job {
                 if let Some(w) = &mut param_writer {
                     w.push(param)?;
                 }
-                if voxelizer.is_some() || canvas.is_some() {
+                if !voxelizers.is_empty() || canvas.is_some() {
                     window.add(mesh);
                     let w = &window;
-                    if let Some(v) = &mut voxelizer {
+                    for v in voxelizers.iter_mut() {
                         v.add(&|i| w.get(i), mesh.triangles);
                     }
                     if let Some(c) = &mut canvas {
@@ -1258,15 +1268,14 @@ impl Job {
         if !defects.is_empty() && !out.keep_invalid {
             return Err(JobError::Invalid(defects));
         }
-        // The measure voxelizes on the grid voxelized during the pass, and streams again for
+        // The measure voxelizes on the grids voxelized during the pass, and streams again for
         // any other grid.
-        let mut first = voxelizer.map(|v| (v.grid().clone(), v.finish()));
         let mut extra = 0;
         let design = &self.design;
         let options = &self.options;
         let mut voxelize = |grid: &thickness::VoxelGrid| -> Result<Vec<bool>> {
-            if let Some((_, inside)) = first.take_if(|(g, _)| g == grid) {
-                return Ok(inside);
+            if let Some(k) = voxelizers.iter().position(|v| v.grid() == grid) {
+                return Ok(voxelizers.swap_remove(k).finish());
             }
             extra += 1;
             let mut v = thickness::Voxelizer::new(grid.clone());
@@ -1515,12 +1524,17 @@ fn stage_png(
 /// The voxel side of the measure's first voxelization: the smallest mean cell size over 30,
 /// coarsened to at most a eighth of [`MAX_THICKNESS_VOXELS`] over the part's box; or as given.
 fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
-    let (lo, hi) = part.bounding_box();
-    let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
     out.voxel.unwrap_or_else(|| {
         let c = cell.mean.iter().copied().fold(f64::INFINITY, f64::min);
-        (c / 30.0).max((box_volume / MAX_THICKNESS_VOXELS * 8.0).cbrt())
+        (c / 30.0).max(2.0 * finest_spacing(part))
     })
+}
+
+/// The finest voxels the measure refines to: [`MAX_THICKNESS_VOXELS`] over the part's box.
+fn finest_spacing(part: &Mesh) -> f64 {
+    let (lo, hi) = part.bounding_box();
+    let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
+    (box_volume / MAX_THICKNESS_VOXELS).cbrt()
 }
 
 /// The wall and pore thickness measure on the solid that `voxelize` voxelizes (any grid),
@@ -1541,8 +1555,6 @@ fn measure(
     let measuring = Instant::now();
     progress.update(Stage::Measure, 0, 1);
     let h = first_spacing(out, part, &report.cell_size_mm);
-    let (lo, hi) = part.bounding_box();
-    let box_volume: f64 = (0..3).map(|a| hi[a] - lo[a] + 1e-9).product();
     let mins = thickness::Minimums {
         wall: out.min_wall,
         pore: out.min_pore,
@@ -1552,7 +1564,7 @@ fn measure(
     let (mut t, mut field) = thickness::measure_voxelized(&inside, part, grid, mins);
     drop(inside);
     // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
-    let finest = (box_volume / MAX_THICKNESS_VOXELS).cbrt();
+    let finest = finest_spacing(part);
     let wanted = t.wall_mm.median / 10.0;
     if out.voxel.is_none() && wanted < 0.8 * h && finest < 0.8 * h {
         let fine = wanted.max(finest);

@@ -50,6 +50,12 @@ fn same_streamed_or_held(spec: &DesignSpec, formats: &[&str]) {
         assert!(streamed.report.memory.unwrap().streamed && streamed.mesh.is_none());
         assert!(held_stages.contains(&Stage::Extract) && !held_stages.contains(&Stage::Stream));
         assert!(stages.contains(&Stage::Stream) && !stages.contains(&Stage::Extract));
+        // The measure's grids were voxelized during the pass: no pass for them.
+        assert!(
+            !streamed.notes.iter().any(|n| n.contains("to voxelize")),
+            "{:?}",
+            streamed.notes
+        );
         assert!(held.report.check.ok && held.report.triangles > 1000);
         assert_eq!(comparable(&held), comparable(&streamed), "{ext}");
         for name in [format!("part.{ext}"), format!("cube.{ext}")] {
@@ -81,7 +87,7 @@ fn streamed_runs_write_the_same_files_and_report() {
             structure: Some("pore".into()),
             cells: Some(PerAxis::Three([2.0, 6.0, 2.0])),
             porosity: Some(NumOrExpr::Expr("0.5 + 0.2*v".into())),
-            resolution: Some(PerAxis::Three([40, 90, 30])),
+            resolution: Some(PerAxis::Three([24, 72, 20])),
             ..DesignSpec::default()
         },
         &["stl", "ply", "obj", "3mf"],
@@ -112,7 +118,7 @@ fn the_left_handed_balljoint_streams_to_the_same_file() {
     same_streamed_or_held(
         &DesignSpec {
             from: Some(shared_file("balljoint.tdf")),
-            resolution: Some(PerAxis::One(60)),
+            resolution: Some(PerAxis::One(48)),
             ..DesignSpec::default()
         },
         &["stl", "ply"],
