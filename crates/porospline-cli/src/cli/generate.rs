@@ -488,6 +488,20 @@ fn print_report(design: &Design, r: &Report) {
         .map(|b| format!(", parameter-cube mesh {b}"))
         .unwrap_or_default();
     println!("bytes        mesh {}{param}{tdf}", r.bytes.mesh);
+    if let Some(m) = &r.memory {
+        use porospline::io::limits::human;
+        let peak = m
+            .peak_bytes
+            .map(|p| format!("peak {}, ", human(p)))
+            .unwrap_or_default();
+        println!(
+            "memory       {peak}{} (estimated {} held, {} streamed; budget {})",
+            if m.streamed { "streamed" } else { "held" },
+            human(m.estimated_in_memory_bytes),
+            human(m.estimated_streamed_bytes),
+            human(m.budget_bytes)
+        );
+    }
 }
 
 /// What was written, on stderr (messages), after the report.
