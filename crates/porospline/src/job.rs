@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::extract::Batch;
 use crate::io::atomic::Staged;
 use crate::io::atomic::{check_outputs, commit_all, stage};
 use crate::io::design_file::DesignSpec;
@@ -17,7 +18,7 @@ use crate::io::mesh_format::{encode_mesh, encode_mesh_with, MeshFormat, MeshMeta
 use crate::io::mesh_stream::MeshWriter;
 use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, IoError};
-use crate::mesh::{render, thickness, Mesh, MeshBatch, VertexWindow};
+use crate::mesh::{render, thickness, Mesh};
 
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
@@ -1234,26 +1235,20 @@ impl Job {
             Some(p) => Some(MeshWriter::create(p, MeshFormat::from_path(p, out.ascii)?)?),
             None => None,
         };
-        let mut window = VertexWindow::default();
         let streamed = generate_streamed(
             &self.design,
             &self.options,
             progress,
-            &mut |param: &MeshBatch<'_>, mesh: &MeshBatch<'_>| -> Result<()> {
+            &mut |param: &Batch<'_>, mesh: &Batch<'_>| -> Result<()> {
                 writer.push(mesh)?;
                 if let Some(w) = &mut param_writer {
                     w.push(param)?;
                 }
-                if !voxelizers.is_empty() || canvas.is_some() {
-                    window.add(mesh);
-                    let w = &window;
-                    for v in voxelizers.iter_mut() {
-                        v.add(&|i| w.get(i), mesh.triangles);
-                    }
-                    if let Some(c) = &mut canvas {
-                        c.draw(&|i| w.get(i), mesh.triangles, None);
-                    }
-                    window.retire(mesh.keep_from);
+                for v in voxelizers.iter_mut() {
+                    v.add(&|i| mesh.position(i), mesh.triangles);
+                }
+                if let Some(c) = &mut canvas {
+                    c.draw(&|i| mesh.position(i), mesh.triangles, None);
                 }
                 Ok(())
             },
@@ -1279,13 +1274,8 @@ impl Job {
             }
             extra += 1;
             let mut v = thickness::Voxelizer::new(grid.clone());
-            let mut window = VertexWindow::default();
-            generate_streamed(design, options, progress, &mut |_, mesh: &MeshBatch<'_>| {
-                window.add(mesh);
-                let w = &window;
-                v.add(&|i| w.get(i), mesh.triangles);
-                window.retire(mesh.keep_from);
-                Ok::<(), JobError>(())
+            stream_again(design, options, progress, &mut |mesh| {
+                v.add(&|i| mesh.position(i), mesh.triangles)
             })?;
             Ok(v.finish())
         };
@@ -1335,25 +1325,15 @@ impl Job {
                     let (lo, hi) = (d.min.max(field.grid.spacing), d.max);
                     notes.push(thickness_note(lo, hi, field.grid.spacing));
                     let mut c = render::Canvas::preview(preview_bounds, eye, up, 800);
-                    let mut window = VertexWindow::default();
-                    let (design, options) = (&self.design, &self.options);
-                    generate_streamed(
-                        design,
-                        options,
-                        progress,
-                        &mut |_, mesh: &MeshBatch<'_>| {
-                            window.add(mesh);
-                            let w = &window;
-                            let colors: Vec<[u8; 3]> = field
-                                .per_triangle_of(&|i| w.get(i), mesh.triangles)
-                                .iter()
-                                .map(|&x| ramp(x, lo, hi))
-                                .collect();
-                            c.draw(&|i| w.get(i), mesh.triangles, Some(&colors));
-                            window.retire(mesh.keep_from);
-                            Ok::<(), JobError>(())
-                        },
-                    )?;
+                    stream_again(&self.design, &self.options, progress, &mut |mesh| {
+                        let position = |i| mesh.position(i);
+                        let colors: Vec<[u8; 3]> = field
+                            .per_triangle_of(&position, mesh.triangles)
+                            .iter()
+                            .map(|&x| ramp(x, lo, hi))
+                            .collect();
+                        c.draw(&position, mesh.triangles, Some(&colors));
+                    })?;
                     passes += 1;
                     c
                 }
@@ -1444,6 +1424,21 @@ impl Job {
         commit_all(staged)?;
         Ok(report)
     }
+}
+
+/// One more streamed pass over the design for what needs the whole mesh again: each batch in
+/// the part goes to `f`.
+fn stream_again(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+    f: &mut dyn FnMut(&Batch<'_>),
+) -> Result<()> {
+    generate_streamed(design, options, progress, &mut |_, mesh| {
+        f(mesh);
+        Ok::<(), JobError>(())
+    })
+    .map(|_| ())
 }
 
 /// The factor that makes the longest side of the box `bbox` equal to `size`, when it is not.

@@ -11,8 +11,9 @@ use serde::Serialize;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::extract::Batch;
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
-use crate::mesh::{CheckStream, ChunkedSum, Mesh, MeshBatch, MeshCheck, VertexWindow};
+use crate::mesh::{map_points, CheckStream, ChunkedSum, Mesh, MeshCheck};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
 use crate::tpms::{PeriodCoefficients, Structure, TpmsKind};
@@ -850,7 +851,13 @@ struct Measured {
     bbox: [[f64; 3]; 2],
     vertices: usize,
     param_volume: f64,
-    seconds: Seconds,
+    /// When the run started, and the seconds of sampling and extraction together, mapping,
+    /// the check and handing the mesh on.
+    start: Instant,
+    loop_seconds: f64,
+    map: f64,
+    check_seconds: f64,
+    write: f64,
 }
 
 fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measured) -> Report {
@@ -859,8 +866,23 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         bbox,
         vertices,
         param_volume,
-        seconds,
+        start,
+        loop_seconds,
+        map,
+        check_seconds,
+        write,
     } = m;
+    let sample = p.field.sample_seconds(loop_seconds);
+    let seconds = Seconds {
+        sample,
+        extract: loop_seconds - sample,
+        map,
+        check: check_seconds,
+        write,
+        jacobian: p.jac_seconds,
+        total: start.elapsed().as_secs_f64(),
+        ..Seconds::default()
+    };
     let jacobian = &p.jacobian;
     let volume_solid = check.volume;
     let volume_tbss = p.tbss_volume;
@@ -936,7 +958,6 @@ pub fn generate_with_progress(
     field.refuse_non_finite(design, options.resolution)?;
     let param_mesh = Mesh::from(solid);
     let loop_seconds = t.elapsed().as_secs_f64();
-    let sample = field.sample_seconds(loop_seconds);
     let t = Instant::now();
     let orientation = prepared.jacobian.orientation;
     let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, &|d, n| {
@@ -952,18 +973,11 @@ pub fn generate_with_progress(
         bbox: mesh_bbox(&mesh),
         vertices: mesh.positions.len(),
         param_volume: param_mesh.signed_volume(),
-        seconds: Seconds {
-            tdf: None,
-            sample,
-            extract: loop_seconds - sample,
-            map,
-            check: check_seconds,
-            write: 0.0,
-            jacobian: prepared.jac_seconds,
-            design: None,
-            thickness: None,
-            total: start.elapsed().as_secs_f64(),
-        },
+        start,
+        loop_seconds,
+        map,
+        check_seconds,
+        write: 0.0,
         check,
     };
     let report = report(design, options, &prepared, measured);
@@ -995,7 +1009,7 @@ pub fn generate_streamed<E: From<PipelineError>>(
     design: &Design,
     options: &GenerateOptions,
     progress: &dyn Progress,
-    consumer: &mut dyn FnMut(&MeshBatch<'_>, &MeshBatch<'_>) -> std::result::Result<(), E>,
+    consumer: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> std::result::Result<(), E>,
 ) -> std::result::Result<Streamed, E> {
     let start = Instant::now();
     let prepared = prepare(design, options, progress)?;
@@ -1003,33 +1017,21 @@ pub fn generate_streamed<E: From<PipelineError>>(
     let orientation = prepared.jacobian.orientation;
     let (clo, chi) = control_box(&design.tbss);
     let mut check = CheckStream::new((chi - clo).length() * (1.0 + 1e-9));
-    let mut param_window = VertexWindow::default();
     let mut param_volume = ChunkedSum::default();
+    // The window mapped into the part: the positions of the batch's ids from its base on.
+    let mut physical: Vec<DVec3> = Vec::new();
+    let mut vertices = 0;
     let (mut map, mut checking, mut writing) = (0.0, 0.0, 0.0);
     let t = Instant::now();
     progress.update(Stage::Stream, 0, options.resolution[0]);
-    let tbss = &design.tbss;
     extract::extract_batches(
         field,
         options.resolution,
         &design.levels(),
         &mut |b: extract::Batch<'_>| -> std::result::Result<(), Stop<E>> {
             let t = Instant::now();
-            let param = MeshBatch {
-                first_id: b.first_id,
-                positions: b.positions,
-                triangles: b.triangles,
-                keep_from: b.keep_from,
-            };
-            let mut positions = vec![DVec3::ZERO; b.positions.len()];
-            positions
-                .par_chunks_mut(4096)
-                .zip(b.positions.par_chunks(4096))
-                .for_each(|(o, p)| {
-                    for (x, q) in o.iter_mut().zip(p) {
-                        *x = tbss.eval(q.x, q.y, q.z);
-                    }
-                });
+            vertices += b.positions().len();
+            physical.extend(map_points(&design.tbss, b.positions(), &|_, _| {}));
             let flipped: Vec<[u32; 3]>;
             let triangles = if orientation == Orientation::Negative {
                 flipped = b.triangles.par_iter().map(|t| [t[0], t[2], t[1]]).collect();
@@ -1037,31 +1039,24 @@ pub fn generate_streamed<E: From<PipelineError>>(
             } else {
                 b.triangles
             };
-            let physical = MeshBatch {
-                first_id: b.first_id,
-                positions: &positions,
-                triangles,
-                keep_from: b.keep_from,
-            };
+            let mapped = b.with(&physical, triangles);
             map += t.elapsed().as_secs_f64();
             let t = Instant::now();
-            param_window.add(&param);
-            let w = &param_window;
             let terms: Vec<f64> = b
                 .triangles
                 .par_iter()
                 .map(|t| {
-                    let (a, b, c) = (w.get(t[0]), w.get(t[1]), w.get(t[2]));
-                    a.dot(b.cross(c))
+                    let (p, q, r) = (b.position(t[0]), b.position(t[1]), b.position(t[2]));
+                    p.dot(q.cross(r))
                 })
                 .collect();
             param_volume.extend(&terms);
-            param_window.retire(b.keep_from);
-            check.push(&physical);
+            check.push(&mapped);
             checking += t.elapsed().as_secs_f64();
             let t = Instant::now();
-            consumer(&param, &physical).map_err(Stop::Consumer)?;
+            consumer(&b, &mapped).map_err(Stop::Consumer)?;
             writing += t.elapsed().as_secs_f64();
+            physical.drain(..(b.keep_from - b.base) as usize);
             progress.update(Stage::Stream, b.slabs.0, b.slabs.1);
             Ok(())
         },
@@ -1072,7 +1067,6 @@ pub fn generate_streamed<E: From<PipelineError>>(
     })?;
     field.refuse_non_finite(design, options.resolution)?;
     let loop_seconds = t.elapsed().as_secs_f64() - map - checking - writing;
-    let sample = field.sample_seconds(loop_seconds);
     let (lo, hi) = check.bounding_box();
     let t = Instant::now();
     let check = check.finish();
@@ -1084,20 +1078,13 @@ pub fn generate_streamed<E: From<PipelineError>>(
     };
     let measured = Measured {
         bbox,
-        vertices: param_window.top() as usize,
+        vertices,
         param_volume: param_volume.total() / 6.0,
-        seconds: Seconds {
-            tdf: None,
-            sample,
-            extract: loop_seconds - sample,
-            map,
-            check: checking,
-            write: writing,
-            jacobian: prepared.jac_seconds,
-            design: None,
-            thickness: None,
-            total: start.elapsed().as_secs_f64(),
-        },
+        start,
+        loop_seconds,
+        map,
+        check_seconds: checking,
+        write: writing,
         check,
     };
     let report = report(design, options, &prepared, measured);

@@ -73,21 +73,52 @@ pub trait FieldSource: Sync {
     fn sample_plane(&self, i: usize, out: &mut [f64]);
 }
 
-/// One batch of slabs of [`extract_batches`]: the vertices it created and its triangles.
+/// One batch of a mesh that comes in batches ([`extract_batches`], and the same batch mapped
+/// into the part by [`crate::pipeline::generate_streamed`]): its new vertices, its triangles,
+/// and the window of earlier vertices they use.
 #[derive(Debug, Clone, Copy)]
 pub struct Batch<'a> {
-    /// The id of `positions[0]`: ids are given in order, batch after batch.
+    /// The id of `window[0]`.
+    pub base: u32,
+    /// The positions of ids `base..`: every vertex the triangles use, the batch's new ones
+    /// (from `first_id`) last.
+    pub window: &'a [DVec3],
+    /// The first new vertex id: ids are given in order, batch after batch.
     pub first_id: u32,
-    /// The new vertices (u, v, w), in id order.
-    pub positions: &'a [DVec3],
-    /// The batch's triangles (ids of this batch's vertices and of earlier ones from
-    /// `keep_from` on), counter-clockwise seen from outside the material.
+    /// The batch's triangles, counter-clockwise seen from outside the material.
     pub triangles: &'a [[u32; 3]],
     /// Vertices with ids below this one are used by no later batch: the batch's vertices from
-    /// it on (the last plane's) are the only ones later batches use.
+    /// it on (the last plane's) are the only ones later batches use, and the next window
+    /// starts there.
     pub keep_from: u32,
     /// Slabs done so far, and in all.
     pub slabs: (usize, usize),
+}
+
+impl<'a> Batch<'a> {
+    /// The position of vertex `id`.
+    #[inline]
+    pub fn position(&self, id: u32) -> DVec3 {
+        self.window[(id - self.base) as usize]
+    }
+
+    /// The new vertices, in id order.
+    pub fn positions(&self) -> &'a [DVec3] {
+        &self.window[(self.first_id - self.base) as usize..]
+    }
+
+    /// The same batch (ids, order) with other positions and triangles: mapped into the part.
+    pub fn with<'b>(&self, window: &'b [DVec3], triangles: &'b [[u32; 3]]) -> Batch<'b> {
+        assert_eq!(window.len(), self.window.len(), "the same window");
+        Batch {
+            base: self.base,
+            window,
+            first_id: self.first_id,
+            triangles,
+            keep_from: self.keep_from,
+            slabs: self.slabs,
+        }
+    }
 }
 
 /// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis and
@@ -171,8 +202,9 @@ pub fn extract_batches<E: From<ExtractError>>(
         let triangles = tris.concat();
         drop(tris);
         sink(Batch {
+            base: base as u32,
+            window: &window,
             first_id: emitted as u32,
-            positions: &window[(emitted - base) as usize..],
             triangles: &triangles,
             keep_from: keep_from as u32,
             slabs: (i1, nx),
@@ -199,7 +231,7 @@ pub fn extract(
 ) -> Result<()> {
     out.reset();
     extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
-        out.positions.extend_from_slice(b.positions);
+        out.positions.extend_from_slice(b.positions());
         out.triangles.extend_from_slice(b.triangles);
         progress(b.slabs.0, b.slabs.1);
         Ok(())

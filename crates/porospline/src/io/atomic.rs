@@ -235,6 +235,34 @@ impl StagedFile {
         &self.target
     }
 
+    /// A spool: a temporary beside `path` (named in errors) for data that must wait, such as
+    /// the faces of a format that lists its vertices first. It is written, then copied out
+    /// once with [`StagedFile::copy_into`], never put in place; unnamed where `O_TMPFILE`
+    /// works, else named and removed on drop and on signals.
+    pub fn spool_beside(path: &Path) -> Result<StagedFile> {
+        StagedFile::create(path)
+    }
+
+    /// Copies everything written to `out` (a spool's data), and removes the temporary.
+    pub fn copy_into(self, out: &mut dyn Write) -> Result<u64> {
+        use std::io::{Read, Seek};
+        let path = self.target.clone();
+        let io = |e| IoError::io(&path, e);
+        let mut file = self.buf.into_inner().map_err(|e| io(e.into_error()))?.file;
+        file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+        let mut chunk = vec![0u8; 1 << 20];
+        let mut n = 0u64;
+        loop {
+            let k = file.read(&mut chunk).map_err(io)?;
+            if k == 0 {
+                break;
+            }
+            out.write_all(&chunk[..k]).map_err(io)?;
+            n += k as u64;
+        }
+        Ok(n)
+    }
+
     /// Flushes the data to disk.
     pub fn finish(self) -> Result<Staged> {
         let path = self.target.clone();
@@ -272,66 +300,6 @@ impl Write for StagedFile {
 impl std::io::Seek for StagedFile {
     fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
         self.buf.seek(pos)
-    }
-}
-
-/// A temporary file beside `path` for data that must wait (the faces of a format that lists
-/// its vertices first): written, then copied out once. It is never named where `O_TMPFILE`
-/// works, and removed on drop and on signals where it is named.
-#[derive(Debug)]
-pub struct Spool {
-    buf: std::io::BufWriter<File>,
-    path: PathBuf,
-    _named: Option<Registered>,
-}
-
-impl Spool {
-    /// A spool beside `path` (errors name `path`).
-    pub fn beside(path: &Path) -> Result<Spool> {
-        let spool_path = folder_of(path).join(format!(
-            "{}.spool",
-            path.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        ));
-        let (file, named) = open_temporary(&spool_path).map_err(|e| IoError::io(path, e))?;
-        Ok(Spool {
-            buf: std::io::BufWriter::with_capacity(1 << 20, file),
-            path: path.to_path_buf(),
-            _named: named,
-        })
-    }
-
-    /// Copies everything written to `out`, and removes the spool.
-    pub fn copy_into(self, out: &mut dyn Write) -> Result<u64> {
-        use std::io::{Read, Seek};
-        let path = self.path.clone();
-        let io = |e| IoError::io(&path, e);
-        let mut file = self.buf.into_inner().map_err(|e| io(e.into_error()))?;
-        file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
-        let mut chunk = vec![0u8; 1 << 20];
-        let mut n = 0u64;
-        loop {
-            let k = file.read(&mut chunk).map_err(io)?;
-            if k == 0 {
-                break;
-            }
-            out.write_all(&chunk[..k]).map_err(io)?;
-            n += k as u64;
-        }
-        Ok(n)
-    }
-}
-
-impl Write for Spool {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.buf.write(buf)
-    }
-    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        self.buf.write_all(buf)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.buf.flush()
     }
 }
 

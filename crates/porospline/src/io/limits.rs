@@ -6,15 +6,7 @@ use std::path::Path;
 /// Bytes of memory available (Linux: `MemAvailable` in `/proc/meminfo`, capped by a cgroup
 /// limit when one is set); `None` when it cannot be told.
 pub fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let kb: u64 = info
-        .lines()
-        .find(|l| l.starts_with("MemAvailable:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()?;
-    let mut bytes = kb * 1024;
+    let mut bytes = proc_kib("/proc/meminfo", "MemAvailable:")? * 1024;
     for f in [
         "/sys/fs/cgroup/memory.max",
         "/sys/fs/cgroup/memory/memory.limit_in_bytes",
@@ -47,15 +39,19 @@ pub fn free_disk(path: &Path) -> Option<u64> {
 /// The most memory this process has held so far (Linux: `VmHWM` in `/proc/self/status`);
 /// `None` when it cannot be told.
 pub fn peak_memory() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let kb: u64 = status
+    Some(proc_kib("/proc/self/status", "VmHWM:")? * 1024)
+}
+
+/// The number (kB) on the line of `file` that starts with `key`, as /proc writes them.
+fn proc_kib(file: &str, key: &str) -> Option<u64> {
+    std::fs::read_to_string(file)
+        .ok()?
         .lines()
-        .find(|l| l.starts_with("VmHWM:"))?
+        .find(|l| l.starts_with(key))?
         .split_whitespace()
         .nth(1)?
         .parse()
-        .ok()?;
-    Some(kb * 1024)
+        .ok()
 }
 
 /// A size in bytes from text such as "512M", "2G", "1.5GiB", "300 MB" or "0" (K, M, G, T are

@@ -1,11 +1,11 @@
-//! Writing a mesh file as the mesh comes, batch by batch ([`MeshBatch`]), into a staged
+//! Writing a mesh file as the mesh comes, batch by batch ([`Batch`]), into a staged
 //! file: the same bytes as [`super::mesh_format::encode_mesh_with`] writes from the whole
 //! mesh, in memory that does not grow with the mesh.
 //!
 //! - Binary STL: the records as they come; the triangle count in the header is written last.
 //! - ASCII STL: the facets as they come.
-//! - OBJ: the `v` lines as they come; the `f` lines wait in a spool (an unnamed temporary
-//!   beside the output) and are copied after the last vertex.
+//! - OBJ: the `v` lines as they come; the `f` lines wait in a spool
+//!   ([`StagedFile::spool_beside`]) and are copied after the last vertex.
 //! - PLY: the header needs both counts, so vertices and faces wait in two spools.
 //! - 3MF: the model's metadata (the design's measured porosity and size) comes before the
 //!   vertices, so vertices and triangles wait in two spools, and the model is zipped last.
@@ -13,10 +13,10 @@
 use std::io::{Seek, SeekFrom, Write};
 use std::path::Path;
 
-use super::atomic::{Spool, Staged, StagedFile};
+use super::atomic::{Staged, StagedFile};
 use super::mesh_format::{MeshFormat, MeshMeta};
 use super::{obj, ply, stl, threemf, IoError, Result};
-use crate::mesh::{MeshBatch, VertexWindow};
+use crate::extract::Batch;
 
 /// A mesh file being written batch by batch: [`MeshWriter::push`] each batch, then
 /// [`MeshWriter::finish`]. Dropped unfinished, it leaves nothing.
@@ -30,25 +30,23 @@ pub struct MeshWriter {
 enum Kind {
     StlBinary {
         file: StagedFile,
-        window: VertexWindow,
     },
     StlAscii {
         file: StagedFile,
-        window: VertexWindow,
     },
     Obj {
         file: StagedFile,
-        faces: Spool,
+        faces: StagedFile,
     },
     Ply {
         file: StagedFile,
-        vertices: Spool,
-        faces: Spool,
+        vertices: StagedFile,
+        faces: StagedFile,
     },
     ThreeMf {
         file: StagedFile,
-        vertices: Spool,
-        faces: Spool,
+        vertices: StagedFile,
+        faces: StagedFile,
     },
 }
 
@@ -60,34 +58,28 @@ impl MeshWriter {
         let kind = match format {
             MeshFormat::StlBinary => {
                 stl::stl_binary_header(0, &mut file).map_err(io)?;
-                Kind::StlBinary {
-                    file,
-                    window: VertexWindow::default(),
-                }
+                Kind::StlBinary { file }
             }
             MeshFormat::StlAscii => {
                 file.write_all(stl::STL_ASCII_HEAD.as_bytes()).map_err(io)?;
-                Kind::StlAscii {
-                    file,
-                    window: VertexWindow::default(),
-                }
+                Kind::StlAscii { file }
             }
             MeshFormat::Obj => {
                 file.write_all(obj::OBJ_HEAD.as_bytes()).map_err(io)?;
                 Kind::Obj {
                     file,
-                    faces: Spool::beside(path)?,
+                    faces: StagedFile::spool_beside(path)?,
                 }
             }
             MeshFormat::Ply => Kind::Ply {
                 file,
-                vertices: Spool::beside(path)?,
-                faces: Spool::beside(path)?,
+                vertices: StagedFile::spool_beside(path)?,
+                faces: StagedFile::spool_beside(path)?,
             },
             MeshFormat::ThreeMf => Kind::ThreeMf {
                 file,
-                vertices: Spool::beside(path)?,
-                faces: Spool::beside(path)?,
+                vertices: StagedFile::spool_beside(path)?,
+                faces: StagedFile::spool_beside(path)?,
             },
         };
         Ok(MeshWriter {
@@ -99,10 +91,10 @@ impl MeshWriter {
     }
 
     /// Writes a batch.
-    pub fn push(&mut self, b: &MeshBatch<'_>) -> Result<()> {
+    pub fn push(&mut self, b: &Batch<'_>) -> Result<()> {
         let path = self.path.clone();
         let io = |e| IoError::io(&path, e);
-        self.vertices += b.positions.len() as u64;
+        self.vertices += b.positions().len() as u64;
         self.triangles += b.triangles.len() as u64;
         if self.triangles > u32::MAX as u64 {
             return Err(IoError::Refused {
@@ -111,27 +103,21 @@ impl MeshWriter {
             });
         }
         match &mut self.kind {
-            Kind::StlBinary { file, window } => {
-                window.add(b);
-                let w = &*window;
-                stl::stl_binary_records(&|i| w.get(i), b.triangles, file).map_err(io)?;
-                window.retire(b.keep_from);
+            Kind::StlBinary { file } => {
+                stl::stl_binary_records(&|i| b.position(i), b.triangles, file).map_err(io)?;
             }
-            Kind::StlAscii { file, window } => {
-                window.add(b);
-                let w = &*window;
-                stl::stl_ascii_facets(&|i| w.get(i), b.triangles, file).map_err(io)?;
-                window.retire(b.keep_from);
+            Kind::StlAscii { file } => {
+                stl::stl_ascii_facets(&|i| b.position(i), b.triangles, file).map_err(io)?;
             }
             Kind::Obj { file, faces } => {
-                obj::obj_vertices(b.positions, file).map_err(io)?;
+                obj::obj_vertices(b.positions(), file).map_err(io)?;
                 obj::obj_faces(b.triangles, faces).map_err(io)?;
             }
             Kind::Ply {
                 vertices, faces, ..
             } => {
                 let mut buf = Vec::new();
-                ply::ply_vertices(b.positions, &mut buf);
+                ply::ply_vertices(b.positions(), &mut buf);
                 vertices.write_all(&buf).map_err(io)?;
                 ply::ply_faces(b.triangles, &mut buf);
                 faces.write_all(&buf).map_err(io)?;
@@ -140,7 +126,7 @@ impl MeshWriter {
                 vertices, faces, ..
             } => {
                 let mut xml = String::new();
-                threemf::vertex_xml(b.positions, &mut xml);
+                threemf::vertex_xml(b.positions(), &mut xml);
                 vertices.write_all(xml.as_bytes()).map_err(io)?;
                 xml.clear();
                 threemf::triangle_xml(b.triangles, &mut xml);
@@ -156,14 +142,14 @@ impl MeshWriter {
         let path = self.path;
         let io = |e| IoError::io(&path, e);
         let file = match self.kind {
-            Kind::StlBinary { mut file, .. } => {
+            Kind::StlBinary { mut file } => {
                 file.seek(SeekFrom::Start(80)).map_err(io)?;
                 file.write_all(&(self.triangles as u32).to_le_bytes())
                     .map_err(io)?;
                 file.seek(SeekFrom::End(0)).map_err(io)?;
                 file
             }
-            Kind::StlAscii { mut file, .. } => {
+            Kind::StlAscii { mut file } => {
                 file.write_all(stl::STL_ASCII_TAIL.as_bytes()).map_err(io)?;
                 file
             }
@@ -206,7 +192,7 @@ impl MeshWriter {
 #[cfg(test)]
 mod test {
     use super::*;
-    use crate::extract::{extract_batches, Batch, ExtractError, FnField};
+    use crate::extract::{extract_batches, ExtractError, FnField};
     use crate::io::mesh_format::encode_mesh_with;
     use crate::mesh::Mesh;
     use glam::DVec3;
@@ -248,17 +234,12 @@ mod test {
             cells,
             &[(1.0, 0.0)],
             &mut |b: Batch<'_>| -> std::result::Result<(), ExtractError> {
-                let p: Vec<DVec3> = b.positions.iter().map(|&q| map(q)).collect();
-                let mb = MeshBatch {
-                    first_id: b.first_id,
-                    positions: &p,
-                    triangles: b.triangles,
-                    keep_from: b.keep_from,
-                };
+                let p: Vec<DVec3> = b.window.iter().map(|&q| map(q)).collect();
+                let mb = b.with(&p, b.triangles);
                 for w in writers.iter_mut() {
                     w.push(&mb).unwrap();
                 }
-                mesh.positions.extend_from_slice(&p);
+                mesh.positions.extend_from_slice(mb.positions());
                 mesh.triangles.extend_from_slice(b.triangles);
                 batches += 1;
                 Ok(())

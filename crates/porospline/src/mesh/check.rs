@@ -65,28 +65,51 @@ impl MeshCheck {
     }
 }
 
-impl Mesh {
-    /// Counts (undirected edges, boundary, non-manifold, misoriented) from the directed edges,
-    /// grouped by their source vertex (a compressed adjacency list): each undirected edge is
-    /// classified by how often it is used in each direction.
-    fn edge_stats(&self) -> (usize, usize, usize, usize) {
-        let n = self.positions.len();
+/// Edge counts: undirected edges, and of them boundary (used once), non-manifold (more than
+/// twice) and misoriented (twice in the same direction).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(super) struct EdgeStats {
+    pub edges: usize,
+    pub boundary: usize,
+    pub nonmanifold: usize,
+    pub misoriented: usize,
+}
+
+impl std::ops::AddAssign for EdgeStats {
+    fn add_assign(&mut self, o: EdgeStats) {
+        self.edges += o.edges;
+        self.boundary += o.boundary;
+        self.nonmanifold += o.nonmanifold;
+        self.misoriented += o.misoriented;
+    }
+}
+
+/// Directed edges grouped by their source vertex (a compressed adjacency list), each vertex's
+/// targets sorted. An edge from a vertex to itself (a triangle's repeated vertex) is no edge.
+pub(super) struct Adjacency {
+    start: Vec<u32>,
+    targets: Vec<u32>,
+}
+
+impl Adjacency {
+    /// Over vertices `0..n`, from the directed edges that `edges()` yields (it is called
+    /// twice: to count, then to fill).
+    pub(super) fn new<I: Iterator<Item = (u32, u32)>>(n: usize, edges: impl Fn() -> I) -> Self {
         let mut start = vec![0u32; n + 1];
-        for t in &self.triangles {
-            for &v in t {
-                start[v as usize + 1] += 1;
+        for (x, y) in edges() {
+            if x != y {
+                start[x as usize + 1] += 1;
             }
         }
         for i in 0..n {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut targets = vec![0u32; 3 * self.triangles.len()];
-        for t in &self.triangles {
-            for e in 0..3 {
-                let (a, b) = (t[e] as usize, t[(e + 1) % 3]);
-                targets[fill[a] as usize] = b;
-                fill[a] += 1;
+        let mut targets = vec![0u32; start[n] as usize];
+        for (x, y) in edges() {
+            if x != y {
+                targets[fill[x as usize] as usize] = y;
+                fill[x as usize] += 1;
             }
         }
         // Sort each vertex's targets (a few each), in parallel over disjoint slices.
@@ -98,41 +121,77 @@ impl Mesh {
             rest = tail;
         }
         slices.par_iter_mut().for_each(|s| s.sort_unstable());
-        let targets = &targets;
-        let out = |v: usize| &targets[start[v] as usize..start[v + 1] as usize];
+        Adjacency { start, targets }
+    }
+
+    fn out(&self, v: usize) -> &[u32] {
+        &self.targets[self.start[v] as usize..self.start[v + 1] as usize]
+    }
+
+    /// Classifies each undirected edge by how often it is used in each direction, but for the
+    /// edges `wait(a, b)` picks, which are returned as their directed edges instead.
+    pub(super) fn classify(
+        &self,
+        wait: impl Fn(u32, u32) -> bool + Sync,
+    ) -> (EdgeStats, Vec<[u32; 2]>) {
         let count = |list: &[u32], x: u32| {
             let lo = list.partition_point(|&y| y < x);
             list[lo..].iter().take_while(|&&y| y == x).count()
         };
-        (0..n)
+        (0..self.start.len() - 1)
             .into_par_iter()
-            .map(|a| {
-                let list = out(a);
-                let mut stats = (0usize, 0usize, 0usize, 0usize);
-                let mut i = 0;
-                while i < list.len() {
-                    let b = list[i];
-                    let f = list[i..].iter().take_while(|&&y| y == b).count();
-                    i += f;
-                    let r = count(out(b as usize), a as u32);
-                    // Each undirected edge once: at its smaller end, or at the larger end when
-                    // the smaller end never leads to it.
-                    if (b as usize) > a || r == 0 {
-                        stats.0 += 1;
+            .fold(
+                || (EdgeStats::default(), Vec::new()),
+                |(mut st, mut waiting), a| {
+                    let list = self.out(a);
+                    let a = a as u32;
+                    let mut i = 0;
+                    while i < list.len() {
+                        let b = list[i];
+                        let f = list[i..].iter().take_while(|&&y| y == b).count();
+                        i += f;
+                        let r = count(self.out(b as usize), a);
+                        // Each undirected edge once: at its smaller end, or at the larger end
+                        // when the smaller end never leads to it.
+                        if !(b > a || r == 0) {
+                            continue;
+                        }
+                        if wait(a, b) {
+                            waiting.extend(std::iter::repeat_n([a, b], f));
+                            waiting.extend(std::iter::repeat_n([b, a], r));
+                            continue;
+                        }
+                        st.edges += 1;
                         match f + r {
-                            1 => stats.1 += 1,
+                            1 => st.boundary += 1,
                             2 if f == 1 => {}
-                            2 => stats.3 += 1,
-                            _ => stats.2 += 1,
+                            2 => st.misoriented += 1,
+                            _ => st.nonmanifold += 1,
                         }
                     }
-                }
-                stats
-            })
-            .reduce(
-                || (0, 0, 0, 0),
-                |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2, x.3 + y.3),
+                    (st, waiting)
+                },
             )
+            .reduce(
+                || (EdgeStats::default(), Vec::new()),
+                |(mut x, mut wx), (y, wy)| {
+                    x += y;
+                    wx.extend(wy);
+                    (x, wx)
+                },
+            )
+    }
+}
+
+impl Mesh {
+    /// The edge counts of the whole mesh.
+    fn edge_stats(&self) -> EdgeStats {
+        let adjacency = Adjacency::new(self.positions.len(), || {
+            self.triangles
+                .iter()
+                .flat_map(|t| (0..3).map(move |e| (t[e], t[(e + 1) % 3])))
+        });
+        adjacency.classify(|_, _| false).0
     }
 
     /// The connected component (through shared vertices) of every triangle, numbered from 0,
@@ -177,7 +236,12 @@ impl Mesh {
     /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
     pub fn check(&self) -> MeshCheck {
         let n = self.positions.len();
-        let (edges, boundary, nonmanifold, misoriented) = self.edge_stats();
+        let EdgeStats {
+            edges,
+            boundary,
+            nonmanifold,
+            misoriented,
+        } = self.edge_stats();
         let p = &self.positions;
         let scale = {
             let (lo, hi) = self.bounding_box();

@@ -10,7 +10,7 @@ mod stream_check;
 pub mod thickness;
 
 pub use check::MeshCheck;
-pub use stream_check::{CheckStream, ChunkedSum, MeshBatch, VertexWindow};
+pub use stream_check::{CheckStream, ChunkedSum};
 
 use crate::extract::ExtractBuffer;
 use crate::tbss::{Orientation, Tbss};
@@ -87,24 +87,7 @@ impl Mesh {
         orientation: Orientation,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Mesh {
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        const CHUNK: usize = 4096;
-        let total = self.positions.len();
-        let done = AtomicUsize::new(0);
-        let mut positions = vec![DVec3::ZERO; total];
-        positions
-            .par_chunks_mut(CHUNK)
-            .zip(self.positions.par_chunks(CHUNK))
-            .for_each(|(o, p)| {
-                for (x, q) in o.iter_mut().zip(p) {
-                    *x = tbss.eval(q.x, q.y, q.z);
-                }
-                let d = done.fetch_add(p.len(), Ordering::Relaxed) + p.len();
-                // Every 64 chunks: often enough for a bar, rare enough to cost nothing.
-                if d % (64 * CHUNK) < p.len() || d == total {
-                    progress(d, total);
-                }
-            });
+        let positions = map_points(tbss, &self.positions, progress);
         let mut m = Mesh {
             positions,
             triangles: self.triangles.clone(),
@@ -144,6 +127,34 @@ impl Mesh {
         self.positions = positions;
         map
     }
+}
+
+/// `tbss` at every parameter point (u, v, w), in parallel by chunks, calling
+/// `progress(points mapped, points)` as chunks finish (from any thread).
+pub fn map_points(
+    tbss: &Tbss,
+    params: &[DVec3],
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<DVec3> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    const CHUNK: usize = 4096;
+    let total = params.len();
+    let done = AtomicUsize::new(0);
+    let mut positions = vec![DVec3::ZERO; total];
+    positions
+        .par_chunks_mut(CHUNK)
+        .zip(params.par_chunks(CHUNK))
+        .for_each(|(o, p)| {
+            for (x, q) in o.iter_mut().zip(p) {
+                *x = tbss.eval(q.x, q.y, q.z);
+            }
+            let d = done.fetch_add(p.len(), Ordering::Relaxed) + p.len();
+            // Every 64 chunks: often enough for a bar, rare enough to cost nothing.
+            if d % (64 * CHUNK) < p.len() || d == total {
+                progress(d, total);
+            }
+        });
+    positions
 }
 
 /// The bits of a position with -0 read as 0: equal coordinates give equal keys, so that

@@ -1,11 +1,11 @@
 //! The mesh check of [`super::check`], accumulated batch by batch over a mesh that is never
-//! whole in memory (streaming): each batch brings new vertices and triangles that use them and
-//! a bounded window of earlier vertices.
+//! whole in memory (streaming): each [`Batch`] brings new vertices, triangles that use them,
+//! and the window of earlier vertices they use.
 //!
-//! - Edges are classified as soon as no later batch can use them (one end retired); the
-//!   others wait for the next batch.
+//! - Edges are classified through the whole check's adjacency list over each window, as soon
+//!   as no later batch can use them; edges between two vertices later batches use wait.
 //! - Components: union-find over the window; a component is counted when its last vertex
-//!   retires, and the live part of the forest is rebuilt on the next window.
+//!   retires, and the live part of the forest is re-rooted in the next window.
 //! - Volume and area are summed in the same fixed chunks of triangles as [`Mesh::check`], in
 //!   the same order: the same bits.
 //! - Degenerate triangles are decided at the end, against the final bounding box: triangles
@@ -14,61 +14,15 @@
 //!   retired just before: the mesh's vertices are ordered along u, so these are the ones that
 //!   can meet unless the map sends distant points of the cube to one point. That case, which
 //!   [`Mesh::check`] counts and this check does not, needs a map that is not one to one.
+//!
+//! [`Mesh::check`]: super::Mesh::check
 
 use glam::DVec3;
 use rayon::prelude::*;
 
+use super::check::{Adjacency, EdgeStats};
 use super::{position_key, MeshCheck};
-
-/// One batch of a streamed mesh: new vertices and triangles, in the order of
-/// [`crate::extract::extract_batches`].
-#[derive(Debug, Clone, Copy)]
-pub struct MeshBatch<'a> {
-    /// The id of `positions[0]`: ids are given in order, batch after batch.
-    pub first_id: u32,
-    /// The new vertices, in id order.
-    pub positions: &'a [DVec3],
-    /// The batch's triangles: ids of its own vertices and of earlier ones from the last
-    /// batch's `keep_from` on.
-    pub triangles: &'a [[u32; 3]],
-    /// Vertices with ids below this one are used by no later batch; those from it on (the
-    /// batch's newest) may be.
-    pub keep_from: u32,
-}
-
-/// The positions of the vertices a streamed mesh's next triangles can use: ids `base..`.
-#[derive(Debug, Clone, Default)]
-pub struct VertexWindow {
-    /// The id of `positions[0]`.
-    pub base: u32,
-    /// Positions of ids `base..`.
-    pub positions: Vec<DVec3>,
-}
-
-impl VertexWindow {
-    /// The position of vertex `id`.
-    #[inline]
-    pub fn get(&self, id: u32) -> DVec3 {
-        self.positions[(id - self.base) as usize]
-    }
-
-    /// The id after the last vertex.
-    pub fn top(&self) -> u32 {
-        self.base + self.positions.len() as u32
-    }
-
-    /// Adds a batch's new vertices (the batch's triangles can then be looked up).
-    pub fn add(&mut self, b: &MeshBatch<'_>) {
-        assert_eq!(b.first_id, self.top(), "batches must come in id order");
-        self.positions.extend_from_slice(b.positions);
-    }
-
-    /// Forgets the vertices below `keep_from`.
-    pub fn retire(&mut self, keep_from: u32) {
-        self.positions.drain(..(keep_from - self.base) as usize);
-        self.base = keep_from;
-    }
-}
+use crate::extract::Batch;
 
 /// The triangles per chunk of [`Mesh::check`]'s sums.
 pub(super) const SUM_CHUNK: usize = 4096;
@@ -146,11 +100,13 @@ fn empty_sum() -> f64 {
 #[derive(Debug, Clone)]
 pub struct CheckStream {
     scale_bound: f64,
-    /// The window, and which of its vertices triangles use.
-    window: VertexWindow,
+    /// The id of the window's first vertex, and which of the window's vertices triangles use.
+    base: u32,
     used: Vec<bool>,
     /// Union-find over the window, by local index.
     parent: Vec<u32>,
+    /// The positions of the vertices later batches use (the last batch's from `keep_from`).
+    carried: Vec<DVec3>,
     /// Directed edges (global ids) between vertices later batches use, waiting for them.
     waiting: Vec<[u32; 2]>,
     /// The sorted keys of the vertices retired last, and their duplicates.
@@ -164,10 +120,7 @@ pub struct CheckStream {
     hi: DVec3,
     triangles: usize,
     vertices: usize,
-    edges: usize,
-    boundary: usize,
-    nonmanifold: usize,
-    misoriented: usize,
+    edges: EdgeStats,
     repeated: usize,
     duplicates: usize,
     components: usize,
@@ -179,9 +132,10 @@ impl CheckStream {
     pub fn new(diagonal_bound: f64) -> CheckStream {
         CheckStream {
             scale_bound: (diagonal_bound * diagonal_bound).max(f64::MIN_POSITIVE),
-            window: VertexWindow::default(),
+            base: 0,
             used: Vec::new(),
             parent: Vec::new(),
+            carried: Vec::new(),
             waiting: Vec::new(),
             last_keys: Vec::new(),
             last_duplicates: 0,
@@ -192,10 +146,7 @@ impl CheckStream {
             hi: DVec3::splat(f64::NEG_INFINITY),
             triangles: 0,
             vertices: 0,
-            edges: 0,
-            boundary: 0,
-            nonmanifold: 0,
-            misoriented: 0,
+            edges: EdgeStats::default(),
             repeated: 0,
             duplicates: 0,
             components: 0,
@@ -207,31 +158,39 @@ impl CheckStream {
         (self.lo, self.hi)
     }
 
-    /// Adds a batch. Batches must come in id order.
-    pub fn push(&mut self, b: &MeshBatch<'_>) {
-        for &p in b.positions {
+    /// Adds a batch. Batches must come in id order, each window starting at the last batch's
+    /// `keep_from`.
+    pub fn push(&mut self, b: &Batch<'_>) {
+        assert_eq!(
+            b.base, self.base,
+            "each window starts at the last keep_from"
+        );
+        assert_eq!(
+            b.first_id as usize,
+            self.base as usize + self.used.len(),
+            "batches must come in id order"
+        );
+        for &p in b.positions() {
             self.lo = self.lo.min(p);
             self.hi = self.hi.max(p);
         }
         let old = self.used.len() as u32;
-        self.window.add(b);
-        self.used.resize(self.window.positions.len(), false);
+        self.used.resize(b.window.len(), false);
         self.parent.extend(old..self.used.len() as u32);
         self.measure(b);
         self.topology(b);
-        self.retire(b.keep_from);
+        self.retire(b.window, b.keep_from, Some(b.keep_from));
     }
 
     /// Volume, area and degenerate candidates.
-    fn measure(&mut self, b: &MeshBatch<'_>) {
+    fn measure(&mut self, b: &Batch<'_>) {
         self.triangles += b.triangles.len();
         let bound = 1e-30 * self.scale_bound * self.scale_bound;
-        let w = &self.window;
         let terms: Vec<(f64, f64, Option<f64>, bool)> = b
             .triangles
             .par_iter()
             .map(|t| {
-                let (p, q, r) = (w.get(t[0]), w.get(t[1]), w.get(t[2]));
+                let (p, q, r) = (b.position(t[0]), b.position(t[1]), b.position(t[2]));
                 let cross = (q - p).cross(r - p);
                 let repeated = t[0] == t[1] || t[1] == t[2] || t[0] == t[2];
                 let c2 = cross.length_squared();
@@ -257,8 +216,8 @@ impl CheckStream {
     }
 
     /// Edges and components.
-    fn topology(&mut self, b: &MeshBatch<'_>) {
-        let base = self.window.base;
+    fn topology(&mut self, b: &Batch<'_>) {
+        let base = self.base;
         for t in b.triangles {
             let l = t.map(|v| v - base);
             for &v in &l {
@@ -272,128 +231,33 @@ impl CheckStream {
                 }
             }
         }
-        // Directed edges by source (a compressed adjacency list over the window, as the
-        // whole check builds), the waiting ones first; a repeated vertex's edge is no edge.
-        let n = self.used.len();
-        let k0 = b.keep_from - base;
+        self.classify(b.triangles, Some(b.keep_from));
+    }
+
+    /// Classifies the waiting edges and those of `triangles` over the window, but for the
+    /// edges between two vertices from `keep_from` on, which wait (none wait at the end,
+    /// `None`).
+    fn classify(&mut self, triangles: &[[u32; 3]], keep_from: Option<u32>) {
+        let base = self.base;
         let waiting = std::mem::take(&mut self.waiting);
-        let edges = || {
+        let adjacency = Adjacency::new(self.used.len(), || {
             waiting.iter().map(|e| (e[0] - base, e[1] - base)).chain(
-                b.triangles
+                triangles
                     .iter()
                     .flat_map(|t| (0..3).map(move |e| (t[e] - base, t[(e + 1) % 3] - base))),
             )
-        };
-        let mut start = vec![0u32; n + 1];
-        for (x, y) in edges() {
-            if x != y {
-                start[x as usize + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut targets = vec![0u32; start[n] as usize];
-        for (x, y) in edges() {
-            if x != y {
-                targets[fill[x as usize] as usize] = y;
-                fill[x as usize] += 1;
-            }
-        }
-        drop(fill);
-        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest: &mut [u32] = &mut targets;
-        for v in 0..n {
-            let (head, tail) = rest.split_at_mut((start[v + 1] - start[v]) as usize);
-            slices.push(head);
-            rest = tail;
-        }
-        slices.par_iter_mut().for_each(|s| s.sort_unstable());
-        let targets = &targets;
-        let start = &start;
-        let out = |v: usize| &targets[start[v] as usize..start[v + 1] as usize];
-        let count = |list: &[u32], x: u32| {
-            let lo = list.partition_point(|&y| y < x);
-            list[lo..].iter().take_while(|&&y| y == x).count()
-        };
-        // Each undirected edge once: at its smaller end, or at the larger end when the smaller
-        // end never leads to it. Edges between two vertices later batches use wait.
-        let (stats, wait) = (0..n)
-            .into_par_iter()
-            .fold(
-                || ([0usize; 4], Vec::new()),
-                |(mut st, mut wait), a| {
-                    let list = out(a);
-                    let mut i = 0;
-                    while i < list.len() {
-                        let y = list[i];
-                        let f = list[i..].iter().take_while(|&&z| z == y).count();
-                        i += f;
-                        let r = count(out(y as usize), a as u32);
-                        if !((y as usize) > a || r == 0) {
-                            continue;
-                        }
-                        if a as u32 >= k0 && y >= k0 {
-                            let (ga, gy) = (a as u32 + base, y + base);
-                            wait.extend(std::iter::repeat_n([ga, gy], f));
-                            wait.extend(std::iter::repeat_n([gy, ga], r));
-                            continue;
-                        }
-                        st[0] += 1;
-                        match f + r {
-                            1 => st[1] += 1,
-                            2 if f == 1 => {}
-                            2 => st[3] += 1,
-                            _ => st[2] += 1,
-                        }
-                    }
-                    (st, wait)
-                },
-            )
-            .reduce(
-                || ([0usize; 4], Vec::new()),
-                |(x, mut wx), (y, wy)| {
-                    wx.extend(wy);
-                    ([x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3]], wx)
-                },
-            );
-        self.add_edge_stats(stats);
-        self.waiting = wait;
+        });
+        let k0 = keep_from.map(|k| k - base);
+        let (stats, wait) = adjacency.classify(|a, b| k0.is_some_and(|k| a >= k && b >= k));
+        self.edges += stats;
+        self.waiting = wait.iter().map(|e| e.map(|v| v + base)).collect();
     }
 
-    fn add_edge_stats(&mut self, st: [usize; 4]) {
-        self.edges += st[0];
-        self.boundary += st[1];
-        self.nonmanifold += st[2];
-        self.misoriented += st[3];
-    }
-
-    /// Classifies the waiting edges at the end: every edge is final.
-    fn classify_waiting(&mut self) {
-        let mut keys: Vec<(u64, bool)> = std::mem::take(&mut self.waiting)
-            .iter()
-            .map(|&[x, y]| (((x.min(y) as u64) << 32) | x.max(y) as u64, x > y))
-            .collect();
-        keys.sort_unstable();
-        let mut st = [0usize; 4];
-        for group in keys.chunk_by(|a, b| a.0 == b.0) {
-            let back = group.iter().filter(|e| e.1).count();
-            st[0] += 1;
-            match group.len() {
-                1 => st[1] += 1,
-                2 if back == 1 => {}
-                2 => st[3] += 1,
-                _ => st[2] += 1,
-            }
-        }
-        self.add_edge_stats(st);
-    }
-
-    /// Retires the vertices below `keep_from`: counts them, their finished components and
-    /// their duplicates, and moves the window.
-    fn retire(&mut self, keep_from: u32) {
-        let k0 = (keep_from - self.window.base) as usize;
+    /// Retires the vertices of `window` (ids from the window's base) below `keep_from`: counts
+    /// them, their finished components and their duplicates, and moves the window there.
+    /// `next` is where the next window starts (`None` at the end).
+    fn retire(&mut self, window: &[DVec3], keep_from: u32, next: Option<u32>) {
+        let k0 = (keep_from - self.base) as usize;
         let len = self.used.len();
         let roots: Vec<u32> = (0..len as u32).map(|v| self.find(v)).collect();
         let mut live_root = vec![false; len];
@@ -411,7 +275,7 @@ impl CheckStream {
         // Duplicates among the retiring vertices and the ones retired before.
         let mut keys: Vec<[u64; 3]> = (0..k0)
             .filter(|&v| self.used[v])
-            .map(|v| position_key(self.window.positions[v]))
+            .map(|v| position_key(window[v]))
             .collect();
         self.vertices += keys.len();
         keys.par_sort_unstable();
@@ -438,14 +302,18 @@ impl CheckStream {
         }
         self.parent = parent;
         self.used.drain(..k0);
-        self.window.retire(keep_from);
+        if next.is_some() {
+            self.carried = window[k0..].to_vec();
+        }
+        self.base = keep_from;
     }
 
     /// The check of the whole mesh.
     pub fn finish(mut self) -> MeshCheck {
-        self.classify_waiting();
-        let top = self.window.top();
-        self.retire(top);
+        self.classify(&[], None);
+        let carried = std::mem::take(&mut self.carried);
+        let top = self.base + self.used.len() as u32;
+        self.retire(&carried, top, None);
         let scale = if self.triangles == 0 && self.vertices == 0 {
             f64::MIN_POSITIVE
         } else {
@@ -462,18 +330,19 @@ impl CheckStream {
                 .filter(|&&c| c <= 1e-30 * scale * scale)
                 .count();
         let volume = self.volume.total() / 6.0;
-        let closed = self.boundary == 0 && self.nonmanifold == 0 && self.misoriented == 0;
+        let e = self.edges;
+        let closed = e.boundary == 0 && e.nonmanifold == 0 && e.misoriented == 0;
         MeshCheck {
             triangles: self.triangles,
             vertices: self.vertices,
-            edges: self.edges,
-            boundary_edges: self.boundary,
-            nonmanifold_edges: self.nonmanifold,
-            misoriented_edges: self.misoriented,
+            edges: e.edges,
+            boundary_edges: e.boundary,
+            nonmanifold_edges: e.nonmanifold,
+            misoriented_edges: e.misoriented,
             degenerate_triangles: degenerate,
             duplicate_vertices: self.duplicates,
             components: self.components,
-            euler_characteristic: self.vertices as i64 - self.edges as i64 + self.triangles as i64,
+            euler_characteristic: self.vertices as i64 - e.edges as i64 + self.triangles as i64,
             volume,
             area: self.area.total(),
             closed,
@@ -492,8 +361,8 @@ mod test {
     use crate::extract::{extract_batches, ExtractError, FnField};
     use crate::mesh::Mesh;
 
-    /// A batch kept: first id, new positions, triangles, keep_from.
-    type Kept = (u32, Vec<DVec3>, Vec<[u32; 3]>, u32);
+    /// A batch kept: base, window (mapped), first id, triangles, keep_from.
+    type Kept = (u32, Vec<DVec3>, u32, Vec<[u32; 3]>, u32);
 
     /// The batches of an extraction, mapped by `map`, with `edit` applied to each batch's
     /// triangles; and the whole mesh they make.
@@ -511,14 +380,15 @@ mod test {
             &FnField { cells, f },
             cells,
             levels,
-            &mut |b: crate::extract::Batch<'_>| -> Result<(), ExtractError> {
-                let p: Vec<DVec3> = b.positions.iter().map(|&q| map(q)).collect();
+            &mut |b: Batch<'_>| -> Result<(), ExtractError> {
+                let w: Vec<DVec3> = b.window.iter().map(|&q| map(q)).collect();
                 let mut t = b.triangles.to_vec();
                 edit(k, &mut t);
                 k += 1;
-                mesh.positions.extend_from_slice(&p);
+                mesh.positions
+                    .extend_from_slice(&w[(b.first_id - b.base) as usize..]);
                 mesh.triangles.extend_from_slice(&t);
-                out.push((b.first_id, p, t, b.keep_from));
+                out.push((b.base, w, b.first_id, t, b.keep_from));
                 Ok(())
             },
         )
@@ -528,12 +398,14 @@ mod test {
 
     fn streamed(b: &[Kept], bound: f64) -> MeshCheck {
         let mut c = CheckStream::new(bound);
-        for (first_id, p, t, keep_from) in b {
-            c.push(&MeshBatch {
+        for (base, window, first_id, triangles, keep_from) in b {
+            c.push(&Batch {
+                base: *base,
+                window,
                 first_id: *first_id,
-                positions: p,
-                triangles: t,
+                triangles,
                 keep_from: *keep_from,
+                slabs: (0, 0),
             });
         }
         c.finish()
