@@ -652,3 +652,51 @@ fn tdf_build_saves_a_graded_sheet_and_generate_and_info_read_it() {
     );
     assert!(stdout.contains("closed true"), "{stdout}");
 }
+
+#[test]
+fn simplify_reports_counts_deviation_and_volume_and_refuses_a_bad_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "generate",
+        "--tbss",
+        "box:20,10,10",
+        "--cells",
+        "4,2,2",
+        "--resolution",
+        "80,40,40",
+        "--voxel",
+        "0",
+        "--report",
+        "r.json",
+    ];
+    let mut with = args.to_vec();
+    with.push("--simplify");
+    let out = run_ok(dir.path(), &with);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("simplified"))
+        .unwrap_or_else(|| panic!("no simplified line in {text}"));
+    assert!(
+        line.contains("triangles") && line.contains("deviation") && line.contains("volume"),
+        "{line}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    let s = &report["simplify"];
+    assert!(s["triangle_ratio"].as_f64().unwrap() < 0.4, "{s}");
+    assert!(s["max_deviation"].as_f64().unwrap() <= s["tolerance"].as_f64().unwrap());
+    assert_eq!(report["check"]["ok"], true);
+    let mut with = args.to_vec();
+    with.extend(["--simplify", "0.1", "-o", "b.stl"]);
+    run_ok(dir.path(), &with);
+    for bad in ["--simplify=abc", "--simplify=-1", "--simplify=0"] {
+        let mut with = args.to_vec();
+        with.extend([bad, "-o", "c.stl"]);
+        let out = run(dir.path(), &with);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("simplify"), "{err}");
+        assert!(!dir.path().join("c.stl").exists());
+    }
+}

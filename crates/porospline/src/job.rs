@@ -12,7 +12,7 @@ use std::time::Instant;
 use crate::extract::Batch;
 use crate::io::atomic::Staged;
 use crate::io::atomic::{check_outputs, commit_all, stage};
-use crate::io::design_file::DesignSpec;
+use crate::io::design_file::{DesignSpec, Simplify};
 use crate::io::limits::{available_memory, free_disk, human, parse_size, peak_memory};
 use crate::io::mesh_format::{encode_mesh, encode_mesh_with, MeshFormat, MeshMeta};
 use crate::io::mesh_stream::MeshWriter;
@@ -436,6 +436,10 @@ pub struct Job {
     pub porosity_regions: Option<crate::tdf::RegionPorosity>,
     /// What the design stage has to say (printed with the run's notes).
     pub notes: Vec<String>,
+    /// Simplify the mesh: within this many mm, or (`Some(None)`) within half the grid
+    /// spacing in the part. The run sets [`GenerateOptions::simplify`] from it once the
+    /// solid's size is final.
+    pub simplify_mm: Option<Option<f64>>,
 }
 
 /// The porosity error `auto_resolution` aims under when no tolerance is given.
@@ -1024,6 +1028,25 @@ impl Job {
             strict: spec.strict.unwrap_or(false),
             ..GenerateOptions::default()
         };
+        let simplify_mm = match spec.simplify {
+            None | Some(Simplify::On(false)) => None,
+            Some(Simplify::On(true)) => Some(None),
+            Some(Simplify::Tolerance(t)) if t.is_finite() && t > 0.0 => Some(Some(t)),
+            Some(Simplify::Tolerance(t)) => {
+                return Err(JobError::Value {
+                    field: "simplify",
+                    message: format!(
+                        "{t} is not a tolerance in mm: give a positive number, or true for half the grid spacing in the part"
+                    ),
+                })
+            }
+        };
+        if simplify_mm.is_some() && outputs.drop_fragments.is_some() {
+            notes.push(
+                "drop_fragments removes components after simplification; the simplify report's counts are before it"
+                    .into(),
+            );
+        }
         Ok(Job {
             design,
             options,
@@ -1037,6 +1060,7 @@ impl Job {
             size_target: size_report,
             porosity_regions,
             notes,
+            simplify_mm,
         })
     }
 
@@ -1070,6 +1094,15 @@ impl Job {
         };
         if memory.streamed {
             return self.run_streamed(progress, start, notes, memory);
+        }
+        if self.simplify_mm.is_some() {
+            if let Some(size) = self.size_mm {
+                // The tolerance is in the final millimetres: the size first, from a pass that
+                // measures the unsimplified mesh's box.
+                self.scale_for_size(size, progress)?;
+                notes.push("one pass over the grid measured the mesh's box first, for the size asked, so that the simplification's tolerance is in the final millimetres".into());
+            }
+            self.set_simplify(&mut notes);
         }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
@@ -1200,14 +1233,11 @@ impl Job {
         let mut passes = 1;
         if let Some(size) = self.size_mm {
             // The mesh's own box decides the size: a first pass measures it.
-            let first = generate_streamed(&self.design, &self.options, progress, &mut |_, _| {
-                Ok::<(), JobError>(())
-            })?;
+            self.scale_for_size(size, progress)?;
             passes += 1;
-            if let Some(f) = size_factor(size, first.report.bbox_mm) {
-                self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
-                self.scale_to_mm *= f;
-            }
+        }
+        if self.simplify_mm.is_some() {
+            self.set_simplify(&mut notes);
         }
         let out = self.outputs.clone();
         let part = thickness::part_surface(&self.design.tbss, 64);
@@ -1372,6 +1402,40 @@ impl Job {
             })
     }
 
+    /// Scales the solid so that the (unsimplified) mesh's box has `size` as its longest side,
+    /// from a streamed pass that measures it.
+    fn scale_for_size(&mut self, size: f64, progress: &dyn Progress) -> Result<()> {
+        let options = GenerateOptions {
+            simplify: None,
+            ..self.options
+        };
+        let first = generate_streamed(&self.design, &options, progress, &mut |_, _| {
+            Ok::<(), JobError>(())
+        })?;
+        if let Some(f) = size_factor(size, first.report.bbox_mm) {
+            self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
+            self.scale_to_mm *= f;
+        }
+        Ok(())
+    }
+
+    /// Sets the simplification's tolerance in mm: as asked, or half the grid spacing in the
+    /// part (the smallest over u, v, w of the mean iso-parameter line length over the grid
+    /// cells along it).
+    fn set_simplify(&mut self, notes: &mut Vec<String>) {
+        let Some(asked) = self.simplify_mm else {
+            return;
+        };
+        let spacing = grid_spacing_mm(&self.design, self.options.resolution);
+        let tol = asked.unwrap_or(0.5 * spacing);
+        if asked.is_none() {
+            notes.push(format!(
+                "simplified within {tol:.4} mm: half the grid spacing in the part ({spacing:.4} mm)"
+            ));
+        }
+        self.options.simplify = Some(tol);
+    }
+
     /// What the job knows that the generation does not: the TDF, the sources, the resolution
     /// and region reports, memory.
     fn fill_report(&mut self, report: &mut Report, memory: MemoryUse) {
@@ -1439,6 +1503,15 @@ fn stream_again(
         Ok::<(), JobError>(())
     })
     .map(|_| ())
+}
+
+/// The grid's spacing in the part in mm: the smallest over u, v, w of the mean iso-parameter
+/// line length over the grid cells along it.
+pub fn grid_spacing_mm(design: &Design, resolution: [usize; 3]) -> f64 {
+    let cell = CellSize::of(&design.tbss, design.periods);
+    (0..3)
+        .map(|a| cell.mean[a] * design.periods.0[a] / resolution[a] as f64)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The factor that makes the longest side of the box `bbox` equal to `size`, when it is not.

@@ -13,6 +13,7 @@ use rayon::prelude::*;
 
 use crate::extract::Batch;
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
+use crate::mesh::simplify::{Simplifier, SimplifyStats};
 use crate::mesh::{map_points, CheckStream, ChunkedSum, Mesh, MeshCheck};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
@@ -181,6 +182,9 @@ pub struct GenerateOptions {
     pub strict: bool,
     /// det J samples per axis for the fold report.
     pub jacobian_samples: usize,
+    /// Simplify the mesh, keeping the unsimplified surface within this distance (in the
+    /// part's units) of the result ([`crate::mesh::simplify`]).
+    pub simplify: Option<f64>,
 }
 
 impl Default for GenerateOptions {
@@ -189,6 +193,7 @@ impl Default for GenerateOptions {
             resolution: [100; 3],
             strict: false,
             jacobian_samples: 101,
+            simplify: None,
         }
     }
 }
@@ -212,6 +217,9 @@ pub struct Seconds {
     pub write: f64,
     /// The Jacobian sampling and TBSS volume.
     pub jacobian: f64,
+    /// Simplifying the mesh, when it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simplify: Option<f64>,
     /// Turning the specification into a design before generating: reading inputs, size
     /// curves, the TDF, trial grids (set by callers).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -399,6 +407,29 @@ pub struct Report {
     /// How the run used memory (set by [`crate::job`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub memory: Option<MemoryUse>,
+    /// What simplification did, when the mesh was simplified.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub simplify: Option<SimplifyReport>,
+}
+
+/// What simplification did to the mesh ([`crate::mesh::simplify`]), in the part's units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SimplifyReport {
+    /// The tolerance: every point of the unsimplified surface lies within it of the result.
+    pub tolerance: f64,
+    /// Triangles before and after.
+    pub triangles: [usize; 2],
+    /// Vertices before and after.
+    pub vertices: [usize; 2],
+    /// Triangles after over triangles before.
+    pub triangle_ratio: f64,
+    /// The largest deviation: the largest bound, over the simplified triangles, on the
+    /// distance from the unsimplified surface each stands for (at most the tolerance).
+    pub max_deviation: f64,
+    /// The solid's volume before and after.
+    pub volume: [f64; 2],
+    /// The relative change of volume, (after - before) / before.
+    pub volume_change: f64,
 }
 
 impl Report {
@@ -858,6 +889,7 @@ struct Measured {
     map: f64,
     check_seconds: f64,
     write: f64,
+    simplify: Option<SimplifyStats>,
 }
 
 fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measured) -> Report {
@@ -871,6 +903,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         map,
         check_seconds,
         write,
+        simplify: m_simplify,
     } = m;
     let sample = p.field.sample_seconds(loop_seconds);
     let seconds = Seconds {
@@ -879,6 +912,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         map,
         check: check_seconds,
         write,
+        simplify: m_simplify.map(|s| s.seconds),
         jacobian: p.jac_seconds,
         total: start.elapsed().as_secs_f64(),
         ..Seconds::default()
@@ -933,6 +967,15 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         size_target: None,
         porosity_regions: None,
         memory: None,
+        simplify: m_simplify.map(|st| SimplifyReport {
+            tolerance: st.tolerance,
+            triangles: [st.triangles_before, st.triangles_after],
+            vertices: [st.vertices_before, st.vertices_after],
+            triangle_ratio: st.triangles_after as f64 / st.triangles_before.max(1) as f64,
+            max_deviation: st.max_deviation,
+            volume: [st.volume_before, volume_solid],
+            volume_change: (volume_solid - st.volume_before) / st.volume_before,
+        }),
         check,
     }
 }
@@ -943,6 +986,27 @@ pub fn generate_with_progress(
     options: &GenerateOptions,
     progress: &dyn Progress,
 ) -> Result<Scaffold> {
+    if options.simplify.is_some() {
+        // Simplification works batch by batch: the streamed run, gathered.
+        let (mut param_mesh, mut mesh) = (Mesh::default(), Mesh::default());
+        let streamed = generate_streamed(design, options, progress, &mut |p: &Batch<'_>,
+                                                                          m: &Batch<'_>|
+         -> Result<()> {
+            param_mesh.positions.extend_from_slice(p.positions());
+            param_mesh.triangles.extend_from_slice(p.triangles);
+            mesh.positions.extend_from_slice(m.positions());
+            mesh.triangles.extend_from_slice(m.triangles);
+            Ok(())
+        })?;
+        let mut report = streamed.report;
+        report.seconds.write = 0.0;
+        return Ok(Scaffold {
+            param_mesh,
+            mesh,
+            report,
+            jacobian: streamed.jacobian,
+        });
+    }
     let start = Instant::now();
     let prepared = prepare(design, options, progress)?;
     let field = &prepared.field;
@@ -978,6 +1042,7 @@ pub fn generate_with_progress(
         map,
         check_seconds,
         write: 0.0,
+        simplify: None,
         check,
     };
     let report = report(design, options, &prepared, measured);
@@ -1022,6 +1087,9 @@ pub fn generate_streamed<E: From<PipelineError>>(
     let mut physical: Vec<DVec3> = Vec::new();
     let mut vertices = 0;
     let (mut map, mut checking, mut writing) = (0.0, 0.0, 0.0);
+    let mut simplifier = options
+        .simplify
+        .map(|tol| Simplifier::new(tol, orientation == Orientation::Negative));
     let t = Instant::now();
     progress.update(Stage::Stream, 0, options.resolution[0]);
     extract::extract_batches(
@@ -1030,7 +1098,6 @@ pub fn generate_streamed<E: From<PipelineError>>(
         &design.levels(),
         &mut |b: extract::Batch<'_>| -> std::result::Result<(), Stop<E>> {
             let t = Instant::now();
-            vertices += b.positions().len();
             physical.extend(map_points(&design.tbss, b.positions(), &|_, _| {}));
             let flipped: Vec<[u32; 3]>;
             let triangles = if orientation == Orientation::Negative {
@@ -1041,21 +1108,30 @@ pub fn generate_streamed<E: From<PipelineError>>(
             };
             let mapped = b.with(&physical, triangles);
             map += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let terms: Vec<f64> = b
-                .triangles
-                .par_iter()
-                .map(|t| {
-                    let (p, q, r) = (b.position(t[0]), b.position(t[1]), b.position(t[2]));
-                    p.dot(q.cross(r))
-                })
-                .collect();
-            param_volume.extend(&terms);
-            check.push(&mapped);
-            checking += t.elapsed().as_secs_f64();
-            let t = Instant::now();
-            consumer(&b, &mapped).map_err(Stop::Consumer)?;
-            writing += t.elapsed().as_secs_f64();
+            // The check, the parameter volume and the consumer take the (simplified) mesh.
+            let mut take = |p: &Batch<'_>, m: &Batch<'_>| -> std::result::Result<(), Stop<E>> {
+                let t = Instant::now();
+                vertices += m.positions().len();
+                let terms: Vec<f64> = p
+                    .triangles
+                    .par_iter()
+                    .map(|t| {
+                        let (a, b, c) = (p.position(t[0]), p.position(t[1]), p.position(t[2]));
+                        a.dot(b.cross(c))
+                    })
+                    .collect();
+                param_volume.extend(&terms);
+                check.push(m);
+                checking += t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                consumer(p, m).map_err(Stop::Consumer)?;
+                writing += t.elapsed().as_secs_f64();
+                Ok(())
+            };
+            match &mut simplifier {
+                Some(s) => s.push(&b, &mapped, &mut take)?,
+                None => take(&b, &mapped)?,
+            }
             physical.drain(..(b.keep_from - b.base) as usize);
             progress.update(Stage::Stream, b.slabs.0, b.slabs.1);
             Ok(())
@@ -1066,7 +1142,12 @@ pub fn generate_streamed<E: From<PipelineError>>(
         Stop::Consumer(e) => e,
     })?;
     field.refuse_non_finite(design, options.resolution)?;
-    let loop_seconds = t.elapsed().as_secs_f64() - map - checking - writing;
+    let simplified = simplifier.map(|s| s.stats());
+    let loop_seconds = t.elapsed().as_secs_f64()
+        - map
+        - checking
+        - writing
+        - simplified.map_or(0.0, |s| s.seconds);
     let (lo, hi) = check.bounding_box();
     let t = Instant::now();
     let check = check.finish();
@@ -1085,6 +1166,7 @@ pub fn generate_streamed<E: From<PipelineError>>(
         map,
         check_seconds: checking,
         write: writing,
+        simplify: simplified,
         check,
     };
     let report = report(design, options, &prepared, measured);

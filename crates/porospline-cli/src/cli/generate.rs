@@ -7,7 +7,7 @@ use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use porospline::io::design_file::DesignSpec;
+use porospline::io::design_file::{DesignSpec, Simplify};
 use porospline::job::{effective, Job, Layer, Outputs};
 use porospline::pipeline::{Design, Report, Stage};
 use porospline::tdf::NumOrExpr;
@@ -107,6 +107,12 @@ pub struct GenerateArgs {
     /// the available memory.
     #[arg(long, value_name = "SIZE")]
     pub memory_budget: Option<String>,
+    /// Simplify the mesh (edge collapse onto the mesh's own vertices, closed, manifold and
+    /// outward, the cube's faces kept): every point of the unsimplified surface stays within
+    /// TOL_MM of the result (default: half the grid spacing in the part). The report gives
+    /// the triangles before and after, the largest deviation and the volume change.
+    #[arg(long, value_name = "TOL_MM", num_args = 0..=1, default_missing_value = "auto")]
+    pub simplify: Option<String>,
     /// Print the design file (TOML) these options amount to, and stop.
     #[arg(long)]
     pub print_design: bool,
@@ -158,6 +164,13 @@ impl GenerateArgs {
         flags.preview = self.preview.clone();
         flags.keep_invalid = self.keep_invalid.then_some(true);
         flags.memory_budget = self.memory_budget.clone();
+        flags.simplify = match self.simplify.as_deref() {
+            None => None,
+            Some("auto") => Some(Simplify::On(true)),
+            Some(t) => Some(Simplify::Tolerance(t.parse().map_err(|_| {
+                anyhow::anyhow!("--simplify {t}: not a tolerance in mm (a number such as 0.02), or give no value for half the grid spacing")
+            })?)),
+        };
         flags.voxel = self.voxel;
         flags.preview_color = self.preview_color.clone();
         flags.min_wall = self.min_wall;
@@ -394,6 +407,19 @@ fn print_report(design: &Design, r: &Report) {
         r.check.euler_characteristic,
         r.check.degenerate_triangles
     );
+    if let Some(x) = &r.simplify {
+        println!(
+            "simplified   {} -> {} triangles ({:.1}%), {} -> {} vertices; largest deviation {:.4} mm (tolerance {:.4} mm); volume {:+.4}%",
+            x.triangles[0],
+            x.triangles[1],
+            100.0 * x.triangle_ratio,
+            x.vertices[0],
+            x.vertices[1],
+            x.max_deviation,
+            x.tolerance,
+            100.0 * x.volume_change
+        );
+    }
     for n in r.notes() {
         println!("  note: {n}");
     }
@@ -468,8 +494,12 @@ fn print_report(design: &Design, r: &Report) {
         .thickness
         .map(|t| format!("thickness {t:.3}, "))
         .unwrap_or_default();
+    let simplify = s
+        .simplify
+        .map(|t| format!("simplify {t:.3}, "))
+        .unwrap_or_default();
     println!(
-        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, check {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
+        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, {simplify}check {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
         s.sample, s.extract, s.map, s.check, s.jacobian, s.write, s.total
     );
     let tdf = r

@@ -93,8 +93,22 @@ pub struct DesignSpec {
     /// "512M", "2G" or "1.5GiB"; "0" streams always. Default: a quarter of the available
     /// memory.
     pub memory_budget: Option<String>,
+    /// Simplify the mesh: `true` keeps the unsimplified surface within half the grid spacing
+    /// in the part of the result, a number within that many millimetres; `false` (default)
+    /// does not simplify.
+    pub simplify: Option<Simplify>,
     /// How to build a B-spline TDF (the paper's methods).
     pub tdf: Option<TdfSpec>,
+}
+
+/// Whether and how finely to simplify: `true`/`false`, or a tolerance in millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Simplify {
+    /// On at the default tolerance (half the grid spacing in the part), or off.
+    On(bool),
+    /// On, keeping the unsimplified surface within this many millimetres of the result.
+    Tolerance(f64),
 }
 
 impl DesignSpec {
@@ -189,6 +203,7 @@ impl DesignSpec {
             min_pore,
             keep_invalid,
             memory_budget,
+            simplify,
             tdf
         );
         self

@@ -6,6 +6,7 @@
 
 mod check;
 pub mod render;
+pub mod simplify;
 mod stream_check;
 pub mod thickness;
 

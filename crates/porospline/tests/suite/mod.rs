@@ -8,5 +8,6 @@ mod refusals;
 mod scaffold;
 mod shared_data;
 mod sheets;
+mod simplify;
 mod streaming;
 mod tdf_files;

@@ -63,6 +63,7 @@ fn all_types_structures_thresholds_and_resolutions_are_closed() {
                         resolution: res,
                         strict: true,
                         jacobian_samples: 3,
+                        simplify: None,
                     };
                     let s = generate(&design(kind, structure, c), &options).unwrap();
                     let chk = s.param_mesh.check();
@@ -159,6 +160,7 @@ fn curved_builtins_map_to_closed_outward_meshes() {
             resolution: [30, 40, 30],
             strict: true,
             jacobian_samples: 21,
+            simplify: None,
         };
         let s = generate(&d, &options).unwrap();
         assert!(s.report.check.ok, "{name}: {:?}", s.report.check);
@@ -184,6 +186,7 @@ fn mirrored_solid_gets_its_winding_flipped() {
             resolution: [20; 3],
             strict: true,
             jacobian_samples: 5,
+            simplify: None,
         },
     )
     .unwrap();
@@ -212,6 +215,7 @@ fn extra_types_are_closed_across_their_derived_ranges() {
                     resolution: [24, 30, 27],
                     strict: true,
                     jacobian_samples: 3,
+                    simplify: None,
                 };
                 let s = generate(&design(kind, structure, c), &options).unwrap();
                 let chk = s.param_mesh.check();

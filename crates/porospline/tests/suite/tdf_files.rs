@@ -70,6 +70,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 resolution: [16, 8, 8],
                 strict: true,
                 jacobian_samples: 5,
+                simplify: None,
             };
             let a = generate(&d, &o).unwrap();
             let b = generate(&back, &o).unwrap();
@@ -122,6 +123,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
                 resolution: [40, 120, 40],
                 strict: true,
                 jacobian_samples: 21,
+                simplify: None,
             },
         )
         .unwrap();

@@ -1,0 +1,986 @@
+//! Fewer triangles at the same accuracy: half-edge collapse ordered by quadric error, batch by
+//! batch, so that simplifying combines with streaming.
+//!
+//! A collapse moves a vertex v onto a neighbour w and removes v and the two triangles on the
+//! edge. No vertex ever moves anywhere but onto another vertex of the mesh, so every vertex of
+//! the result is a vertex of the unsimplified mesh (on the TPMS surface, or on the image of the
+//! cube's face it was on), and the parameter mesh is simplified by the same collapses.
+//!
+//! A collapse is made only when all of these hold:
+//! - **Closed and manifold.** The link condition: v and w have exactly the two neighbours in
+//!   common that the edge's triangles hold, and neither of those has only three triangles (a
+//!   tetrahedron would flatten).
+//! - **Outward.** No triangle that changes turns by more than 60 degrees in the part, flips in
+//!   the parameter cube, or keeps less than 1e-4 of its area in either.
+//! - **On the cube's faces.** v lies on no face of the cube that w is not on, and no triangle
+//!   changes which faces all its corners share: cap triangles stay on their face, triangles of
+//!   the surface never fold into one.
+//! - **Within the tolerance.** Every triangle carries a bound on the distance from the part
+//!   of the unsimplified surface it stands for; a collapse adds to it the distance from v to
+//!   the changed triangle (the farthest any point of the old triangle is from the new one, by
+//!   convexity), and is refused when a bound would pass the tolerance. The bound is an upper
+//!   bound of the one-sided Hausdorff distance from the unsimplified surface.
+//! - **Volume.** The volume a collapse sweeps, over its fan's area, is at most a tenth of the
+//!   tolerance: chords of a curved surface all fall on one side, and their sum is the change of
+//!   volume.
+//!
+//! Collapses are made in passes: every vertex that may collapse finds its cheapest valid
+//! collapse (in parallel, reading only); in order of cost, each is made when no collapse of
+//! the same pass has touched its vertices, after testing it again.
+//!
+//! Streaming: each batch is simplified with the triangles the previous batch held back. The
+//! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
+//! triangles already handed on; a triangle that uses a vertex later batches use is held back
+//! to the next batch, so the seam between batches is simplified too. A collapse never joins two
+//! such fixed vertices by a new edge (the edge may exist in a triangle outside the batch).
+//!
+//! Layer: inside [`crate::mesh`]; fed by [`crate::pipeline::generate_streamed`].
+
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::extract::Batch;
+
+const NONE: u32 = u32::MAX;
+/// The cheapest collapses of a vertex tested in a pass.
+const TRIES: usize = 4;
+/// The cosine of the largest turn a changed triangle may make in the part.
+const MIN_NORMAL_COS: f64 = 0.5;
+/// The least area a changed triangle keeps, as a share of its area before (in the part and
+/// in the cube): no collapse makes a sliver out of a triangle.
+const MIN_AREA_SHARE: f64 = 1e-4;
+/// The mean displacement a collapse may make over its fan, as a share of the tolerance.
+const VOLUME_SHARE: f64 = 0.1;
+/// A coordinate this close to 0 or 1 lies on the cube's face.
+const FACE_EPS: f64 = 1e-9;
+
+/// What simplification did, in the part's units (mm for [`crate::job`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SimplifyStats {
+    /// The tolerance: no point of the unsimplified surface lies farther than this from the
+    /// simplified one.
+    pub tolerance: f64,
+    /// Triangles before.
+    pub triangles_before: usize,
+    /// Triangles after.
+    pub triangles_after: usize,
+    /// Vertices before.
+    pub vertices_before: usize,
+    /// Vertices after.
+    pub vertices_after: usize,
+    /// The largest bound on the distance from the unsimplified surface to the simplified one
+    /// over the simplified triangles (each triangle's bound holds for the part of the surface
+    /// it stands for).
+    pub max_deviation: f64,
+    /// The signed volume of the unsimplified mesh (divergence theorem).
+    pub volume_before: f64,
+    /// Seconds spent simplifying.
+    pub seconds: f64,
+}
+
+/// A symmetric 4x4 quadric: the sum of squared distances to planes, weighted by area.
+#[derive(Debug, Clone, Copy, Default)]
+struct Quadric([f64; 10]);
+
+impl Quadric {
+    /// The plane through `p` with unit normal `n`, weighted by `w`.
+    fn plane(n: DVec3, p: DVec3, w: f64) -> Quadric {
+        let d = -n.dot(p);
+        Quadric([
+            w * n.x * n.x,
+            w * n.x * n.y,
+            w * n.x * n.z,
+            w * n.x * d,
+            w * n.y * n.y,
+            w * n.y * n.z,
+            w * n.y * d,
+            w * n.z * n.z,
+            w * n.z * d,
+            w * d * d,
+        ])
+    }
+
+    fn add(&mut self, o: &Quadric) {
+        for (a, b) in self.0.iter_mut().zip(&o.0) {
+            *a += b;
+        }
+    }
+
+    /// The error of (self + o) at p.
+    fn eval_sum(&self, o: &Quadric, p: DVec3) -> f64 {
+        let mut q = *self;
+        q.add(o);
+        let q = &q.0;
+        let (x, y, z) = (p.x, p.y, p.z);
+        (q[0] * x * x
+            + q[4] * y * y
+            + q[7] * z * z
+            + 2.0 * (q[1] * x * y + q[2] * x * z + q[5] * y * z)
+            + 2.0 * (q[3] * x + q[6] * y + q[8] * z)
+            + q[9])
+            .max(0.0)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Vert {
+    /// The id in the batches that come in.
+    input: u32,
+    phys: DVec3,
+    param: DVec3,
+    q: Quadric,
+    /// The cube's faces the vertex lies on: bit 2a for coordinate a = 0, 2a+1 for a = 1.
+    faces: u8,
+    /// The id handed on, once a triangle using the vertex has been.
+    out: u32,
+    /// Later batches use it.
+    future: bool,
+    removed: bool,
+    tris: Vec<u32>,
+}
+
+impl Vert {
+    fn free(&self) -> bool {
+        !self.removed && !self.future && self.out == NONE
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Tri {
+    v: [u32; 3],
+    alive: bool,
+    /// The bound on the distance from the unsimplified surface the triangle stands for.
+    err: f64,
+}
+
+/// A collapse that passed every test: the two triangles it deletes, and the triangles it
+/// changes with their new bounds.
+#[derive(Debug, Default, Clone)]
+struct Plan {
+    deleted: [u32; 2],
+    opposite: [u32; 2],
+    changed: Vec<(u32, f64)>,
+}
+
+/// What a thread needs to test collapses.
+#[derive(Debug, Default)]
+struct Scratch {
+    nb: Vec<u32>,
+    costs: Vec<(u64, u32)>,
+    nv: Vec<u32>,
+    nw: Vec<u32>,
+    plan: Plan,
+}
+
+/// Simplifies a mesh that comes in [`Batch`]es (parameter and physical, the same ids) and hands
+/// the simplified mesh on in batches with the same contract.
+#[derive(Debug)]
+pub struct Simplifier {
+    tol: f64,
+    param_reversed: bool,
+    verts: Vec<Vert>,
+    tris: Vec<Tri>,
+    /// Local indices of the input ids from `in_base` on: the vertices later batches use.
+    carried: Vec<u32>,
+    in_base: u32,
+    out_base: u32,
+    next_out: u32,
+    out_phys: Vec<DVec3>,
+    out_param: Vec<DVec3>,
+    stats: SimplifyStats,
+}
+
+impl Simplifier {
+    /// A simplifier keeping the unsimplified surface within `tolerance` (in the part's
+    /// units) of the result. `param_reversed`: the parameter batches' triangles wind the other
+    /// way from the physical ones (a left-handed TBSS).
+    pub fn new(tolerance: f64, param_reversed: bool) -> Simplifier {
+        Simplifier {
+            tol: tolerance,
+            param_reversed,
+            verts: Vec::new(),
+            tris: Vec::new(),
+            carried: Vec::new(),
+            in_base: 0,
+            out_base: 0,
+            next_out: 0,
+            out_phys: Vec::new(),
+            out_param: Vec::new(),
+            stats: SimplifyStats {
+                tolerance,
+                ..SimplifyStats::default()
+            },
+        }
+    }
+
+    /// What was done so far (complete after the last batch).
+    pub fn stats(&self) -> SimplifyStats {
+        self.stats
+    }
+
+    /// Takes the next batch (parameter and physical: the same ids, windows and triangles,
+    /// the physical triangles counter-clockwise from outside), simplifies what it can and hands
+    /// the result on to `emit` as (parameter, physical) batches. The last batch (its slabs all
+    /// done) finishes the mesh.
+    pub fn push<E>(
+        &mut self,
+        param: &Batch<'_>,
+        phys: &Batch<'_>,
+        emit: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let t = std::time::Instant::now();
+        let last = phys.slabs.0 >= phys.slabs.1;
+        assert_eq!(phys.base, self.in_base, "batches in order");
+        let end = phys.base + phys.window.len() as u32;
+        let first_local = self.verts.len() as u32;
+        for id in phys.first_id..end {
+            let u = param.position(id);
+            let mut faces = 0u8;
+            for a in 0..3 {
+                if u[a] <= FACE_EPS {
+                    faces |= 1 << (2 * a);
+                }
+                if u[a] >= 1.0 - FACE_EPS {
+                    faces |= 1 << (2 * a + 1);
+                }
+            }
+            self.verts.push(Vert {
+                input: id,
+                phys: phys.position(id),
+                param: u,
+                q: Quadric::default(),
+                faces,
+                out: NONE,
+                future: false,
+                removed: false,
+                tris: Vec::new(),
+            });
+        }
+        self.stats.vertices_before += (end - phys.first_id) as usize;
+        let local = |carried: &[u32], id: u32| -> u32 {
+            if id < phys.first_id {
+                carried[(id - phys.base) as usize]
+            } else {
+                first_local + (id - phys.first_id)
+            }
+        };
+        for id in phys.base..end {
+            let l = local(&self.carried, id) as usize;
+            self.verts[l].future = !last && id >= phys.keep_from;
+        }
+        let mut volume = 0.0;
+        for t in phys.triangles {
+            let v = t.map(|id| local(&self.carried, id));
+            let ti = self.tris.len() as u32;
+            self.tris.push(Tri {
+                v,
+                alive: true,
+                err: 0.0,
+            });
+            let [a, b, c] = v.map(|i| self.verts[i as usize].phys);
+            volume += a.dot(b.cross(c));
+            let n = (b - a).cross(c - a);
+            let area2 = n.length();
+            if area2 > 0.0 {
+                let q = Quadric::plane(n / area2, a, 0.5 * area2);
+                for &i in &v {
+                    self.verts[i as usize].q.add(&q);
+                }
+            }
+            for &i in &v {
+                self.verts[i as usize].tris.push(ti);
+            }
+        }
+        self.stats.volume_before += volume / 6.0;
+        self.stats.triangles_before += phys.triangles.len();
+        self.collapse_all();
+        self.stats.seconds += t.elapsed().as_secs_f64();
+        self.emit_and_compact(phys.keep_from, end, last, phys.slabs, emit)
+    }
+
+    /// The vertices sharing a triangle with v, each once (a short list: a linear search
+    /// beats sorting).
+    fn neighbours(&self, v: u32, out: &mut Vec<u32>) {
+        out.clear();
+        for &t in &self.verts[v as usize].tris {
+            for &x in &self.tris[t as usize].v {
+                if x != v && !out.contains(&x) {
+                    out.push(x);
+                }
+            }
+        }
+    }
+
+    /// Marks every vertex of a triangle of `x`.
+    fn mark_around(&self, x: u32, dirty: &mut [bool]) {
+        for &t in &self.verts[x as usize].tris {
+            for &y in &self.tris[t as usize].v {
+                dirty[y as usize] = true;
+            }
+        }
+    }
+
+    /// Collapses in passes until none is left to make.
+    fn collapse_all(&mut self) {
+        let n = self.verts.len();
+        let mut dirty = vec![true; n];
+        let mut touched = vec![false; n];
+        let mut marked: Vec<u32> = Vec::new();
+        let mut s = Scratch::default();
+        let mut live: Vec<u32> = (0..n as u32)
+            .filter(|&v| self.verts[v as usize].free())
+            .collect();
+        while !live.is_empty() {
+            let this = &*self;
+            let mut found: Vec<(u64, u32, u32, Plan)> = live
+                .par_iter()
+                .map_init(Scratch::default, |s, &v| {
+                    this.best_collapse(v, s)
+                        .map(|(c, w)| (c, v, w, std::mem::take(&mut s.plan)))
+                })
+                .flatten()
+                .collect();
+            for &v in &live {
+                dirty[v as usize] = false;
+            }
+            found.sort_unstable_by_key(|f| (f.0, f.1));
+            let mut applied = 0;
+            for (_, v, w, plan) in found.iter_mut() {
+                let (v, w) = (*v, *w);
+                if touched[v as usize] || touched[w as usize] {
+                    dirty[v as usize] = true;
+                    continue;
+                }
+                // A collapse of the pass changed only the triangles around its v, and the
+                // triangle lists of those vertices: a plan that reads none of them holds.
+                if plan.opposite.iter().any(|&x| touched[x as usize]) {
+                    if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
+                        dirty[v as usize] = true;
+                        continue;
+                    }
+                    std::mem::swap(plan, &mut s.plan);
+                }
+                self.neighbours(v, &mut s.nv);
+                for &x in s.nv.iter().chain([v].iter()) {
+                    if !touched[x as usize] {
+                        touched[x as usize] = true;
+                        marked.push(x);
+                    }
+                }
+                self.apply(v, w, plan);
+                applied += 1;
+                // What the tests read may have changed up to two steps from v.
+                for &x in &s.nv {
+                    self.mark_around(x, &mut dirty);
+                }
+            }
+            for &x in &marked {
+                touched[x as usize] = false;
+            }
+            marked.clear();
+            if applied == 0 {
+                break;
+            }
+            live.clear();
+            live.extend(
+                (0..n as u32).filter(|&v| dirty[v as usize] && self.verts[v as usize].free()),
+            );
+        }
+    }
+
+    /// The cheapest valid collapse of v, (cost, w), its plan in `s.plan`.
+    fn best_collapse(&self, v: u32, s: &mut Scratch) -> Option<(u64, u32)> {
+        let a = &self.verts[v as usize];
+        if !a.free() {
+            return None;
+        }
+        let mut nb = std::mem::take(&mut s.nb);
+        let mut costs = std::mem::take(&mut s.costs);
+        self.neighbours(v, &mut nb);
+        costs.clear();
+        costs.extend(
+            nb.iter()
+                .filter(|&&w| a.faces & !self.verts[w as usize].faces == 0)
+                .map(|&w| {
+                    let b = &self.verts[w as usize];
+                    (a.q.eval_sum(&b.q, b.phys).to_bits(), w)
+                }),
+        );
+        costs.sort_unstable();
+        let found = costs
+            .iter()
+            .take(TRIES)
+            .copied()
+            .find(|&(_, w)| self.plan_with(v, w, &nb, s));
+        s.nb = nb;
+        s.costs = costs;
+        found
+    }
+
+    fn frozen(&self, v: u32) -> bool {
+        let x = &self.verts[v as usize];
+        x.future || x.out != NONE
+    }
+
+    /// Tests the collapse of v onto w; when it passes, `s.plan` holds it.
+    fn plan(&self, v: u32, w: u32, s: &mut Scratch) -> bool {
+        let mut nv = std::mem::take(&mut s.nv);
+        self.neighbours(v, &mut nv);
+        let ok = self.plan_with(v, w, &nv, s);
+        s.nv = nv;
+        ok
+    }
+
+    /// [`Self::plan`] with v's neighbours `nv` given. The cheap tests come first, the
+    /// link condition (w's neighbours) last.
+    fn plan_with(&self, v: u32, w: u32, nv: &[u32], s: &mut Scratch) -> bool {
+        let Scratch { nw, plan, .. } = s;
+        let vi = v as usize;
+        // The edge's two triangles and their third corners.
+        let mut deleted = [NONE; 2];
+        let mut opposite = [NONE; 2];
+        let mut k = 0;
+        for &t in &self.verts[vi].tris {
+            let tv = self.tris[t as usize].v;
+            if tv.contains(&w) {
+                if k == 2 {
+                    return false;
+                }
+                deleted[k] = t;
+                opposite[k] = tv.into_iter().find(|&x| x != v && x != w).unwrap_or(NONE);
+                k += 1;
+            }
+        }
+        if k != 2 || opposite[0] == opposite[1] || opposite.contains(&NONE) {
+            return false;
+        }
+        let (pv, pw, uw, fw) = {
+            let (x, y) = (&self.verts[vi], &self.verts[w as usize]);
+            (x.phys, y.phys, y.param, y.faces)
+        };
+        plan.changed.clear();
+        plan.deleted = deleted;
+        plan.opposite = opposite;
+        // The volume the collapse sweeps (six times), and the fan's area (twice).
+        let (mut swept, mut fan) = (0.0, 0.0);
+        for &t in &self.verts[vi].tris {
+            let tri = &self.tris[t as usize];
+            let tv = tri.v;
+            let p = tv.map(|x| self.verts[x as usize].phys);
+            if deleted.contains(&t) {
+                swept -= p[0].dot(p[1].cross(p[2]));
+                fan += (p[1] - p[0]).cross(p[2] - p[0]).length();
+                continue;
+            }
+            let u = tv.map(|x| self.verts[x as usize].param);
+            let f = tv.map(|x| self.verts[x as usize].faces);
+            let at = tv.iter().position(|&x| x == v).expect("v in its triangle");
+            let (mut p1, mut u1, mut f1) = (p, u, f);
+            p1[at] = pw;
+            u1[at] = uw;
+            f1[at] = fw;
+            let n0 = (p[1] - p[0]).cross(p[2] - p[0]);
+            let n1 = (p1[1] - p1[0]).cross(p1[2] - p1[0]);
+            let m0 = (u[1] - u[0]).cross(u[2] - u[0]);
+            let m1 = (u1[1] - u1[0]).cross(u1[2] - u1[0]);
+            let (l0, l1) = (n0.length(), n1.length());
+            let (k0, k1) = (m0.length(), m1.length());
+            swept += p1[0].dot(p1[1].cross(p1[2])) - p[0].dot(p[1].cross(p[2]));
+            fan += l0;
+            if l1 <= MIN_AREA_SHARE * l0
+                || k1 <= MIN_AREA_SHARE * k0
+                || n0.dot(n1) < MIN_NORMAL_COS * l0 * l1
+                || m0.dot(m1) <= 0.0
+                || (f[0] & f[1] & f[2]) != (f1[0] & f1[1] & f1[2])
+            {
+                return false;
+            }
+            // Every point of the old triangle is within v's distance of the new one.
+            let err = tri.err + point_triangle_distance(pv, &p1);
+            if err > self.tol {
+                return false;
+            }
+            plan.changed.push((t, err));
+        }
+        if swept.abs() / 6.0 > VOLUME_SHARE * self.tol * fan / 2.0 {
+            return false;
+        }
+        // Link condition, and no tetrahedron flattened.
+        self.neighbours(w, nw);
+        let mut common = 0;
+        let wf = self.frozen(w);
+        for &x in nv.iter() {
+            if x == w {
+                continue;
+            }
+            if nw.contains(&x) {
+                if !opposite.contains(&x) {
+                    return false;
+                }
+                common += 1;
+            } else if wf && self.frozen(x) {
+                // A new edge between two fixed vertices may already exist outside the batch.
+                return false;
+            }
+        }
+        if common != 2
+            || opposite
+                .iter()
+                .any(|&x| self.verts[x as usize].tris.len() <= 3)
+        {
+            return false;
+        }
+        // A deleted triangle (v, w, a) goes into the changed triangle that shares a with v,
+        // which holds w and a: within v's distance of it.
+        for (&t, &a) in deleted.iter().zip(&opposite) {
+            let e = self.tris[t as usize].err;
+            let Some(c) = plan
+                .changed
+                .iter_mut()
+                .find(|(c, _)| self.tris[*c as usize].v.contains(&a))
+            else {
+                return false;
+            };
+            let tv = self.tris[c.0 as usize].v;
+            let p1 = tv.map(|x| {
+                if x == v {
+                    pw
+                } else {
+                    self.verts[x as usize].phys
+                }
+            });
+            let err = e + point_triangle_distance(pv, &p1);
+            if err > self.tol {
+                return false;
+            }
+            c.1 = c.1.max(err);
+        }
+        true
+    }
+
+    fn apply(&mut self, v: u32, w: u32, plan: &Plan) {
+        let _ = std::mem::take(&mut self.verts[v as usize].tris);
+        for &t in &plan.deleted {
+            self.tris[t as usize].alive = false;
+            for x in self.tris[t as usize].v {
+                if x != v {
+                    self.verts[x as usize].tris.retain(|&s| s != t);
+                }
+            }
+        }
+        for &(t, err) in &plan.changed {
+            let tri = &mut self.tris[t as usize];
+            for x in tri.v.iter_mut() {
+                if *x == v {
+                    *x = w;
+                }
+            }
+            tri.err = err;
+            self.verts[w as usize].tris.push(t);
+        }
+        let qv = self.verts[v as usize].q;
+        self.verts[w as usize].q.add(&qv);
+        self.verts[v as usize].removed = true;
+    }
+
+    /// Hands on every triangle that uses no vertex later batches use, and keeps the rest
+    /// (with the vertices they and later batches use) for the next batch.
+    fn emit_and_compact<E>(
+        &mut self,
+        keep_from: u32,
+        end: u32,
+        last: bool,
+        slabs: (usize, usize),
+        emit: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let t0 = std::time::Instant::now();
+        let mut held = vec![false; self.verts.len()];
+        let mut out_tris: Vec<u32> = Vec::new();
+        for (i, t) in self.tris.iter().enumerate() {
+            if !t.alive {
+                continue;
+            }
+            if t.v.iter().any(|&x| self.verts[x as usize].future) {
+                for &x in &t.v {
+                    held[x as usize] = true;
+                }
+            } else {
+                out_tris.push(i as u32);
+                self.stats.max_deviation = self.stats.max_deviation.max(t.err);
+            }
+        }
+        // New ids: the vertices no held triangle uses first, the others last.
+        const SEEN: u32 = NONE - 1;
+        let (mut inner, mut rim) = (Vec::new(), Vec::new());
+        for &t in &out_tris {
+            for x in self.tris[t as usize].v {
+                let vx = &mut self.verts[x as usize];
+                if vx.out == NONE {
+                    vx.out = SEEN;
+                    if held[x as usize] {
+                        rim.push(x);
+                    } else {
+                        inner.push(x);
+                    }
+                }
+            }
+        }
+        let first_new = self.next_out;
+        for x in inner.into_iter().chain(rim) {
+            let vx = &mut self.verts[x as usize];
+            vx.out = self.next_out;
+            self.next_out += 1;
+            self.out_phys.push(vx.phys);
+            self.out_param.push(vx.param);
+        }
+        let keep_out = self
+            .verts
+            .iter()
+            .zip(&held)
+            .filter(|(v, &h)| h && v.out != NONE && !v.removed)
+            .map(|(v, _)| v.out)
+            .min()
+            .unwrap_or(self.next_out);
+        let phys_tris: Vec<[u32; 3]> = out_tris
+            .iter()
+            .map(|&t| self.tris[t as usize].v.map(|x| self.verts[x as usize].out))
+            .collect();
+        let param_tris: Vec<[u32; 3]> = if self.param_reversed {
+            phys_tris.iter().map(|t| [t[0], t[2], t[1]]).collect()
+        } else {
+            phys_tris.clone()
+        };
+        self.stats.triangles_after += phys_tris.len();
+        self.stats.vertices_after = self.next_out as usize;
+        let make = |window, triangles| Batch {
+            base: self.out_base,
+            window,
+            first_id: first_new,
+            triangles,
+            keep_from: keep_out,
+            slabs,
+        };
+        let (pb, mb) = (
+            make(&self.out_param[..], &param_tris[..]),
+            make(&self.out_phys[..], &phys_tris[..]),
+        );
+        self.stats.seconds += t0.elapsed().as_secs_f64();
+        emit(&pb, &mb)?;
+        let t0 = std::time::Instant::now();
+        let drop = (keep_out - self.out_base) as usize;
+        self.out_phys.drain(..drop);
+        self.out_param.drain(..drop);
+        self.out_base = keep_out;
+        // Keep the held triangles and the vertices they or later batches use.
+        let mut map = vec![NONE; self.verts.len()];
+        let mut verts = Vec::new();
+        for (i, v) in std::mem::take(&mut self.verts).into_iter().enumerate() {
+            if !v.removed && (v.future || held[i]) {
+                map[i] = verts.len() as u32;
+                verts.push(Vert {
+                    tris: Vec::new(),
+                    ..v
+                });
+            }
+        }
+        let mut tris = Vec::new();
+        for t in std::mem::take(&mut self.tris) {
+            let kept = |x: u32| map[x as usize] != NONE && verts[map[x as usize] as usize].future;
+            if !t.alive || !t.v.iter().any(|&x| kept(x)) {
+                continue;
+            }
+            let ti = tris.len() as u32;
+            let v = t.v.map(|x| map[x as usize]);
+            for &x in &v {
+                verts[x as usize].tris.push(ti);
+            }
+            tris.push(Tri { v, ..t });
+        }
+        self.verts = verts;
+        self.tris = tris;
+        self.carried = vec![NONE; (end - keep_from) as usize];
+        if !last {
+            for (i, v) in self.verts.iter().enumerate() {
+                if v.input >= keep_from && v.future {
+                    self.carried[(v.input - keep_from) as usize] = i as u32;
+                }
+            }
+            self.in_base = keep_from;
+        }
+        self.stats.seconds += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
+
+/// The distance from `p` to the triangle `t` (closest point by regions, as in Ericson's
+/// Real-Time Collision Detection, 5.1.5).
+pub(crate) fn point_triangle_distance(p: DVec3, t: &[DVec3; 3]) -> f64 {
+    let [a, b, c] = *t;
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let s = d1 / (d1 - d3);
+        return (ap - s * ab).length();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let s = d2 / (d2 - d6);
+        return (ap - s * ac).length();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let s = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (bp - s * (c - b)).length();
+    }
+    let denom = va + vb + vc;
+    if denom.abs() < f64::MIN_POSITIVE {
+        // A degenerate triangle: the nearest of its edges.
+        return [(a, b), (b, c), (c, a)]
+            .iter()
+            .map(|&(s, e)| {
+                let d = e - s;
+                let l = d.length_squared();
+                let h = if l > 0.0 {
+                    ((p - s).dot(d) / l).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - s - h * d).length()
+            })
+            .fold(f64::INFINITY, f64::min);
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    (p - (a + ab * v + ac * w)).length()
+}
+
+/// Simplifies a whole mesh (parameter and physical, the same vertices; `param_reversed` as in
+/// [`Simplifier::new`]) as one batch.
+pub fn simplify_mesh(
+    param: &super::Mesh,
+    phys: &super::Mesh,
+    tolerance: f64,
+    param_reversed: bool,
+) -> (super::Mesh, super::Mesh, SimplifyStats) {
+    let mut s = Simplifier::new(tolerance, param_reversed);
+    fn batch<'a>(positions: &'a [DVec3], triangles: &'a [[u32; 3]]) -> Batch<'a> {
+        Batch {
+            base: 0,
+            window: positions,
+            first_id: 0,
+            triangles,
+            keep_from: positions.len() as u32,
+            slabs: (1, 1),
+        }
+    }
+    let (mut p, mut m) = (super::Mesh::default(), super::Mesh::default());
+    s.push(
+        &batch(&param.positions, &param.triangles),
+        &batch(&phys.positions, &phys.triangles),
+        &mut |a: &Batch<'_>, b: &Batch<'_>| -> Result<(), ()> {
+            p.positions.extend_from_slice(a.positions());
+            p.triangles.extend_from_slice(a.triangles);
+            m.positions.extend_from_slice(b.positions());
+            m.triangles.extend_from_slice(b.triangles);
+            Ok(())
+        },
+    )
+    .expect("collecting cannot fail");
+    (p, m, s.stats())
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::extract::{extract, extract_batches, ExtractBuffer, FnField};
+    use crate::mesh::{CheckStream, Mesh};
+
+    /// A gyroid-like solid in the cube, and the cube mapped onto a bent box (x stretched,
+    /// y bent by a parabola): not a similarity, so physical and parameter normals differ.
+    fn field(u: f64, v: f64, w: f64) -> f64 {
+        let t = std::f64::consts::TAU * 2.0;
+        (t * u).sin() * (t * v).cos()
+            + (t * v).sin() * (t * w).cos()
+            + (t * w).sin() * (t * u).cos()
+            - 0.3
+    }
+
+    fn map(p: DVec3) -> DVec3 {
+        DVec3::new(
+            20.0 * p.x,
+            10.0 * p.y + 2.0 * (p.x - 0.5).powi(2),
+            10.0 * p.z,
+        )
+    }
+
+    fn solid(n: usize) -> (Mesh, Mesh) {
+        let cells = [n; 3];
+        let mut out = ExtractBuffer::default();
+        extract(
+            &FnField { cells, f: field },
+            cells,
+            &[(1.0, 0.0)],
+            &|_, _| {},
+            &mut out,
+        )
+        .unwrap();
+        let param = Mesh::from(out);
+        let phys = Mesh {
+            positions: param.positions.iter().map(|&p| map(p)).collect(),
+            triangles: param.triangles.clone(),
+        };
+        (param, phys)
+    }
+
+    /// The largest distance from a vertex of `from` to the surface of `to`, by brute force.
+    fn deviation(from: &Mesh, to: &Mesh) -> f64 {
+        use rayon::prelude::*;
+        let tris: Vec<[DVec3; 3]> = to
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| to.positions[i as usize]))
+            .collect();
+        from.positions
+            .par_iter()
+            .map(|&p| {
+                tris.iter()
+                    .map(|t| point_triangle_distance(p, t))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    #[test]
+    fn whole_mesh_stays_closed_within_tolerance() {
+        // 20 grid cells per unit cell, the default.
+        let n = 40;
+        let (param, phys) = solid(n);
+        let h = 10.0 / n as f64;
+        let tol = 0.5 * h;
+        let (sp, sm, stats) = simplify_mesh(&param, &phys, tol, false);
+        let before = phys.check();
+        let after = sm.check();
+        assert!(after.ok, "{after:?}");
+        assert!(sp.check().ok, "{:?}", sp.check());
+        assert_eq!(after.components, before.components);
+        assert_eq!(after.euler_characteristic, before.euler_characteristic);
+        assert_eq!(stats.triangles_before, phys.triangles.len());
+        assert_eq!(stats.triangles_after, sm.triangles.len());
+        let ratio = sm.triangles.len() as f64 / phys.triangles.len() as f64;
+        let dv = (after.volume - before.volume).abs() / before.volume;
+        eprintln!("{stats:?} ratio {ratio} dv {dv}");
+        assert!(ratio < 0.4, "{ratio}");
+        assert!(dv < 3e-3, "{dv}");
+        assert!((stats.volume_before - before.volume).abs() < 1e-9 * before.volume);
+        // The bound it reports holds, measured independently; and every vertex it kept is
+        // one of the mesh's.
+        let d = deviation(&phys, &sm);
+        assert!(
+            d <= stats.max_deviation + 1e-12,
+            "{d} > {}",
+            stats.max_deviation
+        );
+        assert!(stats.max_deviation <= tol);
+        let mut keys: Vec<[u64; 3]> = phys
+            .positions
+            .iter()
+            .map(|&p| crate::mesh::position_key(p))
+            .collect();
+        keys.sort_unstable();
+        for &p in &sm.positions {
+            assert!(keys.binary_search(&crate::mesh::position_key(p)).is_ok());
+        }
+        // Vertices on the cube's faces keep their caps: the parameter mesh's cap area on
+        // each face (triangles with three corners on it) is the unsimplified one's.
+        for a in 0..3 {
+            for side in [0.0, 1.0] {
+                let cap = |m: &Mesh| -> f64 {
+                    m.triangles
+                        .iter()
+                        .map(|t| t.map(|i| m.positions[i as usize]))
+                        .filter(|c| c.iter().all(|p| p[a] == side))
+                        .map(|[p, q, r]| 0.5 * (q - p).cross(r - p).length())
+                        .sum()
+                };
+                let (c0, c1) = (cap(&param), cap(&sp));
+                assert!(
+                    (c0 - c1).abs() < 0.02 * c0.max(1e-3),
+                    "face {a} {side}: {c0} {c1}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn batches_combine_with_streaming() {
+        let n = 40;
+        let cells = [n; 3];
+        let tol = 0.5 * 10.0 / n as f64;
+        let mut s = Simplifier::new(tol, true);
+        let mut check = CheckStream::new(100.0);
+        let (mut p, mut m) = (Mesh::default(), Mesh::default());
+        let mut batches = 0;
+        let mut window: Vec<DVec3> = Vec::new();
+        let mut flipped: Vec<[u32; 3]> = Vec::new();
+        extract_batches(
+            &FnField { cells, f: field },
+            cells,
+            &[(1.0, 0.0)],
+            &mut |b: Batch<'_>| -> Result<(), crate::extract::ExtractError> {
+                batches += 1;
+                window.clear();
+                // Mirrored: a left-handed map, whose triangles are reversed in the part.
+                window.extend(
+                    b.window
+                        .iter()
+                        .map(|&x| map(x) * DVec3::new(1.0, 1.0, -1.0)),
+                );
+                flipped.clear();
+                flipped.extend(b.triangles.iter().map(|t| [t[0], t[2], t[1]]));
+                let mb = b.with(&window, &flipped);
+                s.push(&b, &mb, &mut |pb: &Batch<'_>,
+                                      qb: &Batch<'_>|
+                 -> Result<
+                    (),
+                    crate::extract::ExtractError,
+                > {
+                    check.push(qb);
+                    p.positions.extend_from_slice(pb.positions());
+                    p.triangles.extend_from_slice(pb.triangles);
+                    m.positions.extend_from_slice(qb.positions());
+                    m.triangles.extend_from_slice(qb.triangles);
+                    Ok(())
+                })
+            },
+        )
+        .unwrap();
+        assert!(batches > 2, "{batches}");
+        let whole = m.check();
+        assert!(whole.ok, "{whole:?}");
+        assert_eq!(check.finish(), whole);
+        // The parameter mesh keeps the cube's winding; the physical one is reversed.
+        let pc = p.check();
+        assert!(pc.ok && pc.volume > 0.0, "{pc:?}");
+        let stats = s.stats();
+        let ratio = stats.triangles_after as f64 / stats.triangles_before as f64;
+        assert!(ratio < 0.4, "{ratio}");
+        assert_eq!(stats.vertices_after, m.positions.len());
+        let dv = (whole.volume - stats.volume_before).abs() / stats.volume_before.abs();
+        eprintln!("{stats:?} ratio {ratio} dv {dv}");
+        assert!(dv < 3e-3, "{dv} {} {}", whole.volume, stats.volume_before);
+    }
+}
