@@ -26,7 +26,9 @@
 //!
 //! Collapses are made in passes: every vertex that may collapse finds its cheapest valid
 //! collapse (in parallel, reading only); in order of cost, each is made when no collapse of
-//! the same pass has touched its vertices, after testing it again.
+//! the same pass has touched its vertices (tested again when one touched the edge's opposite
+//! corners). A vertex is looked at again when something within two steps of it changed; one
+//! whose every collapse failed on its own triangles, only when those change.
 //!
 //! Streaming: each batch is simplified with the triangles the previous batch held back. The
 //! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
@@ -45,6 +47,9 @@ use crate::extract::Batch;
 const NONE: u32 = u32::MAX;
 /// The cheapest collapses of a vertex tested in a pass.
 const TRIES: usize = 4;
+/// The most triangles a collapse changes: a vertex with more than this many plus two
+/// triangles stays.
+const MAX_CHANGED: usize = 14;
 /// The cosine of the largest turn a changed triangle may make in the part.
 const MIN_NORMAL_COS: f64 = 0.5;
 /// The least area a changed triangle keeps, as a share of its area before (in the part and
@@ -156,16 +161,76 @@ struct Tri {
 
 /// A collapse that passed every test: the two triangles it deletes, and the triangles it
 /// changes with their new bounds.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default, Clone, Copy)]
 struct Plan {
     deleted: [u32; 2],
     opposite: [u32; 2],
-    changed: Vec<(u32, f64)>,
+    changed: Changed,
+}
+
+/// The triangles a collapse changes, with their new bounds: at most [`MAX_CHANGED`], held in
+/// place (a plan is made for most vertices in every pass; no allocation).
+#[derive(Debug, Clone, Copy)]
+struct Changed {
+    len: u8,
+    items: [(u32, f64); MAX_CHANGED],
+}
+
+impl Default for Changed {
+    fn default() -> Self {
+        Changed {
+            len: 0,
+            items: [(NONE, 0.0); MAX_CHANGED],
+        }
+    }
+}
+
+impl Changed {
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// False when full.
+    fn push(&mut self, x: (u32, f64)) -> bool {
+        if self.len as usize == MAX_CHANGED {
+            return false;
+        }
+        self.items[self.len as usize] = x;
+        self.len += 1;
+        true
+    }
+
+    fn iter(&self) -> std::slice::Iter<'_, (u32, f64)> {
+        self.items[..self.len as usize].iter()
+    }
+
+    fn iter_mut(&mut self) -> std::slice::IterMut<'_, (u32, f64)> {
+        self.items[..self.len as usize].iter_mut()
+    }
+}
+
+/// The vertices to look at again in the next pass, each once.
+#[derive(Debug)]
+struct Dirty {
+    on: Vec<bool>,
+    list: Vec<u32>,
+}
+
+impl Dirty {
+    fn mark(&mut self, v: u32) {
+        if !self.on[v as usize] {
+            self.on[v as usize] = true;
+            self.list.push(v);
+        }
+    }
 }
 
 /// What a thread needs to test collapses.
 #[derive(Debug, Default)]
 struct Scratch {
+    /// Set when a test failed on w's surroundings (the link condition) rather than on v's
+    /// own triangles.
+    link_failed: bool,
     nb: Vec<u32>,
     costs: Vec<(u64, u32)>,
     nv: Vec<u32>,
@@ -313,10 +378,10 @@ impl Simplifier {
     }
 
     /// Marks every vertex of a triangle of `x`.
-    fn mark_around(&self, x: u32, dirty: &mut [bool]) {
+    fn mark_around(&self, x: u32, dirty: &mut Dirty) {
         for &t in &self.verts[x as usize].tris {
             for &y in &self.tris[t as usize].v {
-                dirty[y as usize] = true;
+                dirty.mark(y);
             }
         }
     }
@@ -324,51 +389,84 @@ impl Simplifier {
     /// Collapses in passes until none is left to make.
     fn collapse_all(&mut self) {
         let n = self.verts.len();
-        let mut dirty = vec![true; n];
+        let mut dirty = Dirty {
+            on: vec![false; n],
+            list: Vec::new(),
+        };
+        for v in 0..n as u32 {
+            if self.verts[v as usize].free() {
+                dirty.mark(v);
+            }
+        }
         let mut touched = vec![false; n];
+        // Vertices whose every collapse failed on their own triangles (their bounds, turns,
+        // faces, volume): tested again only when those triangles change.
+        let mut stuck = vec![false; n];
         let mut marked: Vec<u32> = Vec::new();
         let mut s = Scratch::default();
-        let mut live: Vec<u32> = (0..n as u32)
-            .filter(|&v| self.verts[v as usize].free())
-            .collect();
-        while !live.is_empty() {
+        let mut live: Vec<u32> = Vec::new();
+        loop {
+            live.clear();
+            for &v in &dirty.list {
+                dirty.on[v as usize] = false;
+                if self.verts[v as usize].free() && !stuck[v as usize] {
+                    live.push(v);
+                }
+            }
+            dirty.list.clear();
+            if live.is_empty() {
+                break;
+            }
             let this = &*self;
-            let mut found: Vec<(u64, u32, u32, Plan)> = live
+            let results: Vec<Result<(u64, u32, u32, Plan), bool>> = live
                 .par_iter()
+                .with_min_len(256)
                 .map_init(Scratch::default, |s, &v| {
                     this.best_collapse(v, s)
-                        .map(|(c, w)| (c, v, w, std::mem::take(&mut s.plan)))
+                        .map(|(c, w)| (c, v, w, s.plan))
+                        .ok_or(!s.link_failed)
                 })
-                .flatten()
                 .collect();
-            for &v in &live {
-                dirty[v as usize] = false;
+            let mut found = Vec::with_capacity(results.len());
+            for (r, &v) in results.into_iter().zip(&live) {
+                match r {
+                    Ok(f) => found.push(f),
+                    Err(own) => stuck[v as usize] = own,
+                }
             }
-            found.sort_unstable_by_key(|f| (f.0, f.1));
+            // In order of cost (then vertex), sorting keys rather than plans.
+            let mut order: Vec<(u64, u32, u32)> = found
+                .iter()
+                .enumerate()
+                .map(|(i, f)| (f.0, f.1, i as u32))
+                .collect();
+            order.sort_unstable();
             let mut applied = 0;
-            for (_, v, w, plan) in found.iter_mut() {
-                let (v, w) = (*v, *w);
+            for &(_, _, i) in &order {
+                let (_, v, w, mut plan) = found[i as usize];
                 if touched[v as usize] || touched[w as usize] {
-                    dirty[v as usize] = true;
+                    dirty.mark(v);
                     continue;
                 }
                 // A collapse of the pass changed only the triangles around its v, and the
                 // triangle lists of those vertices: a plan that reads none of them holds.
                 if plan.opposite.iter().any(|&x| touched[x as usize]) {
                     if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
-                        dirty[v as usize] = true;
+                        dirty.mark(v);
                         continue;
                     }
-                    std::mem::swap(plan, &mut s.plan);
+                    plan = s.plan;
                 }
                 self.neighbours(v, &mut s.nv);
                 for &x in s.nv.iter().chain([v].iter()) {
+                    // Its triangles change.
+                    stuck[x as usize] = false;
                     if !touched[x as usize] {
                         touched[x as usize] = true;
                         marked.push(x);
                     }
                 }
-                self.apply(v, w, plan);
+                self.apply(v, w, &plan);
                 applied += 1;
                 // What the tests read may have changed up to two steps from v.
                 for &x in &s.nv {
@@ -382,10 +480,6 @@ impl Simplifier {
             if applied == 0 {
                 break;
             }
-            live.clear();
-            live.extend(
-                (0..n as u32).filter(|&v| dirty[v as usize] && self.verts[v as usize].free()),
-            );
         }
     }
 
@@ -397,6 +491,7 @@ impl Simplifier {
         }
         let mut nb = std::mem::take(&mut s.nb);
         let mut costs = std::mem::take(&mut s.costs);
+        s.link_failed = false;
         self.neighbours(v, &mut nb);
         costs.clear();
         costs.extend(
@@ -435,7 +530,12 @@ impl Simplifier {
     /// [`Self::plan`] with v's neighbours `nv` given. The cheap tests come first, the
     /// link condition (w's neighbours) last.
     fn plan_with(&self, v: u32, w: u32, nv: &[u32], s: &mut Scratch) -> bool {
-        let Scratch { nw, plan, .. } = s;
+        let Scratch {
+            nw,
+            plan,
+            link_failed,
+            ..
+        } = s;
         let vi = v as usize;
         // The edge's two triangles and their third corners.
         let mut deleted = [NONE; 2];
@@ -501,7 +601,9 @@ impl Simplifier {
             if err > self.tol {
                 return false;
             }
-            plan.changed.push((t, err));
+            if !plan.changed.push((t, err)) {
+                return false;
+            }
         }
         if swept.abs() / 6.0 > VOLUME_SHARE * self.tol * fan / 2.0 {
             return false;
@@ -516,11 +618,13 @@ impl Simplifier {
             }
             if nw.contains(&x) {
                 if !opposite.contains(&x) {
+                    *link_failed = true;
                     return false;
                 }
                 common += 1;
             } else if wf && self.frozen(x) {
                 // A new edge between two fixed vertices may already exist outside the batch.
+                *link_failed = true;
                 return false;
             }
         }
@@ -529,6 +633,7 @@ impl Simplifier {
                 .iter()
                 .any(|&x| self.verts[x as usize].tris.len() <= 3)
         {
+            *link_failed = true;
             return false;
         }
         // A deleted triangle (v, w, a) goes into the changed triangle that shares a with v,
@@ -569,7 +674,7 @@ impl Simplifier {
                 }
             }
         }
-        for &(t, err) in &plan.changed {
+        for &(t, err) in plan.changed.iter() {
             let tri = &mut self.tris[t as usize];
             for x in tri.v.iter_mut() {
                 if *x == v {
