@@ -1095,8 +1095,11 @@ impl Job {
         if memory.streamed {
             return self.run_streamed(progress, start, notes, memory);
         }
+        // Sized before generating (as a streamed run is), or after.
+        let mut sized = false;
         if self.simplify_mm.is_some() {
             if let Some(size) = self.size_mm {
+                sized = true;
                 // The tolerance is in the final millimetres: the size first, from a pass that
                 // measures the unsimplified mesh's box.
                 self.scale_for_size(size, progress)?;
@@ -1106,7 +1109,7 @@ impl Job {
         }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
-        if let Some(size) = self.size_mm {
+        if let Some(size) = self.size_mm.filter(|_| !sized) {
             // The solid was scaled by its sampled bounding box; the mesh's own box decides.
             if let Some(f) = size_factor(size, scaffold.report.bbox_mm) {
                 scaffold.rescale(f);

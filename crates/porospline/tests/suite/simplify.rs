@@ -224,3 +224,30 @@ fn a_tolerance_in_mm_is_kept_and_a_bad_one_refused() {
         assert!(e.to_string().contains("simplify"), "{e}");
     }
 }
+
+#[test]
+fn a_simplified_size_is_measured_first_and_the_same_streamed_or_held() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let spec = DesignSpec {
+        tbss: Some("box:20,10,10".into()),
+        tpms: Some("g".into()),
+        cells: Some(PerAxis::Three([4.0, 2.0, 2.0])),
+        resolution: Some(PerAxis::Three([60, 30, 30])),
+        size: Some(40.0),
+        ..DesignSpec::default()
+    };
+    let held = run_in(a.path(), &spec, "64G", Some(Simplify::On(true)));
+    let streamed = run_in(b.path(), &spec, "0", Some(Simplify::On(true)));
+    // The tolerance is half the grid spacing of the 40 mm part, not of the 20 mm box.
+    let s = held.report.simplify.unwrap();
+    assert!((s.tolerance - 0.5 * 40.0 / 60.0).abs() < 1e-9, "{s:?}");
+    let longest = (0..3)
+        .map(|k| held.report.bbox_mm[1][k] - held.report.bbox_mm[0][k])
+        .fold(0.0, f64::max);
+    assert!((longest - 40.0).abs() < 1e-9, "{longest}");
+    for name in ["part.stl", "cube.stl"] {
+        let x = std::fs::read(a.path().join(name)).unwrap();
+        let y = std::fs::read(b.path().join(name)).unwrap();
+        assert!(x == y, "{name}: streamed differs from held");
+    }
+}
