@@ -238,6 +238,8 @@ fn a_simplified_size_is_measured_first_and_the_same_streamed_or_held() {
     };
     let held = run_in(a.path(), &spec, "64G", Some(Simplify::On(true)));
     let streamed = run_in(b.path(), &spec, "0", Some(Simplify::On(true)));
+    assert!(streamed.report.memory.unwrap().streamed);
+    assert_eq!(streamed.report.simplify, held.report.simplify);
     // The tolerance is half the grid spacing of the 40 mm part, not of the 20 mm box.
     let s = held.report.simplify.unwrap();
     assert!((s.tolerance - 0.5 * 40.0 / 60.0).abs() < 1e-9, "{s:?}");
