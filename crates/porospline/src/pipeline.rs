@@ -992,10 +992,8 @@ pub fn generate_with_progress(
         let streamed = generate_streamed(design, options, progress, &mut |p: &Batch<'_>,
                                                                           m: &Batch<'_>|
          -> Result<()> {
-            param_mesh.positions.extend_from_slice(p.positions());
-            param_mesh.triangles.extend_from_slice(p.triangles);
-            mesh.positions.extend_from_slice(m.positions());
-            mesh.triangles.extend_from_slice(m.triangles);
+            param_mesh.push_batch(p);
+            mesh.push_batch(m);
             Ok(())
         })?;
         let mut report = streamed.report;

@@ -239,8 +239,7 @@ mod test {
                 for w in writers.iter_mut() {
                     w.push(&mb).unwrap();
                 }
-                mesh.positions.extend_from_slice(mb.positions());
-                mesh.triangles.extend_from_slice(b.triangles);
+                mesh.push_batch(&mb);
                 batches += 1;
                 Ok(())
             },

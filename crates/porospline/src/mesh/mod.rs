@@ -13,7 +13,7 @@ pub mod thickness;
 pub use check::MeshCheck;
 pub use stream_check::{CheckStream, ChunkedSum};
 
-use crate::extract::ExtractBuffer;
+use crate::extract::{Batch, ExtractBuffer};
 use crate::tbss::{Orientation, Tbss};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -97,6 +97,13 @@ impl Mesh {
             m.flip();
         }
         m
+    }
+
+    /// Appends a batch of a mesh that comes in batches ([`Batch`]): its new vertices and its
+    /// triangles, whose ids are this mesh's when every batch before it was appended.
+    pub fn push_batch(&mut self, b: &Batch<'_>) {
+        self.positions.extend_from_slice(b.positions());
+        self.triangles.extend_from_slice(b.triangles);
     }
 
     /// Keeps the triangles with `keep[i]` and the vertices they use, in their order; returns

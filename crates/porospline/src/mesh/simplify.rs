@@ -40,7 +40,6 @@
 
 use glam::DVec3;
 use rayon::prelude::*;
-use serde::Serialize;
 
 use crate::extract::Batch;
 
@@ -61,7 +60,7 @@ const VOLUME_SHARE: f64 = 0.1;
 const FACE_EPS: f64 = 1e-9;
 
 /// What simplification did, in the part's units (mm for [`crate::job`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SimplifyStats {
     /// The tolerance: no point of the unsimplified surface lies farther than this from the
     /// simplified one.
@@ -146,8 +145,14 @@ struct Vert {
 }
 
 impl Vert {
+    /// Later batches use it, or a triangle handed on does: it stays where it is.
+    fn frozen(&self) -> bool {
+        self.future || self.out != NONE
+    }
+
+    /// It may be collapsed onto a neighbour.
     fn free(&self) -> bool {
-        !self.removed && !self.future && self.out == NONE
+        !self.removed && !self.frozen()
     }
 }
 
@@ -209,19 +214,39 @@ impl Changed {
     }
 }
 
-/// The vertices to look at again in the next pass, each once.
+/// A set of vertices that lists its members, so that it empties in time proportional to
+/// them: the vertices to look at again in the next pass, and those a pass's collapses touched.
 #[derive(Debug)]
-struct Dirty {
+struct VertexSet {
     on: Vec<bool>,
     list: Vec<u32>,
 }
 
-impl Dirty {
+impl VertexSet {
+    fn new(n: usize) -> VertexSet {
+        VertexSet {
+            on: vec![false; n],
+            list: Vec::new(),
+        }
+    }
+
     fn mark(&mut self, v: u32) {
         if !self.on[v as usize] {
             self.on[v as usize] = true;
             self.list.push(v);
         }
+    }
+
+    fn contains(&self, v: u32) -> bool {
+        self.on[v as usize]
+    }
+
+    /// Empties the set, handing on its members in the order they came.
+    fn take(&mut self) -> Vec<u32> {
+        for &v in &self.list {
+            self.on[v as usize] = false;
+        }
+        std::mem::take(&mut self.list)
     }
 }
 
@@ -378,7 +403,7 @@ impl Simplifier {
     }
 
     /// Marks every vertex of a triangle of `x`.
-    fn mark_around(&self, x: u32, dirty: &mut Dirty) {
+    fn mark_around(&self, x: u32, dirty: &mut VertexSet) {
         for &t in &self.verts[x as usize].tris {
             for &y in &self.tris[t as usize].v {
                 dirty.mark(y);
@@ -389,31 +414,20 @@ impl Simplifier {
     /// Collapses in passes until none is left to make.
     fn collapse_all(&mut self) {
         let n = self.verts.len();
-        let mut dirty = Dirty {
-            on: vec![false; n],
-            list: Vec::new(),
-        };
+        let mut dirty = VertexSet::new(n);
         for v in 0..n as u32 {
             if self.verts[v as usize].free() {
                 dirty.mark(v);
             }
         }
-        let mut touched = vec![false; n];
+        let mut touched = VertexSet::new(n);
         // Vertices whose every collapse failed on their own triangles (their bounds, turns,
         // faces, volume): tested again only when those triangles change.
         let mut stuck = vec![false; n];
-        let mut marked: Vec<u32> = Vec::new();
         let mut s = Scratch::default();
-        let mut live: Vec<u32> = Vec::new();
         loop {
-            live.clear();
-            for &v in &dirty.list {
-                dirty.on[v as usize] = false;
-                if self.verts[v as usize].free() && !stuck[v as usize] {
-                    live.push(v);
-                }
-            }
-            dirty.list.clear();
+            let mut live = dirty.take();
+            live.retain(|&v| self.verts[v as usize].free() && !stuck[v as usize]);
             if live.is_empty() {
                 break;
             }
@@ -444,13 +458,13 @@ impl Simplifier {
             let mut applied = 0;
             for &(_, _, i) in &order {
                 let (_, v, w, mut plan) = found[i as usize];
-                if touched[v as usize] || touched[w as usize] {
+                if touched.contains(v) || touched.contains(w) {
                     dirty.mark(v);
                     continue;
                 }
                 // A collapse of the pass changed only the triangles around its v, and the
                 // triangle lists of those vertices: a plan that reads none of them holds.
-                if plan.opposite.iter().any(|&x| touched[x as usize]) {
+                if plan.opposite.iter().any(|&x| touched.contains(x)) {
                     if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
                         dirty.mark(v);
                         continue;
@@ -461,10 +475,7 @@ impl Simplifier {
                 for &x in s.nv.iter().chain([v].iter()) {
                     // Its triangles change.
                     stuck[x as usize] = false;
-                    if !touched[x as usize] {
-                        touched[x as usize] = true;
-                        marked.push(x);
-                    }
+                    touched.mark(x);
                 }
                 self.apply(v, w, &plan);
                 applied += 1;
@@ -473,10 +484,7 @@ impl Simplifier {
                     self.mark_around(x, &mut dirty);
                 }
             }
-            for &x in &marked {
-                touched[x as usize] = false;
-            }
-            marked.clear();
+            touched.take();
             if applied == 0 {
                 break;
             }
@@ -511,11 +519,6 @@ impl Simplifier {
         s.nb = nb;
         s.costs = costs;
         found
-    }
-
-    fn frozen(&self, v: u32) -> bool {
-        let x = &self.verts[v as usize];
-        x.future || x.out != NONE
     }
 
     /// Tests the collapse of v onto w; when it passes, `s.plan` holds it.
@@ -611,7 +614,7 @@ impl Simplifier {
         // Link condition, and no tetrahedron flattened.
         self.neighbours(w, nw);
         let mut common = 0;
-        let wf = self.frozen(w);
+        let wf = self.verts[w as usize].frozen();
         for &x in nv.iter() {
             if x == w {
                 continue;
@@ -622,7 +625,7 @@ impl Simplifier {
                     return false;
                 }
                 common += 1;
-            } else if wf && self.frozen(x) {
+            } else if wf && self.verts[x as usize].frozen() {
                 // A new edge between two fixed vertices may already exist outside the batch.
                 *link_failed = true;
                 return false;
@@ -897,10 +900,8 @@ pub fn simplify_mesh(
         &batch(&param.positions, &param.triangles),
         &batch(&phys.positions, &phys.triangles),
         &mut |a: &Batch<'_>, b: &Batch<'_>| -> Result<(), ()> {
-            p.positions.extend_from_slice(a.positions());
-            p.triangles.extend_from_slice(a.triangles);
-            m.positions.extend_from_slice(b.positions());
-            m.triangles.extend_from_slice(b.triangles);
+            p.push_batch(a);
+            m.push_batch(b);
             Ok(())
         },
     )
@@ -1064,10 +1065,8 @@ mod test {
                     crate::extract::ExtractError,
                 > {
                     check.push(qb);
-                    p.positions.extend_from_slice(pb.positions());
-                    p.triangles.extend_from_slice(pb.triangles);
-                    m.positions.extend_from_slice(qb.positions());
-                    m.triangles.extend_from_slice(qb.triangles);
+                    p.push_batch(pb);
+                    m.push_batch(qb);
                     Ok(())
                 })
             },

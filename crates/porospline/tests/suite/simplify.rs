@@ -25,6 +25,15 @@ fn run_in(dir: &Path, spec: &DesignSpec, budget: &str, simplify: Option<Simplify
     Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap()
 }
 
+/// The held run in `held` and the streamed one in `streamed` wrote the same meshes.
+fn same_files(held: &Path, streamed: &Path) {
+    for name in ["part.stl", "cube.stl"] {
+        let x = std::fs::read(held.join(name)).unwrap();
+        let y = std::fs::read(streamed.join(name)).unwrap();
+        assert!(x == y, "{name}: streamed differs from held");
+    }
+}
+
 /// The distance from `p` to the triangle (a, b, c), by projecting onto the plane and else the
 /// nearest edge: written apart from the library's.
 fn distance(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
@@ -106,11 +115,7 @@ fn simplified_against_whole(spec: &DesignSpec, ratio: f64) -> f64 {
     assert!(streamed.report.memory.unwrap().streamed && !held.report.memory.unwrap().streamed);
     let s = held.report.simplify.expect("a simplify report");
     assert_eq!(streamed.report.simplify, Some(s));
-    for name in ["part.stl", "cube.stl"] {
-        let x = std::fs::read(b.path().join(name)).unwrap();
-        let y = std::fs::read(c.path().join(name)).unwrap();
-        assert!(x == y, "{name}: streamed differs from held");
-    }
+    same_files(b.path(), c.path());
     let (w, r) = (&whole.report, &held.report);
     assert!(r.check.ok, "{:?}", r.check);
     assert_eq!(r.check.components, w.check.components);
@@ -247,9 +252,5 @@ fn a_simplified_size_is_measured_first_and_the_same_streamed_or_held() {
         .map(|k| held.report.bbox_mm[1][k] - held.report.bbox_mm[0][k])
         .fold(0.0, f64::max);
     assert!((longest - 40.0).abs() < 1e-9, "{longest}");
-    for name in ["part.stl", "cube.stl"] {
-        let x = std::fs::read(a.path().join(name)).unwrap();
-        let y = std::fs::read(b.path().join(name)).unwrap();
-        assert!(x == y, "{name}: streamed differs from held");
-    }
+    same_files(a.path(), b.path());
 }
