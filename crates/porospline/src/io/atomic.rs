@@ -223,6 +223,7 @@ impl StagedFile {
                 Throttled {
                     file,
                     delay: write_delay(),
+                    unsynced: 0,
                 },
             ),
             target: path.to_path_buf(),
@@ -307,6 +308,27 @@ impl std::io::Seek for StagedFile {
 struct Throttled {
     file: File,
     delay: Option<std::time::Duration>,
+    /// Bytes written since the disk was last asked to start writing them.
+    unsynced: usize,
+}
+
+/// Every this many bytes written, the disk is asked to start writing them back (without
+/// waiting), so that the flush at the end has little left to wait for.
+const WRITEBACK_EVERY: usize = 32 << 20;
+
+impl Throttled {
+    #[cfg(target_os = "linux")]
+    fn start_writeback(&self) {
+        use std::os::fd::AsRawFd;
+        // SAFETY: a valid open descriptor; the call only starts the write-out of dirty pages
+        // (range 0..end of file) and reports errors, which the final sync_all reports again.
+        unsafe {
+            libc::sync_file_range(self.file.as_raw_fd(), 0, 0, libc::SYNC_FILE_RANGE_WRITE);
+        }
+    }
+
+    #[cfg(not(target_os = "linux"))]
+    fn start_writeback(&self) {}
 }
 
 impl Write for Throttled {
@@ -314,7 +336,13 @@ impl Write for Throttled {
         if let Some(d) = self.delay {
             std::thread::sleep(d);
         }
-        self.file.write(buf)
+        let n = self.file.write(buf)?;
+        self.unsynced += n;
+        if self.unsynced >= WRITEBACK_EVERY {
+            self.unsynced = 0;
+            self.start_writeback();
+        }
+        Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.file.flush()
