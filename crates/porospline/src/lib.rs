@@ -58,6 +58,7 @@ pub mod extract;
 pub mod io;
 pub mod job;
 pub mod mesh;
+pub mod part;
 pub mod pipeline;
 pub mod tbss;
 pub mod tdf;

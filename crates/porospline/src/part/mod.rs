@@ -1,0 +1,596 @@
+//! A part given by its closed surface mesh (from CT segmentation or CAD), for infill: checked
+//! (closed, manifold, orientable, not self-intersecting), and its exact signed distance.
+//!
+//! The distance is the nearest triangle's ([`bvh::Bvh`]); the sign is the parity of the
+//! surface's crossings along a line parallel to z, so it needs no orientation at all (an
+//! inverted or inconsistently oriented mesh gives the same sign). A line through an edge or a
+//! vertex is counted once: the point is perturbed symbolically by (e, e^2) and every edge is
+//! evaluated in one canonical direction, so two triangles sharing an edge always agree.
+//!
+//! Layer: above [`crate::mesh`] (the input mesh, point-triangle distance); below
+//! [`crate::pipeline`], whose [`crate::extract`] field it clips ([`PartClip`]).
+
+pub mod bvh;
+
+use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+
+use crate::mesh::simplify::point_triangle_distance;
+use crate::mesh::Mesh;
+use bvh::Bvh;
+
+/// What is wrong with a part's mesh. Each names a place (x, y, z, in the mesh's units).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PartError {
+    /// The mesh has no triangles.
+    #[error("the mesh has no triangles")]
+    Empty,
+    /// A coordinate is not a finite number.
+    #[error("vertex {vertex} has a coordinate that is not a finite number")]
+    NonFinite {
+        /// The vertex.
+        vertex: usize,
+    },
+    /// Edges used by one triangle only: the surface has holes.
+    #[error("the mesh is open: {edges} edges bound one triangle only, the first at x,y,z {at:?}; close the holes (e.g. MeshLab's Close Holes) and try again")]
+    Open {
+        /// Boundary edges.
+        edges: usize,
+        /// The midpoint of the first.
+        at: [f64; 3],
+    },
+    /// Edges used by more than two triangles.
+    #[error("the mesh is not manifold: {edges} edges are shared by more than two triangles, the first at x,y,z {at:?}; repair it (e.g. MeshLab's Repair Non-Manifold Edges)")]
+    NonManifold {
+        /// Such edges.
+        edges: usize,
+        /// The midpoint of the first.
+        at: [f64; 3],
+    },
+    /// Triangles that cross each other.
+    #[error("the mesh intersects itself: {pairs} pairs of triangles cross, the first near x,y,z {at:?}; repair it (e.g. MeshLab's Select Self Intersecting Faces, or a union of its shells)")]
+    SelfIntersecting {
+        /// Crossing pairs found.
+        pairs: usize,
+        /// The centroid of the first pair's first triangle.
+        at: [f64; 3],
+    },
+}
+
+/// Result alias for this module.
+pub type Result<T> = std::result::Result<T, PartError>;
+
+/// A checked part: its mesh, the hierarchy over its triangles and its volume.
+#[derive(Debug, Clone)]
+pub struct Part {
+    mesh: Mesh,
+    bvh: Bvh,
+    volume: f64,
+}
+
+fn midpoint(m: &Mesh, a: u32, b: u32) -> [f64; 3] {
+    (0.5 * (m.positions[a as usize] + m.positions[b as usize])).to_array()
+}
+
+/// The undirected edges with the triangles' directed uses: (lo, hi, uses as lo->hi, uses as
+/// hi->lo), sorted.
+fn edge_uses(m: &Mesh) -> Vec<(u32, u32, u32, u32)> {
+    let mut e: Vec<(u32, u32, bool)> = m
+        .triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                (a.min(b), a.max(b), a < b)
+            })
+        })
+        .collect();
+    e.par_sort_unstable();
+    let mut out = Vec::with_capacity(e.len() / 2);
+    let mut i = 0;
+    while i < e.len() {
+        let (a, b) = (e[i].0, e[i].1);
+        let mut uses = (0, 0);
+        while i < e.len() && e[i].0 == a && e[i].1 == b {
+            if e[i].2 {
+                uses.0 += 1;
+            } else {
+                uses.1 += 1;
+            }
+            i += 1;
+        }
+        out.push((a, b, uses.0, uses.1));
+    }
+    out
+}
+
+/// Whether the perturbed point p + (e, e^2) lies left of the line a -> b, evaluated in the
+/// canonical direction of the edge so that both its triangles get the same answer.
+#[inline]
+fn left_of(a: DVec2, b: DVec2, p: DVec2) -> bool {
+    let flip = (a.x, a.y) > (b.x, b.y);
+    let (s, e) = if flip { (b, a) } else { (a, b) };
+    let v = (e.x - s.x) * (p.y - s.y) - (e.y - s.y) * (p.x - s.x);
+    let left = if v != 0.0 {
+        v > 0.0
+    } else if s.y != e.y {
+        s.y > e.y
+    } else {
+        e.x > s.x
+    };
+    left != flip
+}
+
+/// Proper crossing of segment p-q with triangle a-b-c (strict signs: touching and coplanar
+/// contacts are not crossings).
+fn segment_crosses(p: DVec3, q: DVec3, [a, b, c]: [DVec3; 3]) -> bool {
+    let o = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| (b - a).cross(c - a).dot(d - a);
+    let (sp, sq) = (o(a, b, c, p), o(a, b, c, q));
+    if !(sp > 0.0 && sq < 0.0 || sp < 0.0 && sq > 0.0) {
+        return false;
+    }
+    let s1 = o(p, q, a, b);
+    let s2 = o(p, q, b, c);
+    let s3 = o(p, q, c, a);
+    s1 > 0.0 && s2 > 0.0 && s3 > 0.0 || s1 < 0.0 && s2 < 0.0 && s3 < 0.0
+}
+
+impl Part {
+    /// Checks `mesh` and builds the part: refuses a mesh that is empty, open, not manifold,
+    /// or intersects itself, naming where. Its orientation does not matter.
+    pub fn new(mesh: Mesh) -> Result<Part> {
+        if mesh.triangles.is_empty() {
+            return Err(PartError::Empty);
+        }
+        if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
+            return Err(PartError::NonFinite { vertex: v });
+        }
+        let edges = edge_uses(&mesh);
+        let open: Vec<&(u32, u32, u32, u32)> = edges.iter().filter(|e| e.2 + e.3 == 1).collect();
+        if let Some(e) = open.first() {
+            return Err(PartError::Open {
+                edges: open.len(),
+                at: midpoint(&mesh, e.0, e.1),
+            });
+        }
+        let bad: Vec<&(u32, u32, u32, u32)> = edges.iter().filter(|e| e.2 + e.3 > 2).collect();
+        if let Some(e) = bad.first() {
+            return Err(PartError::NonManifold {
+                edges: bad.len(),
+                at: midpoint(&mesh, e.0, e.1),
+            });
+        }
+        let bvh = Bvh::new(&mesh.positions, &mesh.triangles);
+        let mut part = Part {
+            mesh,
+            bvh,
+            volume: 0.0,
+        };
+        if let Some((pairs, t)) = part.self_intersections() {
+            let c = part.triangle(t);
+            return Err(PartError::SelfIntersecting {
+                pairs,
+                at: ((c[0] + c[1] + c[2]) / 3.0).to_array(),
+            });
+        }
+        part.volume = part.enclosed_volume();
+        Ok(part)
+    }
+
+    /// The mesh, as it was given.
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The volume the surface encloses (positive, whatever the orientation).
+    pub fn volume(&self) -> f64 {
+        self.volume
+    }
+
+    /// The smallest box holding the mesh.
+    pub fn bounding_box(&self) -> (DVec3, DVec3) {
+        self.mesh.bounding_box()
+    }
+
+    fn triangle(&self, t: u32) -> [DVec3; 3] {
+        self.mesh.triangles[t as usize].map(|i| self.mesh.positions[i as usize])
+    }
+
+    /// The number of crossing pairs and the smallest triangle of one, if any. Triangles that
+    /// share an edge are not tested (their contact is that edge).
+    fn self_intersections(&self) -> Option<(usize, u32)> {
+        let m = &self.mesh;
+        let found: Vec<u32> = (0..m.triangles.len() as u32)
+            .into_par_iter()
+            .filter(|&t| {
+                let tv = m.triangles[t as usize];
+                let a = self.triangle(t);
+                let (lo, hi) = (a[0].min(a[1]).min(a[2]), a[0].max(a[1]).max(a[2]));
+                let mut hit = false;
+                self.bvh.over_box(lo, hi, |u| {
+                    if hit || u <= t {
+                        return;
+                    }
+                    let uv = m.triangles[u as usize];
+                    let shared = tv.iter().filter(|v| uv.contains(v)).count();
+                    if shared >= 2 {
+                        return;
+                    }
+                    let b = self.triangle(u);
+                    hit = (0..3).any(|k| segment_crosses(a[k], a[(k + 1) % 3], b))
+                        || (0..3).any(|k| segment_crosses(b[k], b[(k + 1) % 3], a));
+                });
+                hit
+            })
+            .collect();
+        found.first().map(|&t| (found.len(), t))
+    }
+
+    /// The z of the surface's crossings with the line through (x, y) parallel to z, sorted.
+    fn crossings(&self, x: f64, y: f64, out: &mut Vec<f64>) {
+        out.clear();
+        let p = DVec2::new(x, y);
+        self.bvh.over_column(x, y, |t| {
+            let [a, b, c] = self.triangle(t);
+            let (a2, b2, c2) = (a.truncate(), b.truncate(), c.truncate());
+            let area = (b2 - a2).perp_dot(c2 - a2);
+            if area == 0.0 {
+                return;
+            }
+            let sides = [left_of(a2, b2, p), left_of(b2, c2, p), left_of(c2, a2, p)];
+            let inside = if area > 0.0 {
+                sides.iter().all(|&s| s)
+            } else {
+                sides.iter().all(|&s| !s)
+            };
+            if inside {
+                let la = (c2 - b2).perp_dot(p - b2) / area;
+                let lb = (a2 - c2).perp_dot(p - c2) / area;
+                let lc = 1.0 - la - lb;
+                out.push(la * a.z + lb * b.z + lc * c.z);
+            }
+        });
+        out.sort_unstable_by(f64::total_cmp);
+    }
+
+    /// Whether `p` is inside the part (odd crossings above it).
+    pub fn contains(&self, p: DVec3) -> bool {
+        let mut z = Vec::new();
+        self.crossings(p.x, p.y, &mut z);
+        z.iter().filter(|&&c| c > p.z).count() % 2 == 1
+    }
+
+    /// The distance from `p` to the surface, if under `cutoff`.
+    pub fn distance(&self, p: DVec3, cutoff: f64) -> Option<f64> {
+        self.bvh
+            .nearest(p, cutoff, |t| point_triangle_distance(p, &self.triangle(t)))
+            .map(|(d, _)| d)
+    }
+
+    /// The signed distance at `p`: positive inside, clamped to `[-band, band]`.
+    pub fn signed_distance(&self, p: DVec3, band: f64) -> f64 {
+        let d = self.distance(p, band).unwrap_or(band);
+        if self.contains(p) {
+            d
+        } else {
+            -d
+        }
+    }
+
+    /// The signed distance (positive inside, clamped to `[-band, band]`) at the nodes
+    /// (x, ys[j], zs[k]) of a plane, into `out[j * zs.len() + k]`; `zs` ascending.
+    pub fn signed_distance_plane(
+        &self,
+        x: f64,
+        ys: &[f64],
+        zs: &[f64],
+        band: f64,
+        out: &mut [f64],
+    ) {
+        let nz = zs.len();
+        let mut cross = Vec::new();
+        for (j, &y) in ys.iter().enumerate() {
+            self.crossings(x, y, &mut cross);
+            let mut below = 0;
+            for (k, &z) in zs.iter().enumerate() {
+                while below < cross.len() && cross[below] < z {
+                    below += 1;
+                }
+                let inside = below % 2 == 1;
+                let p = DVec3::new(x, y, z);
+                let d = self.distance(p, band).unwrap_or(band);
+                out[j * nz + k] = if inside { d } else { -d };
+            }
+        }
+    }
+
+    /// The enclosed volume: the divergence theorem over the triangles, each oriented by the
+    /// parity of a point just off its face, so that any orientation gives the same volume.
+    fn enclosed_volume(&self) -> f64 {
+        let m = &self.mesh;
+        let scale = {
+            let (lo, hi) = m.bounding_box();
+            (hi - lo).length()
+        };
+        // One probe per connected component: orient the component's first triangle by the
+        // parity just in front of it, the rest follow by consistency with their neighbours.
+        let oriented = self.consistent_orientation();
+        let (labels, _) = m.triangle_components();
+        let mut sign: Vec<f64> = Vec::new();
+        let mut total = 0.0;
+        for (t, tri) in m.triangles.iter().enumerate() {
+            let l = labels[t] as usize;
+            let [a, b, c] = tri.map(|i| m.positions[i as usize]);
+            let flipped = if oriented[t] { -1.0 } else { 1.0 };
+            if l == sign.len() {
+                let n = (b - a).cross(c - a);
+                let centre = (a + b + c) / 3.0;
+                let off = centre + n.normalize_or_zero() * scale * 1e-7 * flipped;
+                // The normal (as oriented) points out when the point in front is outside.
+                sign.push(if self.contains(off) { -1.0 } else { 1.0 });
+            }
+            total += sign[l] * flipped * a.dot(b.cross(c));
+        }
+        (total / 6.0).abs()
+    }
+
+    /// For every triangle, whether it must be flipped to agree with its component's first
+    /// triangle (breadth first over shared edges).
+    fn consistent_orientation(&self) -> Vec<bool> {
+        let m = &self.mesh;
+        let n = m.triangles.len();
+        // Directed edge -> triangle, sorted for lookups.
+        let mut directed: Vec<(u32, u32, u32)> = m
+            .triangles
+            .iter()
+            .enumerate()
+            .flat_map(|(t, v)| (0..3).map(move |k| (v[k], v[(k + 1) % 3], t as u32)))
+            .collect();
+        directed.par_sort_unstable();
+        let find = |a: u32, b: u32| -> Vec<u32> {
+            let lo = directed.partition_point(|e| (e.0, e.1) < (a, b));
+            directed[lo..]
+                .iter()
+                .take_while(|e| e.0 == a && e.1 == b)
+                .map(|e| e.2)
+                .collect()
+        };
+        let mut flip = vec![false; n];
+        let mut seen = vec![false; n];
+        let mut queue = std::collections::VecDeque::new();
+        for start in 0..n {
+            if seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            queue.push_back(start as u32);
+            while let Some(t) = queue.pop_front() {
+                let v = m.triangles[t as usize];
+                let f = flip[t as usize];
+                for k in 0..3 {
+                    let (a, b) = (v[k], v[(k + 1) % 3]);
+                    // As oriented, t uses a->b (or b->a when flipped); a neighbour agrees when
+                    // it uses the other direction.
+                    for (u, same) in find(b, a)
+                        .into_iter()
+                        .map(|u| (u, false))
+                        .chain(find(a, b).into_iter().map(|u| (u, true)))
+                    {
+                        if u == t || seen[u as usize] {
+                            continue;
+                        }
+                        seen[u as usize] = true;
+                        flip[u as usize] = f ^ same;
+                        queue.push_back(u);
+                    }
+                }
+            }
+        }
+        flip
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    /// An icosphere of radius `r` (subdivided `levels` times, vertices pushed onto the sphere).
+    pub(crate) fn icosphere(r: f64, levels: usize) -> Mesh {
+        let t = (1.0 + 5f64.sqrt()) / 2.0;
+        let mut p: Vec<DVec3> = [
+            [-1.0, t, 0.0],
+            [1.0, t, 0.0],
+            [-1.0, -t, 0.0],
+            [1.0, -t, 0.0],
+            [0.0, -1.0, t],
+            [0.0, 1.0, t],
+            [0.0, -1.0, -t],
+            [0.0, 1.0, -t],
+            [t, 0.0, -1.0],
+            [t, 0.0, 1.0],
+            [-t, 0.0, -1.0],
+            [-t, 0.0, 1.0],
+        ]
+        .iter()
+        .map(|&a| DVec3::from_array(a).normalize())
+        .collect();
+        let mut tris: Vec<[u32; 3]> = vec![
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ];
+        for _ in 0..levels {
+            let mut mid = std::collections::HashMap::new();
+            let mut next = Vec::new();
+            let mut m = |a: u32, b: u32, p: &mut Vec<DVec3>| {
+                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    p.push(((p[a as usize] + p[b as usize]) / 2.0).normalize());
+                    p.len() as u32 - 1
+                })
+            };
+            for [a, b, c] in tris {
+                let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
+                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+            }
+            tris = next;
+        }
+        Mesh {
+            positions: p.iter().map(|&q| q * r).collect(),
+            triangles: tris,
+        }
+    }
+
+    #[test]
+    fn sphere_distance_and_sign_against_the_closed_form() {
+        let m = icosphere(1.0, 4);
+        let part = Part::new(m.clone()).unwrap();
+        let exact = m.signed_volume();
+        assert!(
+            (part.volume() - exact).abs() < 1e-12 * exact,
+            "{}",
+            part.volume()
+        );
+        let mut flipped = m.clone();
+        flipped.flip();
+        let inv = Part::new(flipped).unwrap();
+        assert!((inv.volume() - exact).abs() < 1e-12 * exact);
+        // The polyhedron is within (1 - cos) of the sphere: compare with a tolerance of it.
+        let tol = 0.005;
+        let g: Vec<f64> = (0..=20).map(|i| -1.3 + 2.6 * i as f64 / 20.0).collect();
+        let mut plane = vec![0.0; g.len() * g.len()];
+        for &x in &g {
+            part.signed_distance_plane(x, &g, &g, 10.0, &mut plane);
+            let mut inv_plane = vec![0.0; plane.len()];
+            inv.signed_distance_plane(x, &g, &g, 10.0, &mut inv_plane);
+            let diff = plane
+                .iter()
+                .zip(&inv_plane)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(diff < 1e-14, "the orientation does not matter: {diff}");
+            for (j, &y) in g.iter().enumerate() {
+                for (k, &z) in g.iter().enumerate() {
+                    let sd = 1.0 - DVec3::new(x, y, z).length();
+                    let d = plane[j * g.len() + k];
+                    assert!((d - sd).abs() < tol, "{x} {y} {z}: {d} vs {sd}");
+                    assert_eq!(d, part.signed_distance(DVec3::new(x, y, z), 10.0));
+                }
+            }
+        }
+        // Clamped to the band.
+        assert_eq!(part.signed_distance(DVec3::ZERO, 0.5), 0.5);
+        assert_eq!(part.signed_distance(DVec3::splat(3.0), 0.5), -0.5);
+    }
+
+    #[test]
+    fn lines_through_vertices_and_edges_count_once() {
+        // An octahedron: the z axis goes through two vertices, the x and y planes through
+        // edges; every node of a grid aligned with them must get the right sign.
+        let m = Mesh {
+            positions: vec![
+                DVec3::X,
+                DVec3::NEG_X,
+                DVec3::Y,
+                DVec3::NEG_Y,
+                DVec3::Z,
+                DVec3::NEG_Z,
+            ],
+            triangles: vec![
+                [0, 2, 4],
+                [2, 1, 4],
+                [1, 3, 4],
+                [3, 0, 4],
+                [2, 0, 5],
+                [1, 2, 5],
+                [3, 1, 5],
+                [0, 3, 5],
+            ],
+        };
+        let part = Part::new(m).unwrap();
+        assert!((part.volume() - 4.0 / 3.0).abs() < 1e-12);
+        let g: Vec<f64> = (0..=8).map(|i| -1.0 + i as f64 / 4.0).collect();
+        for &x in &g {
+            for &y in &g {
+                for &z in &g {
+                    let l1 = x.abs() + y.abs() + z.abs();
+                    if (l1 - 1.0).abs() < 1e-12 {
+                        continue; // on the surface: either sign
+                    }
+                    assert_eq!(part.contains(DVec3::new(x, y, z)), l1 < 1.0, "{x} {y} {z}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn open_nonmanifold_and_self_intersecting_meshes_are_refused_with_a_place() {
+        let m = icosphere(1.0, 1);
+        let mut open = m.clone();
+        open.triangles.pop();
+        assert!(matches!(
+            Part::new(open),
+            Err(PartError::Open { edges: 3, .. })
+        ));
+        assert_eq!(Part::new(Mesh::default()).unwrap_err(), PartError::Empty);
+        // Two spheres overlapping: closed and manifold, but crossing.
+        let mut two = m.clone();
+        let n = two.positions.len() as u32;
+        two.positions
+            .extend(m.positions.iter().map(|&p| p + DVec3::new(0.5, 0.1, 0.05)));
+        two.triangles
+            .extend(m.triangles.iter().map(|t| t.map(|i| i + n)));
+        match Part::new(two.clone()) {
+            Err(PartError::SelfIntersecting { pairs, at }) => {
+                assert!(pairs > 0);
+                assert!(DVec3::from_array(at).length() < 1.6);
+            }
+            r => panic!("{r:?}"),
+        }
+        // Apart, the same two are fine, and their volumes add.
+        for p in &mut two.positions[n as usize..] {
+            *p += DVec3::new(3.0, 0.0, 0.0);
+        }
+        let part = Part::new(two).unwrap();
+        assert!((part.volume() - 2.0 * m.signed_volume()).abs() < 1e-12);
+        // A sphere inside a sphere (a hollow ball), the inner one oriented either way.
+        let mut hollow = icosphere(2.0, 2);
+        let inner = icosphere(1.0, 1);
+        let n = hollow.positions.len() as u32;
+        hollow.positions.extend(&inner.positions);
+        hollow
+            .triangles
+            .extend(inner.triangles.iter().map(|t| t.map(|i| i + n)));
+        let want = icosphere(2.0, 2).signed_volume() - inner.signed_volume();
+        assert!((Part::new(hollow.clone()).unwrap().volume() - want).abs() < 1e-12);
+        let len = hollow.triangles.len();
+        for t in &mut hollow.triangles[len - inner.triangles.len()..] {
+            t.swap(1, 2);
+        }
+        assert!((Part::new(hollow).unwrap().volume() - want).abs() < 1e-12);
+        // A triangle used three times along one edge.
+        let mut fin = m.clone();
+        let [a, b, _] = fin.triangles[0];
+        fin.positions.push(DVec3::splat(5.0));
+        let c = fin.positions.len() as u32 - 1;
+        fin.triangles.extend([[a, b, c], [b, a, c]]);
+        assert!(matches!(Part::new(fin), Err(PartError::NonManifold { .. })));
+    }
+}
