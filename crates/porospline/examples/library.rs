@@ -22,6 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         structure,
         periods: PeriodCoefficients([2.0, 8.0, 2.0]),
         sheet_thickness: None,
+        part: None,
         threshold: tdf.into_threshold(),
     };
     let options = GenerateOptions {

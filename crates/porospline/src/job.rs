@@ -1001,6 +1001,7 @@ impl Job {
             periods,
             threshold,
             sheet_thickness: thickness_field,
+            part: None,
         };
         let mut auto_resolution = None;
         let resolution = if spec.auto_resolution == Some(true) {

@@ -37,6 +37,7 @@
 //!     structure: Structure::Sheet { thickness: 0.2 },
 //!     periods: PeriodCoefficients([1.0, 4.0, 1.0]),
 //!     sheet_thickness: None,
+//!     part: None,
 //!     threshold: porospline::tdf::Threshold::parse("-0.4 + 0.8*v")?,
 //! };
 //! let options = GenerateOptions { resolution: [16, 48, 16], ..GenerateOptions::default() };

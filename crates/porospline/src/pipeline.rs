@@ -115,6 +115,9 @@ pub struct Design {
     /// A sheet's thickness as a field t(u, v, w), in place of the structure's one thickness
     /// (`None`: the structure's). The material is C - t <= psi <= C. Ignored for pore and rod.
     pub sheet_thickness: Option<Threshold>,
+    /// Infill: the part whose inside the TPMS solid is clipped to. The TBSS is then the
+    /// part's box ([`crate::part::PartClip::box_tbss`]), porosity is in the part's volume.
+    pub part: Option<std::sync::Arc<crate::part::PartClip>>,
 }
 
 impl Design {
@@ -129,6 +132,15 @@ impl Design {
     /// The levels extraction cuts: the structure's, or for a graded sheet those of
     /// g = (psi - C) / t, which is sampled instead of psi - C (the same two surfaces).
     pub fn levels(&self) -> Vec<(f64, f64)> {
+        if self.part.is_some() {
+            // The structure's levels are folded into one by the clipped field.
+            return vec![(1.0, 0.0)];
+        }
+        self.tpms_levels()
+    }
+
+    /// The levels of the TPMS field alone (before any clipping by a part).
+    pub fn tpms_levels(&self) -> Vec<(f64, f64)> {
         match self.thickness_field() {
             Some(_) => vec![(1.0, 1.0), (-1.0, 0.0)],
             None => self.structure.levels(),
@@ -599,7 +611,7 @@ impl Scaffold {
 }
 
 struct Timed<'a> {
-    inner: TpmsField<'a>,
+    inner: Box<dyn FieldSource + 'a>,
     nanos: AtomicU64,
     /// Samples that were not finite, and the smallest (plane, index) of one.
     non_finite: AtomicU64,
@@ -760,6 +772,35 @@ fn check_thickness(t: &Threshold) -> Result<()> {
     Ok(())
 }
 
+/// A bound on the size of the TPMS field's folded level value (the smallest of its levels):
+/// psi's largest size over a period, the threshold's, over the smallest sheet thickness,
+/// with a margin. It only steers how steeply a part's distance enters the clipped field.
+fn level_bound(design: &Design) -> f64 {
+    let n = 24;
+    let step = std::f64::consts::TAU / n as f64;
+    let mut psi: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let (x, y, z) = (i as f64 * step, j as f64 * step, k as f64 * step);
+                psi = psi.max(design.tpms.psi(x, y, z).abs());
+            }
+        }
+    }
+    let (lo, hi) = design.threshold.range(33);
+    let t = design
+        .thickness_field()
+        .map(|t| t.range(33).0)
+        .filter(|&t| t > 0.0)
+        .unwrap_or(1.0);
+    let offset = design
+        .tpms_levels()
+        .iter()
+        .map(|l| l.1.abs())
+        .fold(0.0, f64::max);
+    1.1 * ((psi + lo.abs().max(hi.abs())) / t + offset)
+}
+
 /// Generates the scaffold of `design`.
 pub fn generate(design: &Design, options: &GenerateOptions) -> Result<Scaffold> {
     generate_with_progress(design, options, &|_: Stage, _: usize, _: usize| {})
@@ -832,9 +873,22 @@ fn prepare<'a>(
     if let Some(t) = design.thickness_field() {
         inner = inner.with_thickness(t);
     }
+    let (inner, tbss_volume): (Box<dyn FieldSource + 'a>, f64) = match &design.part {
+        Some(clip) => (
+            Box::new(crate::part::ClippedField {
+                inner: Box::new(inner),
+                levels: design.tpms_levels(),
+                clip,
+                cells: options.resolution,
+                bound: level_bound(design),
+            }),
+            clip.part.volume(),
+        ),
+        None => (Box::new(inner), tbss_volume.signed.abs()),
+    };
     Ok(Prepared {
         jacobian,
-        tbss_volume: tbss_volume.signed.abs(),
+        tbss_volume,
         jac_seconds,
         field: Timed {
             inner,

@@ -483,6 +483,7 @@ impl TdfFile {
             periods: PeriodCoefficients(self.periods),
             threshold: Threshold::Spline(self.tdf.clone()),
             sheet_thickness: self.thickness_field.clone().map(Threshold::Spline),
+            part: None,
         })
     }
 

@@ -122,18 +122,27 @@ fn left_of(a: DVec2, b: DVec2, p: DVec2) -> bool {
     left != flip
 }
 
-/// Proper crossing of segment p-q with triangle a-b-c (strict signs: touching and coplanar
-/// contacts are not crossings).
+/// Proper crossing of segment p-q with triangle a-b-c: every orientation involved has a sign
+/// that floating point cannot have got wrong (its size over 1e-10 of the product of the
+/// lengths it is made of). Touching, coplanar and nearly degenerate contacts are not
+/// crossings, so that the cut vertices of a mesh's own seams never count.
 fn segment_crosses(p: DVec3, q: DVec3, [a, b, c]: [DVec3; 3]) -> bool {
-    let o = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| (b - a).cross(c - a).dot(d - a);
+    let o = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| {
+        let (u, v, w) = (b - a, c - a, d - a);
+        let x = u.cross(v).dot(w);
+        let size = u.length() * v.length() * w.length();
+        if x.abs() > 1e-10 * size {
+            x.signum()
+        } else {
+            0.0
+        }
+    };
     let (sp, sq) = (o(a, b, c, p), o(a, b, c, q));
-    if !(sp > 0.0 && sq < 0.0 || sp < 0.0 && sq > 0.0) {
+    if sp * sq >= 0.0 {
         return false;
     }
-    let s1 = o(p, q, a, b);
-    let s2 = o(p, q, b, c);
-    let s3 = o(p, q, c, a);
-    s1 > 0.0 && s2 > 0.0 && s3 > 0.0 || s1 < 0.0 && s2 < 0.0 && s3 < 0.0
+    let s = [o(p, q, a, b), o(p, q, b, c), o(p, q, c, a)];
+    s.iter().all(|&x| x > 0.0) || s.iter().all(|&x| x < 0.0)
 }
 
 impl Part {
@@ -197,6 +206,14 @@ impl Part {
         self.mesh.triangles[t as usize].map(|i| self.mesh.positions[i as usize])
     }
 
+    /// The triangle's corners in ascending vertex order: the same bits whichever way the
+    /// triangle is oriented, so that the distance and crossings do not depend on it.
+    fn corners(&self, t: u32) -> [DVec3; 3] {
+        let mut v = self.mesh.triangles[t as usize];
+        v.sort_unstable();
+        v.map(|i| self.mesh.positions[i as usize])
+    }
+
     /// The number of crossing pairs and the smallest triangle of one, if any. Triangles that
     /// share an edge are not tested (their contact is that edge).
     fn self_intersections(&self) -> Option<(usize, u32)> {
@@ -218,8 +235,14 @@ impl Part {
                         return;
                     }
                     let b = self.triangle(u);
-                    hit = (0..3).any(|k| segment_crosses(a[k], a[(k + 1) % 3], b))
-                        || (0..3).any(|k| segment_crosses(b[k], b[(k + 1) % 3], a));
+                    // An edge from a shared corner meets the other triangle's plane there
+                    // only: only the edges away from it can cross.
+                    let free = |v: &[u32; 3], k: usize| {
+                        !tv.iter()
+                            .any(|x| uv.contains(x) && (*x == v[k] || *x == v[(k + 1) % 3]))
+                    };
+                    hit = (0..3).any(|k| free(&tv, k) && segment_crosses(a[k], a[(k + 1) % 3], b))
+                        || (0..3).any(|k| free(&uv, k) && segment_crosses(b[k], b[(k + 1) % 3], a));
                 });
                 hit
             })
@@ -232,7 +255,7 @@ impl Part {
         out.clear();
         let p = DVec2::new(x, y);
         self.bvh.over_column(x, y, |t| {
-            let [a, b, c] = self.triangle(t);
+            let [a, b, c] = self.corners(t);
             let (a2, b2, c2) = (a.truncate(), b.truncate(), c.truncate());
             let area = (b2 - a2).perp_dot(c2 - a2);
             if area == 0.0 {
@@ -264,7 +287,7 @@ impl Part {
     /// The distance from `p` to the surface, if under `cutoff`.
     pub fn distance(&self, p: DVec3, cutoff: f64) -> Option<f64> {
         self.bvh
-            .nearest(p, cutoff, |t| point_triangle_distance(p, &self.triangle(t)))
+            .nearest(p, cutoff, |t| point_triangle_distance(p, &self.corners(t)))
             .map(|(d, _)| d)
     }
 
@@ -391,72 +414,224 @@ impl Part {
     }
 }
 
+/// A part that clips a TPMS solid (infill): the TPMS lives in the box `lo .. lo + size`
+/// (the parameter cube's image, through [`PartClip::box_tbss`]), and the material is the TPMS
+/// solid inside the part, plus, with a skin, every point inside within `skin` of the surface.
+#[derive(Debug, Clone)]
+pub struct PartClip {
+    /// The part.
+    pub part: Part,
+    /// The box's lowest corner.
+    pub lo: DVec3,
+    /// The box's sides.
+    pub size: DVec3,
+    /// A solid shell of this thickness under the surface (the part's units).
+    pub skin: Option<f64>,
+}
+
+/// How much larger than the part's bounding box the box is, on each side, relative to the
+/// box's longest side: the grid's outermost nodes are then outside the part, so nothing
+/// touches the box's faces.
+pub const BOX_MARGIN: f64 = 0.01;
+
+impl PartClip {
+    /// The part in a box [`BOX_MARGIN`] larger than its bounding box on every side.
+    pub fn new(part: Part, skin: Option<f64>) -> PartClip {
+        let (lo, hi) = part.bounding_box();
+        let margin = BOX_MARGIN * (hi - lo).max_element();
+        PartClip {
+            part,
+            lo: lo - DVec3::splat(margin),
+            size: hi - lo + DVec3::splat(2.0 * margin),
+            skin,
+        }
+    }
+
+    /// The box as a TBSS: trilinear, x = lo + size * (u, v, w).
+    pub fn box_tbss(&self) -> crate::tbss::Tbss {
+        let mut c = Vec::with_capacity(8);
+        for i in 0..2 {
+            for j in 0..2 {
+                for k in 0..2 {
+                    c.push(self.lo + self.size * DVec3::new(i as f64, j as f64, k as f64));
+                }
+            }
+        }
+        let linear = || crate::bspline::KnotVector::clamped_uniform(1, 2).expect("linear");
+        crate::tbss::Tbss::from_parts([linear(), linear(), linear()], c)
+            .expect("a box with positive sides")
+    }
+
+    /// Clips one plane u of TPMS values: `g[j * ws.len() + k]` holds at node (u, vs[j], ws[k])
+    /// the TPMS field at its single level (material where >= 0, at most `bound` in size) and
+    /// becomes the field of the clipped material, still >= 0 exactly in the material.
+    ///
+    /// The part enters as `gain * d`, d the signed distance (positive inside), with `gain`
+    /// such that `gain * 2h >= bound` for the grid spacing h: beyond 2h from the surface
+    /// (beyond skin + 2h inside, with a skin) the TPMS value decides alone, so the distance is
+    /// only looked for as near as it can matter.
+    pub fn clip_plane(&self, u: f64, vs: &[f64], ws: &[f64], h: f64, bound: f64, g: &mut [f64]) {
+        let x = self.lo.x + self.size.x * u;
+        let ys: Vec<f64> = vs.iter().map(|&v| self.lo.y + self.size.y * v).collect();
+        let zs: Vec<f64> = ws.iter().map(|&w| self.lo.z + self.size.z * w).collect();
+        let reach = 2.0 * h;
+        let gain = bound / reach;
+        let nz = zs.len();
+        let mut cross = Vec::new();
+        for (j, &y) in ys.iter().enumerate() {
+            self.part.crossings(x, y, &mut cross);
+            let mut below = 0;
+            for (k, &z) in zs.iter().enumerate() {
+                while below < cross.len() && cross[below] < z {
+                    below += 1;
+                }
+                let inside = below % 2 == 1;
+                let p = DVec3::new(x, y, z);
+                let o = &mut g[j * nz + k];
+                let c = *o;
+                if !c.is_finite() {
+                    continue; // left for the sampler's check to refuse
+                }
+                *o = match (inside, self.skin) {
+                    (true, Some(s)) => {
+                        let d = self.part.distance(p, s + reach).unwrap_or(s + reach);
+                        (gain * d).min(c.max(gain * (s - d)))
+                    }
+                    // Inside, the TPMS decides unless the surface is nearer than c / gain.
+                    (true, None) if c > 0.0 => match self.part.distance(p, c / gain) {
+                        Some(d) => (gain * d).min(c),
+                        None => c,
+                    },
+                    (true, None) => c,
+                    // Outside, with a skin the shell's field (positive) gives way to the
+                    // distance; without, the smaller of the two.
+                    (false, Some(_)) => -gain * self.part.distance(p, reach).unwrap_or(reach),
+                    (false, None) => {
+                        let d = self.part.distance(p, reach).unwrap_or(reach);
+                        (-gain * d).min(c)
+                    }
+                };
+            }
+        }
+    }
+}
+
+/// A TPMS field clipped by a part: samples the inner field, folds its levels into one (the
+/// smallest), and clips it ([`PartClip::clip_plane`]). Extract it with the single level
+/// `(1, 0)`.
+pub struct ClippedField<'a> {
+    /// The TPMS field.
+    pub inner: Box<dyn crate::extract::FieldSource + 'a>,
+    /// Its levels, folded into one.
+    pub levels: Vec<(f64, f64)>,
+    /// The part and its box.
+    pub clip: &'a PartClip,
+    /// Grid cells per axis.
+    pub cells: [usize; 3],
+    /// The largest size of a folded level value (see [`PartClip::clip_plane`]).
+    pub bound: f64,
+}
+
+impl ClippedField<'_> {
+    /// The grid spacing in the part: the longest of the three.
+    pub fn spacing(&self) -> f64 {
+        (0..3)
+            .map(|a| self.clip.size[a] / self.cells[a] as f64)
+            .fold(0.0, f64::max)
+    }
+}
+
+impl crate::extract::FieldSource for ClippedField<'_> {
+    fn sample_plane(&self, i: usize, out: &mut [f64]) {
+        self.inner.sample_plane(i, out);
+        for o in out.iter_mut().filter(|o| o.is_finite()) {
+            let g = *o;
+            *o = self
+                .levels
+                .iter()
+                .map(|&(s, c)| s * g + c)
+                .fold(f64::INFINITY, f64::min);
+        }
+        let axis = |n: usize| -> Vec<f64> { (0..=n).map(|k| k as f64 / n as f64).collect() };
+        let u = i as f64 / self.cells[0] as f64;
+        self.clip.clip_plane(
+            u,
+            &axis(self.cells[1]),
+            &axis(self.cells[2]),
+            self.spacing(),
+            self.bound,
+            out,
+        );
+    }
+}
+
+/// An icosphere of radius `r` around the origin: an icosahedron subdivided `levels` times,
+/// every vertex pushed onto the sphere (20 * 4^levels triangles, outward). A sample part.
+pub fn icosphere(r: f64, levels: usize) -> Mesh {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut p: Vec<DVec3> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|&a| DVec3::from_array(a).normalize())
+    .collect();
+    let mut tris: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid = std::collections::HashMap::new();
+        let mut next = Vec::new();
+        let mut m = |a: u32, b: u32, p: &mut Vec<DVec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                p.push(((p[a as usize] + p[b as usize]) / 2.0).normalize());
+                p.len() as u32 - 1
+            })
+        };
+        for [a, b, c] in tris {
+            let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        tris = next;
+    }
+    Mesh {
+        positions: p.iter().map(|&q| q * r).collect(),
+        triangles: tris,
+    }
+}
+
 #[cfg(test)]
 mod test {
     use super::*;
-
-    /// An icosphere of radius `r` (subdivided `levels` times, vertices pushed onto the sphere).
-    pub(crate) fn icosphere(r: f64, levels: usize) -> Mesh {
-        let t = (1.0 + 5f64.sqrt()) / 2.0;
-        let mut p: Vec<DVec3> = [
-            [-1.0, t, 0.0],
-            [1.0, t, 0.0],
-            [-1.0, -t, 0.0],
-            [1.0, -t, 0.0],
-            [0.0, -1.0, t],
-            [0.0, 1.0, t],
-            [0.0, -1.0, -t],
-            [0.0, 1.0, -t],
-            [t, 0.0, -1.0],
-            [t, 0.0, 1.0],
-            [-t, 0.0, -1.0],
-            [-t, 0.0, 1.0],
-        ]
-        .iter()
-        .map(|&a| DVec3::from_array(a).normalize())
-        .collect();
-        let mut tris: Vec<[u32; 3]> = vec![
-            [0, 11, 5],
-            [0, 5, 1],
-            [0, 1, 7],
-            [0, 7, 10],
-            [0, 10, 11],
-            [1, 5, 9],
-            [5, 11, 4],
-            [11, 10, 2],
-            [10, 7, 6],
-            [7, 1, 8],
-            [3, 9, 4],
-            [3, 4, 2],
-            [3, 2, 6],
-            [3, 6, 8],
-            [3, 8, 9],
-            [4, 9, 5],
-            [2, 4, 11],
-            [6, 2, 10],
-            [8, 6, 7],
-            [9, 8, 1],
-        ];
-        for _ in 0..levels {
-            let mut mid = std::collections::HashMap::new();
-            let mut next = Vec::new();
-            let mut m = |a: u32, b: u32, p: &mut Vec<DVec3>| {
-                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    p.push(((p[a as usize] + p[b as usize]) / 2.0).normalize());
-                    p.len() as u32 - 1
-                })
-            };
-            for [a, b, c] in tris {
-                let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
-                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-            }
-            tris = next;
-        }
-        Mesh {
-            positions: p.iter().map(|&q| q * r).collect(),
-            triangles: tris,
-        }
-    }
 
     #[test]
     fn sphere_distance_and_sign_against_the_closed_form() {

@@ -235,6 +235,7 @@ fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
             structure: porospline::tpms::Structure::Pore,
             periods: porospline::tpms::PeriodCoefficients([1.0; 3]),
             sheet_thickness: None,
+            part: None,
             threshold: porospline::tdf::Threshold::Constant(-3.5),
         },
         &GenerateOptions {

@@ -1,5 +1,6 @@
 mod common;
 mod fuzz;
+mod infill;
 mod layers;
 mod least_squares;
 mod millimetres;

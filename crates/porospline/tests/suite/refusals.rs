@@ -200,6 +200,7 @@ fn a_threshold_that_is_not_finite_at_any_sample_is_refused() {
         structure: Structure::Pore,
         periods: PeriodCoefficients([1.0; 3]),
         sheet_thickness: None,
+        part: None,
         threshold: Threshold::parse(t).unwrap(),
     };
     // NaN only where |u - 0.51| < 0.001: a 17^3 pre-check misses it, the 100^3 samples do not.
@@ -234,6 +235,7 @@ fn a_long_expression_is_compiled_once_not_per_sample() {
         structure: Structure::Pore,
         periods: PeriodCoefficients([2.0; 3]),
         sheet_thickness: None,
+        part: None,
         threshold: Threshold::parse(&text).unwrap(),
     };
     let s = generate(
@@ -333,6 +335,7 @@ fn three_mf_files_read_back() {
             structure: Structure::Rod,
             periods: PeriodCoefficients([1.0; 3]),
             sheet_thickness: None,
+            part: None,
             threshold: Threshold::Constant(0.1),
         },
         &GenerateOptions {

@@ -44,6 +44,7 @@ fn design(kind: TpmsKind, structure: Structure, c: f64) -> Design {
         structure,
         periods: PeriodCoefficients(CELLS),
         sheet_thickness: None,
+        part: None,
         threshold: Threshold::Constant(c),
     }
 }
@@ -154,6 +155,7 @@ fn curved_builtins_map_to_closed_outward_meshes() {
             structure: Structure::Sheet { thickness: 0.2 },
             periods: PeriodCoefficients([2.0, 3.0, 2.0]),
             sheet_thickness: None,
+            part: None,
             threshold: Threshold::parse("-0.4 + 0.8*w").unwrap(),
         };
         let options = GenerateOptions {
@@ -247,6 +249,7 @@ fn reports_are_the_same_bits_on_one_thread_and_on_two() {
                     structure: Structure::Pore,
                     periods: PeriodCoefficients([2.0, 6.0, 2.0]),
                     sheet_thickness: None,
+                    part: None,
                     threshold: b.into_threshold(),
                 };
                 let options = GenerateOptions {

@@ -60,6 +60,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 structure,
                 periods: PeriodCoefficients([3.0, 1.0, 1.0]),
                 sheet_thickness: None,
+                part: None,
                 threshold,
             };
             let path = dir.path().join("d.tdf");
@@ -115,6 +116,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
             structure: Structure::Pore,
             periods: PeriodCoefficients([2.0, 6.0, 2.0]),
             sheet_thickness: None,
+            part: None,
             threshold,
         };
         let s = generate(

@@ -1,0 +1,205 @@
+//! Infill of a closed surface mesh: the TPMS solid in physical space, clipped to the part.
+//! Every check is independent of the infill's own field: the output mesh is made a part
+//! itself, so its inside is tested by crossing parity, and the porosity is compared with the
+//! unit cell's from the porosity curve.
+
+use std::sync::Arc;
+
+use glam::DVec3;
+use porospline::mesh::Mesh;
+use porospline::part::{icosphere, Part, PartClip};
+use porospline::pipeline::{generate, Design, GenerateOptions, Scaffold};
+use porospline::tdf::Threshold;
+use porospline::tpms::{PeriodCoefficients, PorosityCurve, Structure, TpmsKind};
+
+use super::common::Rng;
+
+fn infill(
+    mesh: Mesh,
+    kind: TpmsKind,
+    structure: Structure,
+    c: f64,
+    cell: f64,
+    skin: Option<f64>,
+    per_cell: usize,
+) -> (Scaffold, Arc<PartClip>) {
+    let clip = Arc::new(PartClip::new(Part::new(mesh).unwrap(), skin));
+    let periods = clip.size / cell;
+    let resolution = [0, 1, 2].map(|a| (periods[a] * per_cell as f64).ceil() as usize);
+    let design = Design {
+        tbss: clip.box_tbss(),
+        tpms: kind,
+        structure,
+        periods: PeriodCoefficients(periods.to_array()),
+        threshold: Threshold::Constant(c),
+        sheet_thickness: None,
+        part: Some(clip.clone()),
+    };
+    let options = GenerateOptions {
+        resolution,
+        ..GenerateOptions::default()
+    };
+    (generate(&design, &options).unwrap(), clip)
+}
+
+/// Random points of the part's box with their signed distance to the part's surface.
+fn samples(clip: &PartClip, n: usize, seed: u64) -> Vec<(DVec3, f64)> {
+    let mut rng = Rng(seed);
+    (0..n)
+        .map(|_| {
+            let p =
+                clip.lo + clip.size * DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64());
+            (p, clip.part.signed_distance(p, f64::INFINITY))
+        })
+        .collect()
+}
+
+#[test]
+fn a_sphere_is_filled_closed_inside_the_part_at_the_unit_cells_porosity() {
+    let r = 10.0;
+    for (kind, structure, c) in [
+        (TpmsKind::P, Structure::Pore, 0.3),
+        (TpmsKind::G, Structure::Sheet { thickness: 1.0 }, 0.5),
+    ] {
+        let (s, clip) = infill(icosphere(r, 4), kind, structure, c, 4.0, None, 16);
+        let rep = &s.report;
+        assert!(rep.check.ok, "{kind:?}: {:?}", rep.check);
+        assert!(s.mesh.signed_volume() > 0.0, "outward");
+        // Porosity in the part against the unit cell's.
+        let unit = PorosityCurve::new(kind, 96).porosity(structure, c);
+        assert!(
+            (rep.porosity - unit).abs() < 0.015,
+            "{kind:?}: porosity {} vs unit cell {unit}",
+            rep.porosity
+        );
+        // The solid lies inside the part: every vertex within a small fraction of the grid
+        // spacing of its inside.
+        let h = (0..3)
+            .map(|a| clip.size[a] / rep.resolution[a] as f64)
+            .fold(0.0, f64::max);
+        let worst = s
+            .mesh
+            .positions
+            .iter()
+            .map(|&p| clip.part.signed_distance(p, f64::INFINITY))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            worst > -0.02 * h,
+            "{kind:?}: a vertex {worst} outside (h {h})"
+        );
+        // Points inside the output are inside the part and in the TPMS solid, points
+        // outside the part are outside the output (away from the surfaces, by 2h).
+        let solid = Part::new(s.mesh.clone()).unwrap();
+        let curve_solid = |p: DVec3| {
+            let a = (p - clip.lo) / clip.size * DVec3::from_array(rep.cells);
+            let t = std::f64::consts::TAU;
+            let psi = kind.psi(t * a.x, t * a.y, t * a.z);
+            match structure {
+                Structure::Sheet { thickness } => (c - thickness..=c).contains(&psi),
+                _ => psi >= c,
+            }
+        };
+        let mut checked = 0;
+        for (p, d) in samples(&clip, 8000, 17) {
+            let inside_output = solid.contains(p);
+            if d < -2.0 * h {
+                assert!(!inside_output, "{p} outside the part is in the solid");
+            }
+            if d > 2.0 * h {
+                // Far from the part's surface: the output follows the TPMS alone, but for
+                // points near the TPMS surface, which the grid resolves to about h.
+                let near_tpms = [DVec3::X, DVec3::Y, DVec3::Z].iter().any(|&e| {
+                    curve_solid(p + e * h) != curve_solid(p)
+                        || curve_solid(p - e * h) != curve_solid(p)
+                });
+                if !near_tpms {
+                    assert_eq!(inside_output, curve_solid(p), "{p}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+}
+
+#[test]
+fn the_orientation_of_the_input_does_not_change_the_output() {
+    let m = icosphere(5.0, 3);
+    let mut inverted = m.clone();
+    inverted.flip();
+    let (a, _) = infill(m, TpmsKind::D, Structure::Pore, 0.0, 3.0, None, 12);
+    let (b, _) = infill(inverted, TpmsKind::D, Structure::Pore, 0.0, 3.0, None, 12);
+    assert!(a.mesh == b.mesh, "the same mesh");
+    assert_eq!(a.report.porosity, b.report.porosity);
+}
+
+#[test]
+fn a_skin_is_a_solid_shell_of_the_thickness_asked() {
+    let (skin, r) = (1.0, 10.0);
+    let (s, clip) = infill(
+        icosphere(r, 4),
+        TpmsKind::P,
+        Structure::Pore,
+        0.8,
+        5.0,
+        Some(skin),
+        20,
+    );
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+    let solid = Part::new(s.mesh.clone()).unwrap();
+    // Measured along rays from the centre: the solid reaches from the surface inward by the
+    // skin, within a small part of the grid spacing, wherever the TPMS is void under it.
+    let h = clip.size.max_element() / s.report.resolution[0] as f64;
+    let mut shell_in = 0;
+    for (p, d) in samples(&clip, 20000, 5) {
+        if d > 0.1 * h && d < skin - 0.3 * h {
+            assert!(
+                solid.contains(p),
+                "{p} at depth {d} is in the skin; to the output's surface {}",
+                solid.signed_distance(p, f64::INFINITY)
+            );
+            shell_in += 1;
+        }
+    }
+    assert!(shell_in > 100, "{shell_in}");
+    // The thickness: along 200 rays, the depth where the solid first ends.
+    let mut rng = Rng(9);
+    let mut depths = Vec::new();
+    for _ in 0..200 {
+        let dir = DVec3::new(
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+        )
+        .normalize();
+        // Rays that stay in the TPMS solid under the skin end deeper, or not at all.
+        if let Some(exit) = (0..400)
+            .map(|i| dir * (r - 0.05 - i as f64 * 0.01))
+            .find(|&p| !solid.contains(p))
+        {
+            depths.push(clip.part.signed_distance(exit, f64::INFINITY));
+        }
+    }
+    assert!(depths.len() > 50, "{}", depths.len());
+    depths.sort_by(f64::total_cmp);
+    let least = depths[0];
+    assert!(
+        (least - skin).abs() < 0.25 * h + 0.02,
+        "thinnest skin {least} vs {skin} (h {h})"
+    );
+}
+
+#[test]
+fn a_mesh_with_a_hole_is_refused_with_the_place() {
+    let mut m = icosphere(5.0, 2);
+    let t = m.triangles.remove(7);
+    let e = porospline::part::Part::new(m.clone()).unwrap_err();
+    let text = e.to_string();
+    assert!(text.contains("open") && text.contains("3 edges"), "{text}");
+    let at = match e {
+        porospline::part::PartError::Open { at, .. } => DVec3::from_array(at),
+        e => panic!("{e:?}"),
+    };
+    let centre = t.map(|i| m.positions[i as usize]).iter().sum::<DVec3>() / 3.0;
+    assert!(at.distance(centre) < 2.0, "{at} near {centre}");
+}
