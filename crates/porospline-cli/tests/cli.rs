@@ -700,3 +700,83 @@ fn simplify_reports_counts_deviation_and_volume_and_refuses_a_bad_tolerance() {
         assert!(!dir.path().join("c.stl").exists());
     }
 }
+
+#[test]
+fn a_part_mesh_is_filled_and_a_holed_one_refused_naming_the_file_and_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = porospline::part::icosphere(10.0, 3);
+    porospline::io::mesh_format::write_mesh(&sphere, &dir.path().join("part.stl"), false).unwrap();
+    let base = [
+        "generate",
+        "--mesh",
+        "part.stl",
+        "--cell-size",
+        "4",
+        "--tpms",
+        "p",
+        "--porosity",
+        "0.6",
+        "--voxel",
+        "0",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--report", "r.json", "-o", "fill.stl"]);
+    let out = run_ok(dir.path(), &args);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("in the part") && text.lines().any(|l| l.starts_with("part ")),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["check"]["ok"], true);
+    let volume = report["part"]["volume"].as_f64().unwrap();
+    // STL holds 32-bit floats.
+    assert!(
+        (volume - sphere.signed_volume()).abs() < 1e-5 * volume,
+        "{volume}"
+    );
+    let porosity = report["porosity"].as_f64().unwrap();
+    assert!((porosity - 0.6).abs() < 0.015, "{porosity}");
+    // A skin adds solid.
+    let mut args = base.to_vec();
+    args.extend(["--skin", "1", "--report", "s.json", "-o", "skin.stl"]);
+    run_ok(dir.path(), &args);
+    let skinned: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
+    assert!(
+        skinned["porosity"].as_f64().unwrap() < porosity - 0.05,
+        "{skinned}"
+    );
+    assert_eq!(skinned["part"]["skin_mm"], 1.0);
+    // A hole: refused, naming the file, what is wrong and where; nothing written.
+    let mut holed = sphere.clone();
+    holed.triangles.remove(3);
+    porospline::io::mesh_format::write_mesh(&holed, &dir.path().join("holed.obj"), false).unwrap();
+    let mut args = base.to_vec();
+    args[2] = "holed.obj";
+    args.extend(["-o", "bad.stl"]);
+    let out = run(dir.path(), &args);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("holed.obj") && err.contains("open") && err.contains("x,y,z"),
+        "{err}"
+    );
+    assert!(!dir.path().join("bad.stl").exists());
+    // A mesh and a TBSS, a TDF file to save, the input as the output: refused.
+    let before = std::fs::read(dir.path().join("part.stl")).unwrap();
+    for extra in [
+        vec!["--tbss", "ball", "-o", "bad.stl"],
+        vec!["--save-tdf", "x.tdf", "-o", "bad.stl"],
+        vec!["-o", "part.stl"],
+    ] {
+        let mut args = base.to_vec();
+        args.extend(extra.iter().copied());
+        let out = run(dir.path(), &args);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}");
+        assert!(!dir.path().join("bad.stl").exists());
+        assert!(!dir.path().join("x.tdf").exists());
+    }
+    assert_eq!(std::fs::read(dir.path().join("part.stl")).unwrap(), before);
+}

@@ -67,6 +67,15 @@ pub enum JobError {
         /// What is wrong.
         message: String,
     },
+    /// The part's mesh cannot be filled: the cause names the defect and where it is.
+    #[error("mesh {}", file.display())]
+    Part {
+        /// The mesh file.
+        file: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: crate::part::PartError,
+    },
     /// The work would not fit the machine: the message has the figures and what would fit.
     #[error("{0}")]
     TooLarge(String),
@@ -132,9 +141,10 @@ pub const DEFAULT_SAMPLES_PER_CELL: f64 = 20.0;
 pub const DEFAULT_MAX_NODES: f64 = 8e6;
 
 /// The fields that say what the scaffold is (as opposed to where it goes and how finely).
-const DESIGN_FIELDS: [&str; 11] = [
+const DESIGN_FIELDS: [&str; 12] = [
     "from",
     "tbss",
+    "mesh",
     "tpms",
     "structure",
     "sheet_thickness",
@@ -202,8 +212,20 @@ pub fn effective(spec: &DesignSpec) -> DesignSpec {
     if target && spec.threshold.is_none() {
         s.threshold = None;
     }
+    if spec.mesh.is_some() {
+        // A part's mesh is the solid; its cells default to cubes, DEFAULT_MESH_CELLS along
+        // the longest side of its bounding box.
+        s.tbss = spec.tbss.clone();
+        if spec.cells.is_none() {
+            s.cells = None;
+        }
+    }
     s
 }
+
+/// Unit cells along the longest side of a part mesh's bounding box when neither `cells` nor
+/// `cell_size` is given (cubic cells).
+pub const DEFAULT_MESH_CELLS: f64 = 5.0;
 
 /// One source of settings: a design file or the command line's flags. Later layers override
 /// earlier ones.
@@ -246,6 +268,8 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
             "cells" => vec!["cells", "cell_size"],
             "resolution" => vec!["resolution", "auto_resolution"],
             "scale" => vec!["unit", "scale", "size"],
+            // A part mesh is the solid in place of a TBSS.
+            "tbss" if merged.mesh.is_some() => vec!["mesh"],
             f => vec![f],
         };
         let from_layer = layers.iter().zip(&sets).rev().find_map(|(l, set)| {
@@ -274,7 +298,12 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
             },
             (None, _, _) => base.label().into(),
         };
-        out.insert(field.to_string(), source);
+        let name = if field == "tbss" && merged.mesh.is_some() {
+            "mesh"
+        } else {
+            field
+        };
+        out.insert(name.to_string(), source);
     }
     out
 }
@@ -649,19 +678,48 @@ impl Job {
                 .collect();
             inputs.extend(spec.from.as_deref().map(|f| ("from", f)));
             inputs.extend(tbss_file.map(|f| ("tbss", f)));
+            inputs.extend(spec.mesh.as_deref().map(|f| ("mesh", f)));
             check_outputs(&outputs.files(), &inputs)?;
         }
         let base: Option<Design> = match &spec.from {
             Some(p) => Some(TdfFile::read_design(p)?),
             None => None,
         };
-        let tbss = match (&spec.tbss, &base) {
-            (Some(s), _) => load_tbss(s)?,
-            (None, Some(b)) => b.tbss.clone(),
-            (None, None) => return Err(missing("tbss")),
+        if spec.skin.is_some() && spec.mesh.is_none() {
+            return Err(JobError::Value {
+                field: "skin",
+                message: "is a shell under a part mesh's surface: give mesh too".into(),
+            });
+        }
+        let clip = match &spec.mesh {
+            Some(_) if spec.tbss.is_some() || spec.from.is_some() => {
+                return Err(JobError::Value {
+                    field: "mesh",
+                    message: "give one solid: mesh, tbss or from".into(),
+                })
+            }
+            Some(path) => Some(load_part(path, &spec)?),
+            None => None,
         };
-        let (tbss, scale_to_mm) = to_millimetres(tbss, &spec)?;
+        let (tbss, scale_to_mm) = match &clip {
+            Some((clip, factor)) => (clip.box_tbss(), *factor),
+            None => {
+                let tbss = match (&spec.tbss, &base) {
+                    (Some(s), _) => load_tbss(s)?,
+                    (None, Some(b)) => b.tbss.clone(),
+                    (None, None) => return Err(missing("tbss")),
+                };
+                to_millimetres(tbss, &spec)?
+            }
+        };
         tbss.checked_volume().map_err(IoError::from)?;
+        if clip.is_some() && outputs.save_tdf.is_some() {
+            return Err(JobError::Value {
+                field: "save_tdf",
+                message: "a TDF file holds a TBSS, not a part mesh: leave save_tdf out with mesh"
+                    .into(),
+            });
+        }
         let tpms = match (&spec.tpms, &base) {
             (Some(s), _) => TpmsKind::parse(s).map_err(|source| JobError::Tpms {
                 field: "tpms",
@@ -716,9 +774,32 @@ impl Job {
                     message: "give cells or cell_size, not both".into(),
                 })
             }
+            // In a part's box, cells of exactly the size asked (no whole cells to keep).
+            (_, Some(size), _) if clip.is_some() => {
+                let box_size = clip.as_ref().expect("checked").0.size;
+                let size = size.get();
+                if let Some(x) = size.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+                    return Err(JobError::Value {
+                        field: "cell_size",
+                        message: format!("{x} is not a positive size in mm"),
+                    });
+                }
+                PeriodCoefficients([0, 1, 2].map(|a| box_size[a] / size[a]))
+            }
             (_, Some(size), _) => cells_for_size(&tbss, size.get())?,
             (Some(c), None, _) => PeriodCoefficients(c.get()),
             (None, None, Some(b)) => b.periods,
+            (None, None, None) if clip.is_some() => {
+                let box_size = clip.as_ref().expect("checked").0.size;
+                let cell = box_size.max_element() / DEFAULT_MESH_CELLS;
+                sources.insert(
+                    "cells".into(),
+                    format!(
+                        "default: cubic cells, {DEFAULT_MESH_CELLS} along the part's longest side"
+                    ),
+                );
+                PeriodCoefficients([0, 1, 2].map(|a| box_size[a] / cell))
+            }
             (None, None, None) => return Err(missing("cells")),
         };
         if periods.0.iter().any(|&p| !(p.is_finite() && p > 0.0)) {
@@ -994,6 +1075,7 @@ impl Job {
                 (None, None) => return Err(missing("threshold")),
             },
         };
+        let infill = clip.is_some();
         let design = Design {
             tbss,
             tpms,
@@ -1001,7 +1083,7 @@ impl Job {
             periods,
             threshold,
             sheet_thickness: thickness_field,
-            part: None,
+            part: clip.map(|(c, _)| std::sync::Arc::new(c)),
         };
         let mut auto_resolution = None;
         let resolution = if spec.auto_resolution == Some(true) {
@@ -1056,7 +1138,8 @@ impl Job {
             seconds: start.elapsed().as_secs_f64(),
             sources,
             scale_to_mm,
-            size_mm: spec.size,
+            // A part mesh was scaled to the size itself (the infill is cut by it).
+            size_mm: spec.size.filter(|_| !infill),
             auto_resolution,
             size_target: size_report,
             porosity_regions,
@@ -1708,6 +1791,17 @@ pub fn unit_in_mm(unit: &str) -> Option<f64> {
 /// The solid in millimetres: its coordinates times the unit, then the scale, or scaled so the
 /// longest side of its bounding box is `size` mm. Returns the factor applied.
 fn to_millimetres(tbss: Tbss, spec: &DesignSpec) -> Result<(Tbss, f64)> {
+    let factor = millimetre_factor(spec, tbss.bounding_box())?;
+    if factor == 1.0 {
+        return Ok((tbss, 1.0));
+    }
+    let scaled = tbss.scaled(factor).map_err(IoError::from)?;
+    Ok((scaled, factor))
+}
+
+/// The factor that turns coordinates into millimetres: the unit, then `scale`, or `size` over
+/// the longest side of the bounding box `lo..hi`.
+fn millimetre_factor(spec: &DesignSpec, (lo, hi): (glam::DVec3, glam::DVec3)) -> Result<f64> {
     let unit = match spec.unit.as_deref() {
         None => 1.0,
         Some(u) => unit_in_mm(u).ok_or_else(|| JobError::Value {
@@ -1724,25 +1818,48 @@ fn to_millimetres(tbss: Tbss, spec: &DesignSpec) -> Result<(Tbss, f64)> {
             _ => Ok(x),
         }
     };
-    let factor = match (positive("scale", spec.scale)?, positive("size", spec.size)?) {
-        (Some(_), Some(_)) => {
-            return Err(JobError::Value {
-                field: "size",
-                message: "give scale or size, not both".into(),
-            })
+    Ok(
+        match (positive("scale", spec.scale)?, positive("size", spec.size)?) {
+            (Some(_), Some(_)) => {
+                return Err(JobError::Value {
+                    field: "size",
+                    message: "give scale or size, not both".into(),
+                })
+            }
+            (Some(s), None) => unit * s,
+            (None, Some(size)) => size / (hi - lo).max_element(),
+            (None, None) => unit,
+        },
+    )
+}
+
+/// Reads, scales to millimetres and checks a part mesh, and puts it in its box with its
+/// skin; returns the factor applied.
+fn load_part(path: &Path, spec: &DesignSpec) -> Result<(crate::part::PartClip, f64)> {
+    let mut mesh = crate::io::mesh_format::read_mesh(path)?;
+    let factor = millimetre_factor(spec, mesh.bounding_box())?;
+    if factor != 1.0 {
+        for p in &mut mesh.positions {
+            *p *= factor;
         }
-        (Some(s), None) => unit * s,
-        (None, Some(size)) => {
-            let (lo, hi) = tbss.bounding_box();
-            size / (hi - lo).max_element()
-        }
-        (None, None) => unit,
-    };
-    if factor == 1.0 {
-        return Ok((tbss, 1.0));
     }
-    let scaled = tbss.scaled(factor).map_err(IoError::from)?;
-    Ok((scaled, factor))
+    let part = crate::part::Part::new(mesh).map_err(|source| JobError::Part {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    if let Some(s) = spec.skin {
+        let (lo, hi) = part.bounding_box();
+        let half = 0.5 * (hi - lo).min_element();
+        if !(s.is_finite() && s > 0.0 && s < half) {
+            return Err(JobError::Value {
+                field: "skin",
+                message: format!(
+                    "{s} is not a thickness in mm between 0 and half the part's smallest side ({half:.3} mm)"
+                ),
+            });
+        }
+    }
+    Ok((crate::part::PartClip::new(part, spec.skin), factor))
 }
 
 /// True when det J is the same everywhere (a box): the cube's porosity is the part's.

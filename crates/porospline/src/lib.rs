@@ -18,9 +18,11 @@
 //! 3. [`tdf`]: threshold fields and the paper's three ways to design a TDF, with local edits.
 //! 4. [`extract`]: marching tetrahedra and face capping: a closed solid in the parameter cube.
 //! 5. [`mesh`]: the mesh, mapping through the TBSS, checks (closed, manifold, oriented), previews.
-//! 6. [`pipeline`]: design -> scaffold, with its report.
-//! 7. [`io`]: TDF files, G+Smo XML, STL/PLY/OBJ/3MF, PNG, design files.
-//! 8. [`job`]: a design file and flags -> design, TDF, scaffold, every output file and the
+//! 6. [`part`]: a part given by its closed surface mesh, for infill: checks (open,
+//!    non-manifold, self-intersecting), exact signed distance, the field it clips.
+//! 7. [`pipeline`]: design -> scaffold, with its report.
+//! 8. [`io`]: TDF files, G+Smo XML, STL/PLY/OBJ/3MF, PNG, design files.
+//! 9. [`job`]: a design file and flags -> design, TDF, scaffold, every output file and the
 //!    report: what `porospline generate` runs.
 //!
 //! # Example
@@ -37,7 +39,7 @@
 //!     structure: Structure::Sheet { thickness: 0.2 },
 //!     periods: PeriodCoefficients([1.0, 4.0, 1.0]),
 //!     sheet_thickness: None,
-//!     part: None,
+//!     part: None, // or Some(..): infill of a part mesh (porospline::part::PartClip)
 //!     threshold: porospline::tdf::Threshold::parse("-0.4 + 0.8*v")?,
 //! };
 //! let options = GenerateOptions { resolution: [16, 48, 16], ..GenerateOptions::default() };

@@ -328,6 +328,9 @@ impl CellSize {
 pub struct Report {
     /// TPMS type.
     pub tpms: String,
+    /// Infill: the part mesh the solid is clipped to (the TBSS is then its box).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub part: Option<PartReport>,
     /// Structure type.
     pub structure: String,
     /// Sheet thickness, for sheets of one thickness.
@@ -444,6 +447,39 @@ pub struct SimplifyReport {
     pub volume_change: f64,
 }
 
+/// The part of an infill ([`Design::part`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PartReport {
+    /// The part mesh's triangles and vertices.
+    pub triangles: usize,
+    /// Its vertices.
+    pub vertices: usize,
+    /// The volume it encloses (mm^3): what the porosity is of.
+    pub volume: f64,
+    /// Its bounding box (mm).
+    pub bbox_mm: [[f64; 3]; 2],
+    /// The box the TPMS fills (the TBSS), a margin larger on every side (mm).
+    pub box_mm: [[f64; 3]; 2],
+    /// The solid shell under its surface (mm), if asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skin_mm: Option<f64>,
+}
+
+impl PartReport {
+    /// Of a part.
+    pub fn of(clip: &crate::part::PartClip) -> PartReport {
+        let (lo, hi) = clip.part.bounding_box();
+        PartReport {
+            triangles: clip.part.mesh().triangles.len(),
+            vertices: clip.part.mesh().positions.len(),
+            volume: clip.part.volume(),
+            bbox_mm: [lo.to_array(), hi.to_array()],
+            box_mm: [clip.lo.to_array(), (clip.lo + clip.size).to_array()],
+            skin_mm: clip.skin,
+        }
+    }
+}
+
 impl Report {
     /// What may make this result differ from what was meant, one sentence each.
     pub fn warnings(&self) -> Vec<String> {
@@ -458,7 +494,8 @@ impl Report {
                 ));
             }
         }
-        if self.cells.iter().any(|c| (c - c.round()).abs() > 1e-9) {
+        // An infill's cells are cut by the part anyway.
+        if self.part.is_none() && self.cells.iter().any(|c| (c - c.round()).abs() > 1e-9) {
             w.push(format!(
                 "cells {:?} are not whole numbers: the cells at the faces u, v, w = 1 are cut",
                 self.cells
@@ -976,6 +1013,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
     let volume_tbss = p.tbss_volume;
     let range = design.range_check();
     Report {
+        part: design.part.as_deref().map(PartReport::of),
         tpms: design.tpms.name().to_string(),
         structure: design.structure.name().to_string(),
         sheet_thickness: design

@@ -18,6 +18,14 @@ pub struct DesignArgs {
     /// The solid: a built-in name (`tbss list`), a .tdf or a G+Smo .xml file.
     #[arg(long, value_name = "SOURCE")]
     pub tbss: Option<String>,
+    /// Or fill a part given as a closed surface mesh (.stl, .ply, .obj, .3mf): the TPMS in
+    /// physical space (--cell-size in mm, or --cells over the mesh's bounding box), clipped to
+    /// the part's inside
+    #[arg(long, value_name = "PART.stl", conflicts_with_all = ["tbss", "from"])]
+    pub mesh: Option<PathBuf>,
+    /// With --mesh: a solid shell of this thickness (mm) under the part's surface
+    #[arg(long, value_name = "MM", requires = "mesh")]
+    pub skin: Option<f64>,
     /// TPMS type: p, d, g, iwp (or g-authors, the authors' mirrored gyroid; `tpms list`).
     #[arg(long)]
     pub tpms: Option<String>,
@@ -118,6 +126,8 @@ impl DesignArgs {
         Ok(DesignSpec {
             from: self.from.clone(),
             tbss: self.tbss.clone(),
+            mesh: self.mesh.clone(),
+            skin: self.skin,
             tpms: self.tpms.clone(),
             structure: self.structure.clone(),
             sheet_thickness: self.sheet_thickness.as_deref().map(NumOrExpr::parse),

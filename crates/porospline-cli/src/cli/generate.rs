@@ -367,10 +367,30 @@ fn print_report(design: &Design, r: &Report) {
         println!("tdf          {}", super::tdf_cmd::describe(t));
     }
     let d = design.tbss.volume().dims();
-    println!(
-        "tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}",
-        d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation
-    );
+    match &r.part {
+        Some(p) => {
+            let skin = p
+                .skin_mm
+                .map(|s| format!(", skin {s} mm"))
+                .unwrap_or_default();
+            println!(
+                "part         {} triangles, {} vertices, volume {:.6e} mm^3, filled in the box [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}]{skin}",
+                p.triangles,
+                p.vertices,
+                p.volume,
+                p.box_mm[0][0],
+                p.box_mm[0][1],
+                p.box_mm[0][2],
+                p.box_mm[1][0],
+                p.box_mm[1][1],
+                p.box_mm[1][2]
+            );
+        }
+        None => println!(
+            "tbss         {}x{}x{} control points, volume {:.6e}, det J in [{:.4e}, {:.4e}], {:?}",
+            d[0], d[1], d[2], r.volume_tbss, r.jacobian_min, r.jacobian_max, r.orientation
+        ),
+    }
     if r.folded_fraction > 0.0 {
         // Each place once: the faces it is near, and where it is in mm.
         let mut near: Vec<&str> = Vec::new();
@@ -423,10 +443,16 @@ fn print_report(design: &Design, r: &Report) {
     for n in r.notes() {
         println!("  note: {n}");
     }
-    println!(
-        "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
-        r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss
-    );
+    match &r.part {
+        Some(_) => println!(
+            "porosity     {:.4} in the part (solid {:.6e} of the part's {:.6e} mm^3)",
+            r.porosity, r.volume_solid, r.volume_tbss
+        ),
+        None => println!(
+            "porosity     {:.4} physical, {:.4} parametric (solid {:.6e} of {:.6e})",
+            r.porosity, r.porosity_parametric, r.volume_solid, r.volume_tbss
+        ),
+    }
     if let Some(t) = &r.thickness {
         let d = |x: &porospline::mesh::thickness::Distribution| {
             format!(

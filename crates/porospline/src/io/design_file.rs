@@ -20,6 +20,11 @@ pub struct DesignSpec {
     pub from: Option<PathBuf>,
     /// The solid: a built-in name, a .tdf or a G+Smo .xml file.
     pub tbss: Option<String>,
+    /// Or the part as a closed surface mesh (.stl, .ply, .obj, .3mf) to fill: the TPMS in
+    /// physical space (cells over its bounding box), clipped to its inside.
+    pub mesh: Option<PathBuf>,
+    /// With `mesh`: a solid shell of this thickness (mm) under the part's surface.
+    pub skin: Option<f64>,
     /// TPMS type: p, d, g, iwp, g-authors.
     pub tpms: Option<String>,
     /// pore, rod or sheet.
@@ -173,6 +178,8 @@ impl DesignSpec {
         take!(
             from,
             tbss,
+            mesh,
+            skin,
             tpms,
             structure,
             sheet_thickness,

@@ -302,7 +302,7 @@ impl Part {
     }
 
     /// The signed distance (positive inside, clamped to `[-band, band]`) at the nodes
-    /// (x, ys[j], zs[k]) of a plane, into `out[j * zs.len() + k]`; `zs` ascending.
+    /// `(x, ys[j], zs[k])` of a plane, into `out[j * zs.len() + k]`; `zs` ascending.
     pub fn signed_distance_plane(
         &self,
         x: f64,
@@ -462,7 +462,7 @@ impl PartClip {
             .expect("a box with positive sides")
     }
 
-    /// Clips one plane u of TPMS values: `g[j * ws.len() + k]` holds at node (u, vs[j], ws[k])
+    /// Clips one plane u of TPMS values: `g[j * ws.len() + k]` holds at node `(u, vs[j], ws[k])`
     /// the TPMS field at its single level (material where >= 0, at most `bound` in size) and
     /// becomes the field of the clipped material, still >= 0 exactly in the material.
     ///

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 /// The library's modules, lowest layer first; a module may use only modules of lower layers.
-const LAYERS: [(&str, usize); 11] = [
+const LAYERS: [(&str, usize); 12] = [
     ("bspline", 0),
     ("expr", 0),
     ("voxel", 0),
@@ -13,9 +13,10 @@ const LAYERS: [(&str, usize); 11] = [
     ("tdf", 2),
     ("extract", 3),
     ("mesh", 4),
-    ("pipeline", 5),
-    ("io", 6),
-    ("job", 7),
+    ("part", 5),
+    ("pipeline", 6),
+    ("io", 7),
+    ("job", 8),
 ];
 
 fn layer(module: &str) -> Option<usize> {
