@@ -114,7 +114,7 @@ def run(args):
 
 
 def check(name, path, size, cell, kind="g", structure="pore", porosity=0.7, skin=None):
-    out = os.path.join(OUT, f"{name}.stl")
+    out = os.path.join(OUT, f"{name}_fill.stl")
     rep = os.path.join(OUT, f"{name}.json")
     args = ["generate", "--mesh", path, "--size", str(size), "--cell-size", str(cell),
             "--tpms", kind, "--structure", structure, "--porosity", str(porosity),
@@ -160,9 +160,9 @@ def check(name, path, size, cell, kind="g", structure="pore", porosity=0.7, skin
         deep = q[(d > 0) & (d < skin + 2 * h)]
         dd = signed_distance(part, deep)
         solid = inside(m, deep)
-        holes = np.sort(dd[~solid])
+        holes = np.sort(dd[~solid & (dd > 0.1 * h)])
         line += (f"; skin {skin} mm: {inside_.mean() * 100:.2f}% of {len(shallow)} points shallower "
-                 f"than the skin are solid, the first void at depth {holes[0] if len(holes) else float('nan'):.3f} mm")
+                 f"than the skin are solid, the first void deeper than 0.1 h at depth {holes[0] if len(holes) else float('nan'):.3f} mm")
     print(line)
     return out
 

@@ -780,3 +780,68 @@ fn a_part_mesh_is_filled_and_a_holed_one_refused_naming_the_file_and_place() {
     }
     assert_eq!(std::fs::read(dir.path().join("part.stl")).unwrap(), before);
 }
+
+#[test]
+fn tbss_fit_reports_boundary_error_and_folds_and_conformal_generate_is_closed() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = porospline::part::icosphere(10.0, 3);
+    porospline::io::mesh_format::write_mesh(&sphere, &dir.path().join("ball.stl"), false).unwrap();
+    let out = run_ok(dir.path(), &["tbss", "fit", "ball.stl", "-o", "ball.xml"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = |k: &str| {
+        text.lines()
+            .find(|l| l.starts_with(k))
+            .unwrap_or_else(|| panic!("no {k} in {text}"))
+            .to_string()
+    };
+    assert!(line("boundary").contains("max") && line("det J").contains("folded fraction"));
+    // The fitted solid reads back.
+    let info = run_ok(dir.path(), &["tbss", "info", "ball.xml", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let vol = v["volume"]["signed"].as_f64().unwrap().abs();
+    assert!((vol - sphere.signed_volume()).abs() < 0.02 * vol, "{vol}");
+    // A cube's edges fold on a ball: --strict refuses it and writes nothing.
+    let out = run(
+        dir.path(),
+        &["tbss", "fit", "ball.stl", "-o", "s.xml", "--strict"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("strict"));
+    assert!(!dir.path().join("s.xml").exists());
+    // generate --mesh --conformal: the scaffold in the fitted TBSS, closed, with the fit's
+    // figures in the report.
+    run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "--mesh",
+            "ball.stl",
+            "--conformal",
+            "--cell-size",
+            "4",
+            "--tpms",
+            "g",
+            "--porosity",
+            "0.7",
+            "--voxel",
+            "0",
+            "--report",
+            "r.json",
+            "-o",
+            "c.stl",
+        ],
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(r["check"]["ok"], true);
+    assert!(
+        r["conformal"]["boundary_max_mm"].as_f64().unwrap() < 0.1,
+        "{}",
+        r["conformal"]
+    );
+    assert!(
+        (r["porosity"].as_f64().unwrap() - 0.7).abs() < 0.02,
+        "{}",
+        r["porosity"]
+    );
+}

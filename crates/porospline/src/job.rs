@@ -76,6 +76,15 @@ pub enum JobError {
         #[source]
         source: crate::part::PartError,
     },
+    /// No conformal TBSS could be fitted to the part's mesh.
+    #[error("mesh {}", file.display())]
+    Fit {
+        /// The mesh file.
+        file: PathBuf,
+        /// Why.
+        #[source]
+        source: crate::part::fit::FitError,
+    },
     /// The work would not fit the machine: the message has the figures and what would fit.
     #[error("{0}")]
     TooLarge(String),
@@ -469,6 +478,8 @@ pub struct Job {
     /// spacing in the part. The run sets [`GenerateOptions::simplify`] from it once the
     /// solid's size is final.
     pub simplify_mm: Option<Option<f64>>,
+    /// The conformal fit's figures, when the TBSS was fitted to a part mesh.
+    pub conformal: Option<crate::pipeline::ConformalReport>,
 }
 
 /// The porosity error `auto_resolution` aims under when no tolerance is given.
@@ -691,6 +702,9 @@ impl Job {
                 message: "is a shell under a part mesh's surface: give mesh too".into(),
             });
         }
+        let mut conformal_tbss = None;
+        let mut conformal_note = None;
+        let mut conformal_report = None;
         let clip = match &spec.mesh {
             Some(_) if spec.tbss.is_some() || spec.from.is_some() => {
                 return Err(JobError::Value {
@@ -698,12 +712,47 @@ impl Job {
                     message: "give one solid: mesh, tbss or from".into(),
                 })
             }
+            Some(path) if spec.conformal == Some(true) => {
+                if spec.skin.is_some() {
+                    return Err(JobError::Value {
+                        field: "skin",
+                        message: "is for infill: leave it out with conformal".into(),
+                    });
+                }
+                let (clip, factor) = load_part(path, &spec)?;
+                let fit = crate::part::fit::fit_tbss(&clip.part, Default::default()).map_err(
+                    |source| JobError::Fit {
+                        file: path.to_path_buf(),
+                        source,
+                    },
+                )?;
+                conformal_note = Some(format!(
+                    "conformal TBSS fitted to {}: boundary within {:.4} mm of the mesh (mean {:.4} mm, {:.2}% of its diagonal at most), {:.2}% of its triangles flipped on the sphere map, det J folded in {:.3e} of samples (--strict refuses)",
+                    path.display(),
+                    fit.boundary_max,
+                    fit.boundary_mean,
+                    100.0 * fit.boundary_max / fit.size,
+                    100.0 * fit.sphere_flipped,
+                    fit.jacobian.folded_fraction
+                ));
+                conformal_report = Some(crate::pipeline::ConformalReport {
+                    boundary_max_mm: fit.boundary_max,
+                    boundary_mean_mm: fit.boundary_mean,
+                    diagonal_mm: fit.size,
+                    sphere_flipped: fit.sphere_flipped,
+                    folded_fraction: fit.jacobian.folded_fraction,
+                    fit_rms_mm: fit.fit_rms,
+                });
+                conformal_tbss = Some((fit.tbss, factor));
+                None
+            }
             Some(path) => Some(load_part(path, &spec)?),
             None => None,
         };
-        let (tbss, scale_to_mm) = match &clip {
-            Some((clip, factor)) => (clip.box_tbss(), *factor),
-            None => {
+        let (tbss, scale_to_mm) = match (&clip, conformal_tbss) {
+            (Some((clip, factor)), _) => (clip.box_tbss(), *factor),
+            (None, Some(t)) => t,
+            (None, None) => {
                 let tbss = match (&spec.tbss, &base) {
                     (Some(s), _) => load_tbss(s)?,
                     (None, Some(b)) => b.tbss.clone(),
@@ -947,7 +996,7 @@ impl Job {
                 })
             }
         };
-        let mut notes = Vec::new();
+        let mut notes: Vec<String> = conformal_note.into_iter().collect();
         let mut porosity_regions = None;
         let is_sheet = matches!(structure, Structure::Sheet { .. });
         let correct_in_part = physical && !uniform_det_j(&tbss);
@@ -1145,6 +1194,7 @@ impl Job {
             porosity_regions,
             notes,
             simplify_mm,
+            conformal: conformal_report,
         })
     }
 
@@ -1193,6 +1243,7 @@ impl Job {
         }
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
+        scaffold.report.conformal = self.conformal.clone();
         if let Some(size) = self.size_mm.filter(|_| !sized) {
             // The solid was scaled by its sampled bounding box; the mesh's own box decides.
             if let Some(f) = size_factor(size, scaffold.report.bbox_mm) {
@@ -1376,6 +1427,7 @@ impl Job {
         } = streamed;
         let writing = report.seconds.write;
         report.scale_to_mm = Some(self.scale_to_mm);
+        report.conformal = self.conformal.clone();
         let defects = report.check.defects();
         if !defects.is_empty() && !out.keep_invalid {
             return Err(JobError::Invalid(defects));

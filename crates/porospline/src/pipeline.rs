@@ -331,6 +331,10 @@ pub struct Report {
     /// Infill: the part mesh the solid is clipped to (the TBSS is then its box).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub part: Option<PartReport>,
+    /// The conformal route: how well the TBSS fitted to a part mesh follows it (set by
+    /// [`crate::job`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub conformal: Option<ConformalReport>,
     /// Structure type.
     pub structure: String,
     /// Sheet thickness, for sheets of one thickness.
@@ -445,6 +449,23 @@ pub struct SimplifyReport {
     pub volume: [f64; 2],
     /// The relative change of volume, (after - before) / before.
     pub volume_change: f64,
+}
+
+/// A TBSS fitted to a part mesh ([`crate::part::fit`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConformalReport {
+    /// Largest distance from the TBSS's boundary samples to the mesh (mm).
+    pub boundary_max_mm: f64,
+    /// Their mean distance (mm).
+    pub boundary_mean_mm: f64,
+    /// The mesh's bounding-box diagonal (mm).
+    pub diagonal_mm: f64,
+    /// The fraction of the mesh's triangles flipped on the sphere map.
+    pub sphere_flipped: f64,
+    /// The fraction of det J samples of the wrong sign.
+    pub folded_fraction: f64,
+    /// The B-spline fit's RMS residual at the fitted grid (mm).
+    pub fit_rms_mm: f64,
 }
 
 /// The part of an infill ([`Design::part`]).
@@ -1014,6 +1035,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
     let range = design.range_check();
     Report {
         part: design.part.as_deref().map(PartReport::of),
+        conformal: None,
         tpms: design.tpms.name().to_string(),
         structure: design.structure.name().to_string(),
         sheet_thickness: design

@@ -26,6 +26,10 @@ pub struct DesignArgs {
     /// With --mesh: a solid shell of this thickness (mm) under the part's surface
     #[arg(long, value_name = "MM", requires = "mesh")]
     pub skin: Option<f64>,
+    /// With --mesh: fit a TBSS to the mesh (closed genus 0; `tbss fit`) and build the scaffold
+    /// in it, whole cells following the part's shape, instead of filling the mesh
+    #[arg(long, requires = "mesh", conflicts_with = "skin")]
+    pub conformal: bool,
     /// TPMS type: p, d, g, iwp (or g-authors, the authors' mirrored gyroid; `tpms list`).
     #[arg(long)]
     pub tpms: Option<String>,
@@ -128,6 +132,7 @@ impl DesignArgs {
             tbss: self.tbss.clone(),
             mesh: self.mesh.clone(),
             skin: self.skin,
+            conformal: self.conformal.then_some(true),
             tpms: self.tpms.clone(),
             structure: self.structure.clone(),
             sheet_thickness: self.sheet_thickness.as_deref().map(NumOrExpr::parse),

@@ -32,6 +32,25 @@ pub enum TbssCommand {
         /// The output .xml file.
         out: PathBuf,
     },
+    /// Fit a TBSS whose boundary follows a closed genus-0 surface mesh (the conformal route):
+    /// sphere map, cube boundary, harmonic inside, cubic B-spline by LSPIA. Reports the
+    /// boundary error and det J's folds; --strict refuses a folded result.
+    Fit {
+        /// The part: a closed genus-0 .stl, .ply, .obj or .3mf (coordinates in mm).
+        mesh: PathBuf,
+        /// The output G+Smo .xml file.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Control points per axis (4 to the grid).
+        #[arg(long, default_value_t = 14, value_parser = super::args::bounded::<4, 129>)]
+        control: usize,
+        /// Grid vertices per axis of the map that is fitted (4 to 129).
+        #[arg(long, default_value_t = 33, value_parser = super::args::bounded::<4, 129>)]
+        grid: usize,
+        /// Refuse (write nothing) when det J has the wrong sign anywhere sampled.
+        #[arg(long)]
+        strict: bool,
+    },
     /// Read lines `u v w` from standard input, print `x y z detJ` per line.
     Eval {
         /// A built-in name, a .tdf file or a G+Smo .xml file.
@@ -77,7 +96,78 @@ pub fn run(cmd: TbssCommand) -> Result<()> {
             let tbss = load_tbss(&source)?;
             eval(&tbss)
         }
+        TbssCommand::Fit {
+            mesh,
+            out,
+            control,
+            grid,
+            strict,
+        } => fit(&mesh, &out, control, grid, strict),
     }
+}
+
+fn fit(
+    mesh: &std::path::Path,
+    out: &std::path::Path,
+    control: usize,
+    grid: usize,
+    strict: bool,
+) -> Result<()> {
+    use porospline::part::fit::{fit_tbss, FitSettings};
+    super::args::check_output("--out", out, &["xml"], &[("MESH", mesh)])?;
+    let start = std::time::Instant::now();
+    let m = porospline::io::mesh_format::read_mesh(mesh)?;
+    let part =
+        porospline::part::Part::new(m).with_context(|| format!("mesh {}", mesh.display()))?;
+    let r = fit_tbss(
+        &part,
+        FitSettings {
+            control,
+            grid,
+            ..FitSettings::default()
+        },
+    )
+    .with_context(|| format!("mesh {}", mesh.display()))?;
+    let j = &r.jacobian;
+    println!(
+        "fit          {}^3 control points (cubic) from a {grid}^3 map; LSPIA residual rms {:.4e}, max {:.4e} mm",
+        control, r.fit_rms, r.fit_max
+    );
+    println!(
+        "sphere map   {:.3}% of the mesh's triangles flipped on the sphere",
+        100.0 * r.sphere_flipped
+    );
+    println!(
+        "boundary     distance to the mesh: max {:.4} mm ({:.3}% of the {:.3} mm diagonal), mean {:.4} mm ({:.3}%)",
+        r.boundary_max,
+        100.0 * r.boundary_max / r.size,
+        r.size,
+        r.boundary_mean,
+        100.0 * r.boundary_mean / r.size
+    );
+    println!(
+        "det J        in [{:.4e}, {:.4e}], {:?}; folded fraction {:.3e}",
+        j.min, j.max, j.orientation, j.folded_fraction
+    );
+    let mut near: Vec<&str> = Vec::new();
+    for f in &j.folds {
+        if !near.contains(&f.near.as_str()) {
+            near.push(&f.near);
+        }
+    }
+    if !near.is_empty() {
+        println!("  folds near {}", near.join("; "));
+    }
+    if strict && j.folded_fraction > 0.0 {
+        bail!(
+            "--strict: the fitted TBSS folds ({:.3e} of det J samples have the wrong sign), so nothing was written",
+            j.folded_fraction
+        );
+    }
+    let bytes = gismo::write(&r.tbss, out)?;
+    println!("seconds      {:.3}", start.elapsed().as_secs_f64());
+    eprintln!("wrote {} ({bytes} bytes)", out.display());
+    Ok(())
 }
 
 fn info(source: &str, tbss: &Tbss, samples: usize, json: bool) -> Result<()> {

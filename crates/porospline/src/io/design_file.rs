@@ -25,6 +25,9 @@ pub struct DesignSpec {
     pub mesh: Option<PathBuf>,
     /// With `mesh`: a solid shell of this thickness (mm) under the part's surface.
     pub skin: Option<f64>,
+    /// With `mesh`: fit a TBSS to the mesh (the conformal route, closed genus-0 meshes) and
+    /// build the scaffold in it, instead of filling the mesh.
+    pub conformal: Option<bool>,
     /// TPMS type: p, d, g, iwp, g-authors.
     pub tpms: Option<String>,
     /// pore, rod or sheet.
@@ -180,6 +183,7 @@ impl DesignSpec {
             tbss,
             mesh,
             skin,
+            conformal,
             tpms,
             structure,
             sheet_thickness,

@@ -11,6 +11,7 @@
 //! [`crate::pipeline`], whose [`crate::extract`] field it clips ([`PartClip`]).
 
 pub mod bvh;
+pub mod fit;
 
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
@@ -360,7 +361,7 @@ impl Part {
 
     /// For every triangle, whether it must be flipped to agree with its component's first
     /// triangle (breadth first over shared edges).
-    fn consistent_orientation(&self) -> Vec<bool> {
+    pub(crate) fn consistent_orientation(&self) -> Vec<bool> {
         let m = &self.mesh;
         let n = m.triangles.len();
         // Directed edge -> triangle, sorted for lookups.

@@ -203,3 +203,84 @@ fn a_mesh_with_a_hole_is_refused_with_the_place() {
     let centre = t.map(|i| m.positions[i as usize]).iter().sum::<DVec3>() / 3.0;
     assert!(at.distance(centre) < 2.0, "{at} near {centre}");
 }
+
+/// The outer surface of a shared TBSS: the whole solid (a threshold far below psi) at 40^3.
+fn outer_surface(name: &str) -> Mesh {
+    let mut d =
+        porospline::io::tdf_file::TdfFile::read_design(&super::common::shared_file(name)).unwrap();
+    d.tpms = TpmsKind::P;
+    d.structure = Structure::Pore;
+    d.periods = PeriodCoefficients([1.0; 3]);
+    d.threshold = Threshold::Constant(-5.0);
+    let options = GenerateOptions {
+        resolution: [40; 3],
+        ..GenerateOptions::default()
+    };
+    generate(&d, &options).unwrap().mesh
+}
+
+#[test]
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data/balljoint.tdf")]
+fn the_balljoints_outer_surface_is_filled_and_fitted_with_its_errors_reported() {
+    let mut mesh = outer_surface("balljoint.tdf");
+    // In mm: 40 mm long.
+    let (lo, hi) = mesh.bounding_box();
+    let f = 40.0 / (hi - lo).max_element();
+    for p in &mut mesh.positions {
+        *p *= f;
+    }
+    // Infill: closed, at the unit cell's porosity.
+    let (s, _) = infill(
+        mesh.clone(),
+        TpmsKind::G,
+        Structure::Pore,
+        0.0,
+        4.0,
+        None,
+        12,
+    );
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+    let unit = PorosityCurve::new(TpmsKind::G, 96).porosity(Structure::Pore, 0.0);
+    assert!(
+        (s.report.porosity - unit).abs() < 0.015,
+        "{} vs {unit}",
+        s.report.porosity
+    );
+    // Conformal: a TBSS whose boundary follows the surface, its errors and folds reported.
+    let part = Part::new(mesh).unwrap();
+    let fit = porospline::part::fit::fit_tbss(&part, Default::default()).unwrap();
+    assert_eq!(fit.sphere_flipped, 0.0);
+    assert!(
+        fit.boundary_mean < 0.005 * fit.size,
+        "{}",
+        fit.boundary_mean
+    );
+    assert!(fit.boundary_max < 0.05 * fit.size, "{}", fit.boundary_max);
+    assert!(
+        fit.jacobian.folded_fraction < 0.1,
+        "{}",
+        fit.jacobian.folded_fraction
+    );
+    let v = fit.tbss.checked_volume().unwrap().signed.abs();
+    assert!(
+        (v - part.volume()).abs() < 0.03 * part.volume(),
+        "{v} vs {}",
+        part.volume()
+    );
+    // And a scaffold in it: closed.
+    let design = Design {
+        tbss: fit.tbss,
+        tpms: TpmsKind::P,
+        structure: Structure::Pore,
+        periods: PeriodCoefficients([6.0, 4.0, 6.0]),
+        threshold: Threshold::Constant(0.3),
+        sheet_thickness: None,
+        part: None,
+    };
+    let options = GenerateOptions {
+        resolution: [60, 40, 60],
+        ..GenerateOptions::default()
+    };
+    let s = generate(&design, &options).unwrap();
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+}
