@@ -167,6 +167,32 @@ def check(name, path, size, cell, kind="g", structure="pore", porosity=0.7, skin
     return out
 
 
+def conformal(name, path, size, cell):
+    """tbss fit's figures, then a scaffold in the fitted TBSS, checked like the infill."""
+    scaled = os.path.join(OUT, f"{name}_mm.stl")
+    part = load(path)
+    part.apply_scale(size / part.extents.max())
+    part.export(scaled)
+    p, secs = run(["tbss", "fit", scaled, "-o", os.path.join(OUT, f"{name}.xml")])
+    if p.returncode != 0:
+        print(f"{name} fit: refused: {p.stderr.strip()[:300]}")
+        return
+    keep = [l for l in p.stdout.splitlines() if l.startswith(("sphere map", "boundary", "det J"))]
+    out = os.path.join(OUT, f"{name}_conformal.stl")
+    q, secs2 = run(["generate", "--tbss", os.path.join(OUT, f"{name}.xml"), "--cell-size",
+                    str(cell), "--tpms", "g", "--porosity", "0.7", "--voxel", "0", "-q",
+                    "-o", out, "--report", out + ".json"])
+    if q.returncode != 0:
+        print(f"{name} conformal generate: exit {q.returncode}: {q.stderr.strip()[:300]}")
+        return
+    m = load(out)
+    r = json.load(open(out + ".json"))
+    print(f"{name} conformal: fit {secs:.2f} s; " + "; ".join(k.strip() for k in keep)
+          + f"; generate {secs2:.2f} s: {len(m.faces)} tris, watertight {m.is_watertight}, "
+          f"winding {m.is_winding_consistent}, outward {m.volume > 0}, manifold3d "
+          f"{manifold_status(m)}, components {r['check']['components']}, porosity {r['porosity']:.4f}")
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     # The outer surfaces of the shared TBSSs, made by porospline (the whole solid).
@@ -206,6 +232,17 @@ def main():
                 keep = [l for l in p.stdout.splitlines() if any(
                     k in l for k in ("manifold", "number_of_parts", "volume", "facets"))]
                 print("  prusa-slicer --info:", "; ".join(keep))
+
+
+    for name, path, size, cell in [
+        ("balljoint_outer", os.path.join(OUT, "balljoint_outer.stl"), 40, 2.5),
+        ("tooth_outer", os.path.join(OUT, "tooth_outer.stl"), 40, 3.0),
+        ("bone", os.path.join(SAMPLES, "bone.ply"), 60, 4.0),
+        ("bunny_pml", os.path.join(SAMPLES, "bunny.obj"), 50, 4.0),
+        ("prusa_bunny", os.path.join(PRUSA, "bunny.stl"), 50, 5.0),
+    ]:
+        if os.path.exists(path):
+            conformal(name, path, size, cell)
 
 
 if __name__ == "__main__":

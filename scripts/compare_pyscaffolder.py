@@ -45,6 +45,19 @@ for n in sizes:
     t = time.perf_counter()
     out = PyScaffolder.generate_scaffold(v, f, p)
     theirs = time.perf_counter() - t
+    # The same job as PyScaffolder's: infill of the same shell (generate --mesh), the same P,
+    # 16 cells along the longest side, the same grid spacing (n along the longest side).
+    lo, hi = v.min(0), v.max(0)
+    box = (hi - lo) * 1.02
+    res = ",".join(str(max(2, round(n * b / box.max()))) for b in box)
+    t = time.perf_counter()
+    subprocess.run([exe, "generate", "-q", "--mesh", shell, "--tpms", "p", "--threshold", "0",
+                    "--cell-size", str((hi - lo).max() / 16), "--resolution", res, "--voxel", "0",
+                    "--out", os.path.join(tmp, f"i{n}.stl"), "--report", rep], check=True)
+    infill = time.perf_counter() - t
+    ri = json.load(open(rep))
+    print(f"grid {n}: porospline generate --mesh (infill, the same job) {infill:.3f} s whole command, "
+          f"{ri['triangles']} triangles, grid {ri['resolution']}; PyScaffolder {theirs / infill:.1f}x slower")
     print(f"grid {n}: porospline generate {ours:.3f} s without writing ({ours_cli:.3f} s whole command with "
           f"{r['bytes']['mesh'] / 1e6:.0f} MB STL), {r['triangles']} triangles; "
           f"PyScaffolder {theirs:.3f} s, {len(out.f)} faces; ratio {theirs / ours:.1f}x ({theirs / ours_cli:.1f}x whole command; "

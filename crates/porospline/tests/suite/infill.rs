@@ -284,3 +284,39 @@ fn the_balljoints_outer_surface_is_filled_and_fitted_with_its_errors_reported() 
     let s = generate(&design, &options).unwrap();
     assert!(s.report.check.ok, "{:?}", s.report.check);
 }
+
+#[test]
+fn an_infill_streamed_batch_by_batch_is_the_same_mesh_and_report() {
+    let clip = Arc::new(PartClip::new(
+        Part::new(icosphere(6.0, 3)).unwrap(),
+        Some(0.5),
+    ));
+    let design = Design {
+        tbss: clip.box_tbss(),
+        tpms: TpmsKind::G,
+        structure: Structure::Pore,
+        periods: PeriodCoefficients((clip.size / 3.0).to_array()),
+        threshold: Threshold::Constant(0.2),
+        sheet_thickness: None,
+        part: Some(clip.clone()),
+    };
+    let options = GenerateOptions {
+        resolution: [50, 50, 50],
+        ..GenerateOptions::default()
+    };
+    let held = generate(&design, &options).unwrap();
+    let mut mesh = Mesh::default();
+    let streamed = porospline::pipeline::generate_streamed(
+        &design,
+        &options,
+        &|_: porospline::pipeline::Stage, _: usize, _: usize| {},
+        &mut |_: &porospline::extract::Batch<'_>, m: &porospline::extract::Batch<'_>| {
+            mesh.push_batch(m);
+            Ok::<(), porospline::pipeline::PipelineError>(())
+        },
+    )
+    .unwrap();
+    assert!(mesh == held.mesh, "the same mesh");
+    assert_eq!(streamed.report.porosity, held.report.porosity);
+    assert_eq!(streamed.report.check, held.report.check);
+}
