@@ -46,10 +46,10 @@ for n in sizes:
     out = PyScaffolder.generate_scaffold(v, f, p)
     theirs = time.perf_counter() - t
     # The same job as PyScaffolder's: infill of the same shell (generate --mesh), the same P,
-    # 16 cells along the longest side, the same grid spacing (n along the longest side).
+    # 16 cells along the longest side, the same grid (n nodes along each side of the box,
+    # as PyScaffolder's grid_size).
     lo, hi = v.min(0), v.max(0)
-    box = (hi - lo) * 1.02
-    res = ",".join(str(max(2, round(n * b / box.max()))) for b in box)
+    res = str(n)
     t = time.perf_counter()
     subprocess.run([exe, "generate", "-q", "--mesh", shell, "--tpms", "p", "--threshold", "0",
                     "--cell-size", str((hi - lo).max() / 16), "--resolution", res, "--voxel", "0",
