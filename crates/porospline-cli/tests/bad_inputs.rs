@@ -24,6 +24,22 @@ fn inputs(dir: &Path) {
         triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
     };
     porospline::io::mesh_format::write_mesh(&tet, &dir.join("tet.stl"), false).unwrap();
+    // Part meshes for infill: one with a hole, two spheres crossing, two apart (not genus 0).
+    let ball = porospline::part::icosphere(5.0, 2);
+    let mut holed = ball.clone();
+    holed.triangles.remove(0);
+    porospline::io::mesh_format::write_mesh(&holed, &dir.join("holed.stl"), false).unwrap();
+    let two = |offset: f64| {
+        let mut m = ball.clone();
+        let n = m.positions.len() as u32;
+        m.positions
+            .extend(ball.positions.iter().map(|&p| p + glam::DVec3::X * offset));
+        m.triangles
+            .extend(ball.triangles.iter().map(|t| t.map(|i| i + n)));
+        m
+    };
+    porospline::io::mesh_format::write_mesh(&two(3.0), &dir.join("crossing.stl"), false).unwrap();
+    porospline::io::mesh_format::write_mesh(&two(20.0), &dir.join("two.stl"), false).unwrap();
     porospline::io::gismo::write(
         &porospline::tbss::builtin("box:1,1,1").unwrap(),
         &dir.join("in.xml"),
@@ -127,6 +143,42 @@ fn bad_inputs() {
             "",
         ),
         ("structure", vec!["generate", "--structure", "foam"], ""),
+        (
+            "part mesh with a hole",
+            vec!["generate", "--mesh", "holed.stl"],
+            "",
+        ),
+        (
+            "part mesh crossing itself",
+            vec!["generate", "--mesh", "crossing.stl"],
+            "",
+        ),
+        (
+            "part mesh missing",
+            vec!["generate", "--mesh", "none.stl"],
+            "",
+        ),
+        (
+            "part mesh and a TBSS",
+            vec!["generate", "--mesh", "tet.stl", "--tbss", "ball"],
+            "",
+        ),
+        ("skin without a mesh", vec!["generate", "--skin", "1"], ""),
+        (
+            "skin thicker than the part",
+            vec!["generate", "--mesh", "tet.stl", "--skin", "5"],
+            "",
+        ),
+        (
+            "conformal fit of two shells",
+            vec!["generate", "--mesh", "two.stl", "--conformal"],
+            "",
+        ),
+        (
+            "tbss fit of a mesh with a hole",
+            vec!["tbss", "fit", "holed.stl", "-o", "fit.xml"],
+            "",
+        ),
         ("zero cells", vec!["generate", "--cells", "0"], ""),
         ("two cell counts", vec!["generate", "--cells", "1,2"], ""),
         (

@@ -34,7 +34,7 @@ pub enum PartError {
         vertex: usize,
     },
     /// Edges used by one triangle only: the surface has holes.
-    #[error("the mesh is open: {edges} edges bound one triangle only, the first at x,y,z {at:?}; close the holes (e.g. MeshLab's Close Holes) and try again")]
+    #[error("the mesh is open: {edges} edges bound one triangle only, the first at x,y,z {}; close the holes (e.g. MeshLab's Close Holes) and try again", xyz(at))]
     Open {
         /// Boundary edges.
         edges: usize,
@@ -42,7 +42,7 @@ pub enum PartError {
         at: [f64; 3],
     },
     /// Edges used by more than two triangles.
-    #[error("the mesh is not manifold: {edges} edges are shared by more than two triangles, the first at x,y,z {at:?}; repair it (e.g. MeshLab's Repair Non-Manifold Edges)")]
+    #[error("the mesh is not manifold: {edges} edges are shared by more than two triangles, the first at x,y,z {}; repair it (e.g. MeshLab's Repair Non-Manifold Edges)", xyz(at))]
     NonManifold {
         /// Such edges.
         edges: usize,
@@ -50,7 +50,7 @@ pub enum PartError {
         at: [f64; 3],
     },
     /// Triangles that cross each other.
-    #[error("the mesh intersects itself: {pairs} pairs of triangles cross, the first near x,y,z {at:?}; repair it (e.g. MeshLab's Select Self Intersecting Faces, or a union of its shells)")]
+    #[error("the mesh intersects itself: {pairs} pairs of triangles cross, the first near x,y,z {}; repair it (e.g. MeshLab's Select Self Intersecting Faces, or a union of its shells)", xyz(at))]
     SelfIntersecting {
         /// Crossing pairs found.
         pairs: usize,
@@ -61,6 +61,12 @@ pub enum PartError {
 
 /// Result alias for this module.
 pub type Result<T> = std::result::Result<T, PartError>;
+
+/// A place for a message: `[x, y, z]`, 5 significant digits.
+fn xyz(at: &[f64; 3]) -> String {
+    let g = |x: f64| format!("{}", format!("{x:.4e}").parse::<f64>().unwrap_or(x));
+    format!("[{}, {}, {}]", g(at[0]), g(at[1]), g(at[2]))
+}
 
 /// A checked part: its mesh, the hierarchy over its triangles and its volume.
 #[derive(Debug, Clone)]
@@ -123,10 +129,11 @@ fn left_of(a: DVec2, b: DVec2, p: DVec2) -> bool {
     left != flip
 }
 
-/// Proper crossing of segment p-q with triangle a-b-c: every orientation involved has a sign
-/// that floating point cannot have got wrong (its size over 1e-10 of the product of the
-/// lengths it is made of). Touching, coplanar and nearly degenerate contacts are not
-/// crossings, so that the cut vertices of a mesh's own seams never count.
+/// Crossing of segment p-q with triangle a-b-c: p and q strictly on either side of its plane,
+/// and the segment through its inside or an edge's inside. A sign counts only where floating
+/// point cannot have got it wrong (its size over 1e-10 of the product of the lengths it is
+/// made of), else it is zero: an endpoint on the plane (touching, coplanar, a mesh's own seams)
+/// is no crossing.
 fn segment_crosses(p: DVec3, q: DVec3, [a, b, c]: [DVec3; 3]) -> bool {
     let o = |a: DVec3, b: DVec3, c: DVec3, d: DVec3| {
         let (u, v, w) = (b - a, c - a, d - a);
@@ -142,8 +149,12 @@ fn segment_crosses(p: DVec3, q: DVec3, [a, b, c]: [DVec3; 3]) -> bool {
     if sp * sq >= 0.0 {
         return false;
     }
+    // Through the inside, or through an edge's inside (one sign zero: where two meshes cross
+    // symmetrically, every crossing is an edge through an edge); through a corner (two zero)
+    // is left out.
     let s = [o(p, q, a, b), o(p, q, b, c), o(p, q, c, a)];
-    s.iter().all(|&x| x > 0.0) || s.iter().all(|&x| x < 0.0)
+    let zeros = s.iter().filter(|&&x| x == 0.0).count();
+    zeros <= 1 && (s.iter().all(|&x| x >= 0.0) || s.iter().all(|&x| x <= 0.0))
 }
 
 impl Part {
@@ -740,6 +751,18 @@ mod test {
             }
             r => panic!("{r:?}"),
         }
+        // Offset along an axis, where the icosphere's symmetric vertices line up.
+        let big = icosphere(5.0, 2);
+        let mut axis = big.clone();
+        let k = axis.positions.len() as u32;
+        axis.positions
+            .extend(big.positions.iter().map(|&p| p + DVec3::new(3.0, 0.0, 0.0)));
+        axis.triangles
+            .extend(big.triangles.iter().map(|t| t.map(|i| i + k)));
+        assert!(
+            matches!(Part::new(axis), Err(PartError::SelfIntersecting { .. })),
+            "crossing along an axis"
+        );
         // Apart, the same two are fine, and their volumes add.
         for p in &mut two.positions[n as usize..] {
             *p += DVec3::new(3.0, 0.0, 0.0);
