@@ -749,6 +749,16 @@ fn a_part_mesh_is_filled_and_a_holed_one_refused_naming_the_file_and_place() {
         "{skinned}"
     );
     assert_eq!(skinned["part"]["skin_mm"], 1.0);
+    // A design file names the mesh relative to its own folder.
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    std::fs::copy(dir.path().join("part.stl"), dir.path().join("sub/p.stl")).unwrap();
+    std::fs::write(
+        dir.path().join("sub/d.toml"),
+        "mesh = \"p.stl\"\ncell_size = 5\nvoxel = 0\nout = \"f.stl\"\n",
+    )
+    .unwrap();
+    run_ok(dir.path(), &["generate", "sub/d.toml"]);
+    assert!(dir.path().join("sub/f.stl").exists());
     // A hole: refused, naming the file, what is wrong and where; nothing written.
     let mut holed = sphere.clone();
     holed.triangles.remove(3);

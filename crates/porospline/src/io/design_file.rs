@@ -133,6 +133,7 @@ impl DesignSpec {
             }
         };
         fix(&mut spec.from);
+        fix(&mut spec.mesh);
         fix(&mut spec.out);
         fix(&mut spec.param_out);
         fix(&mut spec.report);
