@@ -266,6 +266,12 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
     let sets: Vec<Vec<String>> = layers.iter().map(|l| l.spec.set_fields()).collect();
     let mut out = BTreeMap::new();
     for field in SOURCE_FIELDS {
+        // A part mesh is the solid in place of a TBSS.
+        let field = if field == "tbss" && merged.mesh.is_some() {
+            "mesh"
+        } else {
+            field
+        };
         let aliases = match field {
             "threshold" => vec![
                 "threshold",
@@ -277,8 +283,6 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
             "cells" => vec!["cells", "cell_size"],
             "resolution" => vec!["resolution", "auto_resolution"],
             "scale" => vec!["unit", "scale", "size"],
-            // A part mesh is the solid in place of a TBSS.
-            "tbss" if merged.mesh.is_some() => vec!["mesh"],
             f => vec![f],
         };
         let from_layer = layers.iter().zip(&sets).rev().find_map(|(l, set)| {
@@ -307,12 +311,7 @@ fn sources(layers: &[Layer], merged: &DesignSpec) -> BTreeMap<String, String> {
             },
             (None, _, _) => base.label().into(),
         };
-        let name = if field == "tbss" && merged.mesh.is_some() {
-            "mesh"
-        } else {
-            field
-        };
-        out.insert(name.to_string(), source);
+        out.insert(field.to_string(), source);
     }
     out
 }
@@ -719,34 +718,51 @@ impl Job {
                         message: "is for infill: leave it out with conformal".into(),
                     });
                 }
-                let (clip, factor) = load_part(path, &spec)?;
-                let fit = crate::part::fit::fit_tbss(&clip.part, Default::default()).map_err(
-                    |source| JobError::Fit {
-                        file: path.to_path_buf(),
-                        source,
-                    },
-                )?;
-                conformal_note = Some(format!(
-                    "conformal TBSS fitted to {}: boundary within {:.4} mm of the mesh (mean {:.4} mm, {:.2}% of its diagonal at most), {:.2}% of its triangles flipped on the sphere map, det J folded in {:.3e} of samples (--strict refuses)",
-                    path.display(),
-                    fit.boundary_max,
-                    fit.boundary_mean,
-                    100.0 * fit.boundary_max / fit.size,
-                    100.0 * fit.sphere_flipped,
-                    fit.jacobian.folded_fraction
-                ));
-                conformal_report = Some(crate::pipeline::ConformalReport {
+                let (part, factor) = load_part(path, &spec)?;
+                let fit =
+                    crate::part::fit::fit_tbss(&part, Default::default()).map_err(|source| {
+                        JobError::Fit {
+                            file: path.to_path_buf(),
+                            source,
+                        }
+                    })?;
+                let r = crate::pipeline::ConformalReport {
                     boundary_max_mm: fit.boundary_max,
                     boundary_mean_mm: fit.boundary_mean,
                     diagonal_mm: fit.size,
                     sphere_flipped: fit.sphere_flipped,
                     folded_fraction: fit.jacobian.folded_fraction,
                     fit_rms_mm: fit.fit_rms,
-                });
+                };
+                conformal_note = Some(format!(
+                    "conformal TBSS fitted to {}: boundary within {:.4} mm of the mesh (mean {:.4} mm, {:.2}% of its diagonal at most), {:.2}% of its triangles flipped on the sphere map, det J folded in {:.3e} of samples (--strict refuses)",
+                    path.display(),
+                    r.boundary_max_mm,
+                    r.boundary_mean_mm,
+                    100.0 * r.boundary_max_mm / r.diagonal_mm,
+                    100.0 * r.sphere_flipped,
+                    r.folded_fraction
+                ));
+                conformal_report = Some(r);
                 conformal_tbss = Some((fit.tbss, factor));
                 None
             }
-            Some(path) => Some(load_part(path, &spec)?),
+            Some(path) => {
+                let (part, factor) = load_part(path, &spec)?;
+                if let Some(s) = spec.skin {
+                    let (lo, hi) = part.bounding_box();
+                    let half = 0.5 * (hi - lo).min_element();
+                    if !(s.is_finite() && s > 0.0 && s < half) {
+                        return Err(JobError::Value {
+                            field: "skin",
+                            message: format!(
+                                "{s} is not a thickness in mm between 0 and half the part's smallest side ({half:.3} mm)"
+                            ),
+                        });
+                    }
+                }
+                Some((crate::part::PartClip::new(part, spec.skin), factor))
+            }
             None => None,
         };
         let (tbss, scale_to_mm) = match (&clip, conformal_tbss) {
@@ -824,30 +840,22 @@ impl Job {
                 })
             }
             // In a part's box, cells of exactly the size asked (no whole cells to keep).
-            (_, Some(size), _) if clip.is_some() => {
-                let box_size = clip.as_ref().expect("checked").0.size;
-                let size = size.get();
-                if let Some(x) = size.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
-                    return Err(JobError::Value {
-                        field: "cell_size",
-                        message: format!("{x} is not a positive size in mm"),
-                    });
-                }
-                PeriodCoefficients([0, 1, 2].map(|a| box_size[a] / size[a]))
-            }
-            (_, Some(size), _) => cells_for_size(&tbss, size.get())?,
+            (_, Some(size), _) => match &clip {
+                Some((c, _)) => cells_for_size(c.size.to_array(), size.get(), false)?,
+                None => cells_for_size(mean_lengths(&tbss), size.get(), true)?,
+            },
             (Some(c), None, _) => PeriodCoefficients(c.get()),
             (None, None, Some(b)) => b.periods,
             (None, None, None) if clip.is_some() => {
                 let box_size = clip.as_ref().expect("checked").0.size;
-                let cell = box_size.max_element() / DEFAULT_MESH_CELLS;
                 sources.insert(
                     "cells".into(),
                     format!(
                         "default: cubic cells, {DEFAULT_MESH_CELLS} along the part's longest side"
                     ),
                 );
-                PeriodCoefficients([0, 1, 2].map(|a| box_size[a] / cell))
+                let cell = box_size.max_element() / DEFAULT_MESH_CELLS;
+                cells_for_size(box_size.to_array(), [cell; 3], false)?
             }
             (None, None, None) => return Err(missing("cells")),
         };
@@ -1885,9 +1893,8 @@ fn millimetre_factor(spec: &DesignSpec, (lo, hi): (glam::DVec3, glam::DVec3)) ->
     )
 }
 
-/// Reads, scales to millimetres and checks a part mesh, and puts it in its box with its
-/// skin; returns the factor applied.
-fn load_part(path: &Path, spec: &DesignSpec) -> Result<(crate::part::PartClip, f64)> {
+/// Reads, scales to millimetres and checks a part mesh; returns the factor applied.
+fn load_part(path: &Path, spec: &DesignSpec) -> Result<(crate::part::Part, f64)> {
     let mut mesh = crate::io::mesh_format::read_mesh(path)?;
     let factor = millimetre_factor(spec, mesh.bounding_box())?;
     if factor != 1.0 {
@@ -1899,19 +1906,7 @@ fn load_part(path: &Path, spec: &DesignSpec) -> Result<(crate::part::PartClip, f
         file: path.to_path_buf(),
         source,
     })?;
-    if let Some(s) = spec.skin {
-        let (lo, hi) = part.bounding_box();
-        let half = 0.5 * (hi - lo).min_element();
-        if !(s.is_finite() && s > 0.0 && s < half) {
-            return Err(JobError::Value {
-                field: "skin",
-                message: format!(
-                    "{s} is not a thickness in mm between 0 and half the part's smallest side ({half:.3} mm)"
-                ),
-            });
-        }
-    }
-    Ok((crate::part::PartClip::new(part, spec.skin), factor))
+    Ok((part, factor))
 }
 
 /// True when det J is the same everywhere (a box): the cube's porosity is the part's.
@@ -1936,9 +1931,18 @@ fn mean_cell_mm(tbss: &Tbss, periods: PeriodCoefficients) -> f64 {
         .cbrt()
 }
 
-/// The whole cell counts whose cells are closest to `size` mm along each axis (at least 1),
-/// from the mean length of the solid's iso-parameter lines.
-fn cells_for_size(tbss: &Tbss, size: [f64; 3]) -> Result<PeriodCoefficients> {
+/// The mean length of the solid's iso-parameter lines along u, v and w.
+fn mean_lengths(tbss: &Tbss) -> [f64; 3] {
+    [0, 1, 2].map(|a| {
+        let l = tbss.iso_line_lengths(a, 5, 64);
+        l.iter().sum::<f64>() / l.len() as f64
+    })
+}
+
+/// The cell counts that give cells of `size` mm along sides of `lengths` mm: whole numbers
+/// (the closest, at least 1) when `whole`, so that the cells end on the cube's faces; else
+/// exact (an infill's box, which the part cuts).
+fn cells_for_size(lengths: [f64; 3], size: [f64; 3], whole: bool) -> Result<PeriodCoefficients> {
     let mut cells = [1.0; 3];
     for a in 0..3 {
         if !(size[a].is_finite() && size[a] > 0.0) {
@@ -1947,9 +1951,11 @@ fn cells_for_size(tbss: &Tbss, size: [f64; 3]) -> Result<PeriodCoefficients> {
                 message: format!("{} is not a positive size in mm", size[a]),
             });
         }
-        let l = tbss.iso_line_lengths(a, 5, 64);
-        let mean = l.iter().sum::<f64>() / l.len() as f64;
-        cells[a] = (mean / size[a]).round().max(1.0);
+        cells[a] = if whole {
+            (lengths[a] / size[a]).round().max(1.0)
+        } else {
+            lengths[a] / size[a]
+        };
     }
     Ok(PeriodCoefficients(cells))
 }

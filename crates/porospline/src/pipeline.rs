@@ -933,13 +933,13 @@ fn prepare<'a>(
     }
     let (inner, tbss_volume): (Box<dyn FieldSource + 'a>, f64) = match &design.part {
         Some(clip) => (
-            Box::new(crate::part::ClippedField {
-                inner: Box::new(inner),
-                levels: design.tpms_levels(),
+            Box::new(crate::part::ClippedField::new(
+                Box::new(inner),
+                design.tpms_levels(),
                 clip,
-                cells: options.resolution,
-                bound: level_bound(design),
-            }),
+                options.resolution,
+                level_bound(design),
+            )),
             clip.part.volume(),
         ),
         None => (Box::new(inner), tbss_volume.signed.abs()),

@@ -1,8 +1,9 @@
 //! A TBSS whose boundary follows a closed genus-0 mesh (the conformal route): the mesh is
 //! mapped onto the unit sphere (central projection from its centroid, then Tutte relaxation on
 //! the sphere, recentred every step), the sphere onto the cube's boundary by radial projection,
-//! the inside filled by transfinite (Coons) interpolation relaxed towards a harmonic map, and a
-//! trivariate B-spline fitted to the grid with the existing LSPIA (conjugate gradients).
+//! the inside filled by the harmonic map (the direct Laplace solve of [`crate::tdf`]'s
+//! filling, per coordinate), and a trivariate B-spline fitted to the grid with the existing
+//! LSPIA (conjugate gradients).
 //!
 //! What it handles: shapes whose spherical map is one-to-one, in practice star-shaped parts and
 //! moderately concave ones (the relaxation untangles some of the projection's folds). Deep
@@ -26,8 +27,6 @@ pub struct FitSettings {
     pub control: usize,
     /// Tutte relaxation steps on the sphere.
     pub sphere_steps: usize,
-    /// Relaxation sweeps of the inside towards a harmonic map.
-    pub harmonic_sweeps: usize,
     /// Samples per axis of each face for the boundary error, and of the cube for det J.
     pub samples: usize,
 }
@@ -38,7 +37,6 @@ impl Default for FitSettings {
             grid: 33,
             control: 14,
             sphere_steps: 400,
-            harmonic_sweeps: 300,
             samples: 41,
         }
     }
@@ -122,7 +120,6 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
         grid: n,
         control,
         sphere_steps,
-        harmonic_sweeps,
         samples,
     } = settings;
     if !(4..=129).contains(&n) || !(4..=n).contains(&control) || samples < 3 {
@@ -131,33 +128,13 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
         )));
     }
     let mesh = part.mesh();
-    let check = mesh.check();
-    if check.components != 1 || check.euler_characteristic != 2 {
+    if part.components() != 1 || part.euler_characteristic() != 2 {
         return Err(FitError::NotASphere {
-            components: check.components,
-            euler: check.euler_characteristic,
+            components: part.components(),
+            euler: part.euler_characteristic(),
         });
     }
-    // Orientation: consistent, and outward.
-    let flip = part.consistent_orientation();
-    let mut tris: Vec<[u32; 3]> = mesh
-        .triangles
-        .iter()
-        .zip(&flip)
-        .map(|(&t, &f)| if f { [t[0], t[2], t[1]] } else { t })
-        .collect();
-    let signed: f64 = tris
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
-            a.dot(b.cross(c))
-        })
-        .sum();
-    if signed < 0.0 {
-        for t in &mut tris {
-            t.swap(1, 2);
-        }
-    }
+    let tris = part.outward_triangles();
     let p = &mesh.positions;
     let nv = p.len();
     // The sphere: central projection from the centroid of the vertices, then Tutte steps.
@@ -166,9 +143,9 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
         .iter()
         .map(|&q| (q - centre).try_normalize().unwrap_or(DVec3::Z))
         .collect();
-    let nb = neighbours(nv, &tris);
+    let nb = neighbours(nv, tris);
     let mut next = s.clone();
-    let mut best = (flipped(&s, &tris, 1.0), s.clone());
+    let mut best = (flipped(&s, tris, 1.0), s.clone());
     for step in 0..sphere_steps {
         next.par_iter_mut().enumerate().for_each(|(i, o)| {
             let m: DVec3 = nb[i].iter().map(|&j| s[j as usize]).sum();
@@ -179,7 +156,7 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
             *o = (x - mean).try_normalize().unwrap_or(x);
         });
         if step % 20 == 19 || step + 1 == sphere_steps {
-            let f = flipped(&s, &tris, 1.0);
+            let f = flipped(&s, tris, 1.0);
             if f < best.0 {
                 best = (f, s.clone());
             }
@@ -187,7 +164,7 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
     }
     let (nflip, s) = best;
     // Directions -> mesh points: the spherical triangle each boundary sample falls in.
-    let sphere_bvh = super::bvh::Bvh::new(&s, &tris);
+    let sphere_bvh = super::bvh::Bvh::new(&s, tris);
     let on_mesh = |d: DVec3| -> DVec3 {
         let d = d.normalize();
         // Triangles near the direction: those whose box is within a small distance of it.
@@ -223,7 +200,6 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
         best.map(|b| b.1).unwrap_or(centre)
     };
     let t = |i: usize| i as f64 / (n - 1) as f64;
-    let idx = |i: usize, j: usize, k: usize| (i * n + j) * n + k;
     let mut x = vec![DVec3::ZERO; n * n * n];
     let is_boundary = |i: usize, j: usize, k: usize| {
         i == 0 || j == 0 || k == 0 || i == n - 1 || j == n - 1 || k == n - 1
@@ -241,62 +217,14 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
     for (q, v) in boundary {
         x[q] = v;
     }
-    // Transfinite interpolation of the six faces (Coons volume).
-    let coons = |i: usize, j: usize, k: usize, x: &[DVec3]| {
-        let (u, v, w) = (t(i), t(j), t(k));
-        let (l, m, h) = (n - 1, n - 1, n - 1);
-        let f = u * x[idx(l, j, k)] + (1.0 - u) * x[idx(0, j, k)];
-        let g = v * x[idx(i, m, k)] + (1.0 - v) * x[idx(i, 0, k)];
-        let e = w * x[idx(i, j, h)] + (1.0 - w) * x[idx(i, j, 0)];
-        let edge = |a: usize, b: usize, c: usize| x[idx(a, b, c)];
-        let fg = (1.0 - u) * (1.0 - v) * edge(0, 0, k)
-            + u * (1.0 - v) * edge(l, 0, k)
-            + (1.0 - u) * v * edge(0, m, k)
-            + u * v * edge(l, m, k);
-        let ge = (1.0 - v) * (1.0 - w) * edge(i, 0, 0)
-            + v * (1.0 - w) * edge(i, m, 0)
-            + (1.0 - v) * w * edge(i, 0, h)
-            + v * w * edge(i, m, h);
-        let fe = (1.0 - u) * (1.0 - w) * edge(0, j, 0)
-            + u * (1.0 - w) * edge(l, j, 0)
-            + (1.0 - u) * w * edge(0, j, h)
-            + u * w * edge(l, j, h);
-        let mut corner = DVec3::ZERO;
-        for (a, wa) in [(0, 1.0 - u), (l, u)] {
-            for (b, wb) in [(0, 1.0 - v), (m, v)] {
-                for (c, wc) in [(0, 1.0 - w), (h, w)] {
-                    corner += wa * wb * wc * edge(a, b, c);
-                }
-            }
+    // The inside: the harmonic map with these boundary values, each coordinate by the
+    // direct discrete Laplace solve the TDF filling uses.
+    for axis in 0..3 {
+        let mut c: Vec<f64> = x.iter().map(|v| v[axis]).collect();
+        crate::tdf::laplace_fill(&mut c, [n; 3]);
+        for (v, c) in x.iter_mut().zip(c) {
+            v[axis] = c;
         }
-        f + g + e - fg - ge - fe + corner
-    };
-    let inner: Vec<(usize, DVec3)> = (0..n * n * n)
-        .into_par_iter()
-        .filter_map(|q| {
-            let (i, j, k) = (q / (n * n), q / n % n, q % n);
-            (!is_boundary(i, j, k)).then(|| (q, coons(i, j, k, &x)))
-        })
-        .collect();
-    for (q, v) in inner {
-        x[q] = v;
-    }
-    // Towards the harmonic map: Jacobi sweeps of the discrete Laplacian, the boundary fixed.
-    let mut y = x.clone();
-    for _ in 0..harmonic_sweeps {
-        y.par_iter_mut().enumerate().for_each(|(q, o)| {
-            let (i, j, k) = (q / (n * n), q / n % n, q % n);
-            if !is_boundary(i, j, k) {
-                *o = (x[idx(i - 1, j, k)]
-                    + x[idx(i + 1, j, k)]
-                    + x[idx(i, j - 1, k)]
-                    + x[idx(i, j + 1, k)]
-                    + x[idx(i, j, k - 1)]
-                    + x[idx(i, j, k + 1)])
-                    / 6.0;
-            }
-        });
-        std::mem::swap(&mut x, &mut y);
     }
     let params = (0..n).map(t).collect::<Vec<f64>>();
     let data = GridData {

@@ -68,12 +68,19 @@ fn xyz(at: &[f64; 3]) -> String {
     format!("[{}, {}, {}]", g(at[0]), g(at[1]), g(at[2]))
 }
 
-/// A checked part: its mesh, the hierarchy over its triangles and its volume.
+/// A checked part: its mesh, the hierarchy over its triangles, its triangles oriented outward,
+/// its volume and topology.
 #[derive(Debug, Clone)]
 pub struct Part {
     mesh: Mesh,
     bvh: Bvh,
+    /// The mesh's triangles, each turned (when needed) to face out of the part.
+    outward: Vec<[u32; 3]>,
     volume: f64,
+    /// Connected components (through shared edges).
+    components: usize,
+    /// Used vertices - edges + triangles.
+    euler: i64,
 }
 
 fn midpoint(m: &Mesh, a: u32, b: u32) -> [f64; 3] {
@@ -182,11 +189,24 @@ impl Part {
                 at: midpoint(&mesh, e.0, e.1),
             });
         }
+        let used = {
+            let mut on = vec![false; mesh.positions.len()];
+            for t in &mesh.triangles {
+                for &v in t {
+                    on[v as usize] = true;
+                }
+            }
+            on.iter().filter(|&&u| u).count()
+        };
+        let euler = used as i64 - edges.len() as i64 + mesh.triangles.len() as i64;
         let bvh = Bvh::new(&mesh.positions, &mesh.triangles);
         let mut part = Part {
             mesh,
             bvh,
+            outward: Vec::new(),
             volume: 0.0,
+            components: 0,
+            euler,
         };
         if let Some((pairs, t)) = part.self_intersections() {
             let c = part.triangle(t);
@@ -195,7 +215,7 @@ impl Part {
                 at: ((c[0] + c[1] + c[2]) / 3.0).to_array(),
             });
         }
-        part.volume = part.enclosed_volume();
+        part.orient_outward();
         Ok(part)
     }
 
@@ -207,6 +227,22 @@ impl Part {
     /// The volume the surface encloses (positive, whatever the orientation).
     pub fn volume(&self) -> f64 {
         self.volume
+    }
+
+    /// The mesh's triangles, each facing out of the part (counter-clockwise seen from
+    /// outside), whatever the input's orientation.
+    pub fn outward_triangles(&self) -> &[[u32; 3]] {
+        &self.outward
+    }
+
+    /// Connected components of the surface (through shared edges).
+    pub fn components(&self) -> usize {
+        self.components
+    }
+
+    /// The surface's Euler characteristic, vertices - edges + triangles (2 for a sphere).
+    pub fn euler_characteristic(&self) -> i64 {
+        self.euler
     }
 
     /// The smallest box holding the mesh.
@@ -313,15 +349,14 @@ impl Part {
         }
     }
 
-    /// The signed distance (positive inside, clamped to `[-band, band]`) at the nodes
-    /// `(x, ys[j], zs[k])` of a plane, into `out[j * zs.len() + k]`; `zs` ascending.
-    pub fn signed_distance_plane(
+    /// Calls `f(index, node, inside)` for the nodes `(x, ys[j], zs[k])` of a plane, index
+    /// `j * zs.len() + k`, `zs` ascending: one line of crossings per `j`, walked up in z.
+    pub fn plane_parity(
         &self,
         x: f64,
         ys: &[f64],
         zs: &[f64],
-        band: f64,
-        out: &mut [f64],
+        mut f: impl FnMut(usize, DVec3, bool),
     ) {
         let nz = zs.len();
         let mut cross = Vec::new();
@@ -332,49 +367,38 @@ impl Part {
                 while below < cross.len() && cross[below] < z {
                     below += 1;
                 }
-                let inside = below % 2 == 1;
-                let p = DVec3::new(x, y, z);
-                let d = self.distance(p, band).unwrap_or(band);
-                out[j * nz + k] = if inside { d } else { -d };
+                f(j * nz + k, DVec3::new(x, y, z), below % 2 == 1);
             }
         }
     }
 
-    /// The enclosed volume: the divergence theorem over the triangles, each oriented by the
-    /// parity of a point just off its face, so that any orientation gives the same volume.
-    fn enclosed_volume(&self) -> f64 {
+    /// The signed distance (positive inside, clamped to `[-band, band]`) at the nodes
+    /// `(x, ys[j], zs[k])` of a plane, into `out[j * zs.len() + k]`; `zs` ascending.
+    pub fn signed_distance_plane(
+        &self,
+        x: f64,
+        ys: &[f64],
+        zs: &[f64],
+        band: f64,
+        out: &mut [f64],
+    ) {
+        self.plane_parity(x, ys, zs, |i, p, inside| {
+            let d = self.distance(p, band).unwrap_or(band);
+            out[i] = if inside { d } else { -d };
+        });
+    }
+
+    /// Orients every triangle out of the part and measures the enclosed volume: each
+    /// component's triangles agree with its first (breadth first over shared edges), and that
+    /// one faces out when the point just in front of it is outside (parity). The volume is
+    /// the divergence theorem over the oriented triangles.
+    fn orient_outward(&mut self) {
         let m = &self.mesh;
+        let n = m.triangles.len();
         let scale = {
             let (lo, hi) = m.bounding_box();
             (hi - lo).length()
         };
-        // One probe per connected component: orient the component's first triangle by the
-        // parity just in front of it, the rest follow by consistency with their neighbours.
-        let oriented = self.consistent_orientation();
-        let (labels, _) = m.triangle_components();
-        let mut sign: Vec<f64> = Vec::new();
-        let mut total = 0.0;
-        for (t, tri) in m.triangles.iter().enumerate() {
-            let l = labels[t] as usize;
-            let [a, b, c] = tri.map(|i| m.positions[i as usize]);
-            let flipped = if oriented[t] { -1.0 } else { 1.0 };
-            if l == sign.len() {
-                let n = (b - a).cross(c - a);
-                let centre = (a + b + c) / 3.0;
-                let off = centre + n.normalize_or_zero() * scale * 1e-7 * flipped;
-                // The normal (as oriented) points out when the point in front is outside.
-                sign.push(if self.contains(off) { -1.0 } else { 1.0 });
-            }
-            total += sign[l] * flipped * a.dot(b.cross(c));
-        }
-        (total / 6.0).abs()
-    }
-
-    /// For every triangle, whether it must be flipped to agree with its component's first
-    /// triangle (breadth first over shared edges).
-    pub(crate) fn consistent_orientation(&self) -> Vec<bool> {
-        let m = &self.mesh;
-        let n = m.triangles.len();
         // Directed edge -> triangle, sorted for lookups.
         let mut directed: Vec<(u32, u32, u32)> = m
             .triangles
@@ -383,34 +407,37 @@ impl Part {
             .flat_map(|(t, v)| (0..3).map(move |k| (v[k], v[(k + 1) % 3], t as u32)))
             .collect();
         directed.par_sort_unstable();
-        let find = |a: u32, b: u32| -> Vec<u32> {
+        let using = |a: u32, b: u32| {
             let lo = directed.partition_point(|e| (e.0, e.1) < (a, b));
             directed[lo..]
                 .iter()
-                .take_while(|e| e.0 == a && e.1 == b)
+                .take_while(move |e| e.0 == a && e.1 == b)
                 .map(|e| e.2)
-                .collect()
         };
+        let mut outward = m.triangles.clone();
         let mut flip = vec![false; n];
         let mut seen = vec![false; n];
         let mut queue = std::collections::VecDeque::new();
+        let mut components = 0;
         for start in 0..n {
             if seen[start] {
                 continue;
             }
+            components += 1;
             seen[start] = true;
             queue.push_back(start as u32);
+            let mut members = Vec::new();
             while let Some(t) = queue.pop_front() {
+                members.push(t);
                 let v = m.triangles[t as usize];
                 let f = flip[t as usize];
                 for k in 0..3 {
                     let (a, b) = (v[k], v[(k + 1) % 3]);
-                    // As oriented, t uses a->b (or b->a when flipped); a neighbour agrees when
-                    // it uses the other direction.
-                    for (u, same) in find(b, a)
-                        .into_iter()
+                    // t uses a->b (b->a when flipped); a neighbour agrees when it uses the
+                    // other direction.
+                    for (u, same) in using(b, a)
                         .map(|u| (u, false))
-                        .chain(find(a, b).into_iter().map(|u| (u, true)))
+                        .chain(using(a, b).map(|u| (u, true)))
                     {
                         if u == t || seen[u as usize] {
                             continue;
@@ -421,8 +448,28 @@ impl Part {
                     }
                 }
             }
+            // The component's first triangle, as its component orients it: outward when the
+            // point just in front of it is outside.
+            let [a, b, c] = m.triangles[start].map(|i| m.positions[i as usize]);
+            let front = (a + b + c) / 3.0 + (b - a).cross(c - a).normalize_or_zero() * scale * 1e-7;
+            let turn = self.contains(front);
+            for &t in &members {
+                if flip[t as usize] != turn {
+                    outward[t as usize].swap(1, 2);
+                }
+            }
         }
-        flip
+        // Summed in triangle order: the same bits whichever way the input was oriented.
+        let total: f64 = outward
+            .iter()
+            .map(|o| {
+                let [a, b, c] = o.map(|i| m.positions[i as usize]);
+                a.dot(b.cross(c))
+            })
+            .sum();
+        self.outward = outward;
+        self.components = components;
+        self.volume = total / 6.0;
     }
 }
 
@@ -461,70 +508,44 @@ impl PartClip {
 
     /// The box as a TBSS: trilinear, x = lo + size * (u, v, w).
     pub fn box_tbss(&self) -> crate::tbss::Tbss {
-        let mut c = Vec::with_capacity(8);
-        for i in 0..2 {
-            for j in 0..2 {
-                for k in 0..2 {
-                    c.push(self.lo + self.size * DVec3::new(i as f64, j as f64, k as f64));
-                }
-            }
-        }
-        let linear = || crate::bspline::KnotVector::clamped_uniform(1, 2).expect("linear");
-        crate::tbss::Tbss::from_parts([linear(), linear(), linear()], c)
-            .expect("a box with positive sides")
+        crate::tbss::box_solid(self.lo, self.size).expect("a box with positive sides")
     }
 
-    /// Clips one plane u of TPMS values: `g[j * ws.len() + k]` holds at node `(u, vs[j], ws[k])`
-    /// the TPMS field at its single level (material where >= 0, at most `bound` in size) and
-    /// becomes the field of the clipped material, still >= 0 exactly in the material.
+    /// Clips one plane x of TPMS values: `g[j * zs.len() + k]` holds at node
+    /// `(x, ys[j], zs[k])` the TPMS field at its single level (material where >= 0, at most
+    /// `bound` in size) and becomes the field of the clipped material, still >= 0 exactly in
+    /// the material.
     ///
     /// The part enters as `gain * d`, d the signed distance (positive inside), with `gain`
     /// such that `gain * 2h >= bound` for the grid spacing h: beyond 2h from the surface
     /// (beyond skin + 2h inside, with a skin) the TPMS value decides alone, so the distance is
     /// only looked for as near as it can matter.
-    pub fn clip_plane(&self, u: f64, vs: &[f64], ws: &[f64], h: f64, bound: f64, g: &mut [f64]) {
-        let x = self.lo.x + self.size.x * u;
-        let ys: Vec<f64> = vs.iter().map(|&v| self.lo.y + self.size.y * v).collect();
-        let zs: Vec<f64> = ws.iter().map(|&w| self.lo.z + self.size.z * w).collect();
+    pub fn clip_plane(&self, x: f64, ys: &[f64], zs: &[f64], h: f64, bound: f64, g: &mut [f64]) {
         let reach = 2.0 * h;
         let gain = bound / reach;
-        let nz = zs.len();
-        let mut cross = Vec::new();
-        for (j, &y) in ys.iter().enumerate() {
-            self.part.crossings(x, y, &mut cross);
-            let mut below = 0;
-            for (k, &z) in zs.iter().enumerate() {
-                while below < cross.len() && cross[below] < z {
-                    below += 1;
-                }
-                let inside = below % 2 == 1;
-                let p = DVec3::new(x, y, z);
-                let o = &mut g[j * nz + k];
-                let c = *o;
-                if !c.is_finite() {
-                    continue; // left for the sampler's check to refuse
-                }
-                *o = match (inside, self.skin) {
-                    (true, Some(s)) => {
-                        let d = self.part.distance(p, s + reach).unwrap_or(s + reach);
-                        (gain * d).min(c.max(gain * (s - d)))
-                    }
-                    // Inside, the TPMS decides unless the surface is nearer than c / gain.
-                    (true, None) if c > 0.0 => match self.part.distance(p, c / gain) {
-                        Some(d) => (gain * d).min(c),
-                        None => c,
-                    },
-                    (true, None) => c,
-                    // Outside, with a skin the shell's field (positive) gives way to the
-                    // distance; without, the smaller of the two.
-                    (false, Some(_)) => -gain * self.part.distance(p, reach).unwrap_or(reach),
-                    (false, None) => {
-                        let d = self.part.distance(p, reach).unwrap_or(reach);
-                        (-gain * d).min(c)
-                    }
-                };
+        let part = &self.part;
+        part.plane_parity(x, ys, zs, |i, p, inside| {
+            let c = g[i];
+            if !c.is_finite() {
+                return; // left for the sampler's check to refuse
             }
-        }
+            g[i] = match (inside, self.skin) {
+                (true, Some(s)) => {
+                    let d = part.distance(p, s + reach).unwrap_or(s + reach);
+                    (gain * d).min(c.max(gain * (s - d)))
+                }
+                // Inside, the TPMS decides unless the surface is nearer than c / gain.
+                (true, None) if c > 0.0 => match part.distance(p, c / gain) {
+                    Some(d) => (gain * d).min(c),
+                    None => c,
+                },
+                (true, None) => c,
+                // Outside, with a skin the shell's field (positive) gives way to the distance;
+                // without, the smaller of the two.
+                (false, Some(_)) => -gain * part.distance(p, reach).unwrap_or(reach),
+                (false, None) => (-gain * part.distance(p, reach).unwrap_or(reach)).min(c),
+            };
+        });
     }
 }
 
@@ -532,24 +553,43 @@ impl PartClip {
 /// smallest), and clips it ([`PartClip::clip_plane`]). Extract it with the single level
 /// `(1, 0)`.
 pub struct ClippedField<'a> {
-    /// The TPMS field.
-    pub inner: Box<dyn crate::extract::FieldSource + 'a>,
-    /// Its levels, folded into one.
-    pub levels: Vec<(f64, f64)>,
-    /// The part and its box.
-    pub clip: &'a PartClip,
-    /// Grid cells per axis.
-    pub cells: [usize; 3],
-    /// The largest size of a folded level value (see [`PartClip::clip_plane`]).
-    pub bound: f64,
+    inner: Box<dyn crate::extract::FieldSource + 'a>,
+    levels: Vec<(f64, f64)>,
+    clip: &'a PartClip,
+    bound: f64,
+    /// The grid's node coordinates in the part, per axis.
+    nodes: [Vec<f64>; 3],
+    /// The grid spacing in the part: the longest of the three.
+    spacing: f64,
 }
 
-impl ClippedField<'_> {
-    /// The grid spacing in the part: the longest of the three.
-    pub fn spacing(&self) -> f64 {
-        (0..3)
-            .map(|a| self.clip.size[a] / self.cells[a] as f64)
-            .fold(0.0, f64::max)
+impl<'a> ClippedField<'a> {
+    /// `inner` (sampled on a grid of `cells` cells per axis over the clip's box) with its
+    /// `levels`, clipped by `clip`; `bound` is the largest size of a folded level value.
+    pub fn new(
+        inner: Box<dyn crate::extract::FieldSource + 'a>,
+        levels: Vec<(f64, f64)>,
+        clip: &'a PartClip,
+        cells: [usize; 3],
+        bound: f64,
+    ) -> Self {
+        let nodes = [0, 1, 2].map(|a| {
+            // At the node parameter k / n, as the box TBSS maps it.
+            (0..=cells[a])
+                .map(|k| clip.lo[a] + clip.size[a] * (k as f64 / cells[a] as f64))
+                .collect()
+        });
+        let spacing = (0..3)
+            .map(|a| clip.size[a] / cells[a] as f64)
+            .fold(0.0, f64::max);
+        ClippedField {
+            inner,
+            levels,
+            clip,
+            bound,
+            nodes,
+            spacing,
+        }
     }
 }
 
@@ -564,16 +604,9 @@ impl crate::extract::FieldSource for ClippedField<'_> {
                 .map(|&(s, c)| s * g + c)
                 .fold(f64::INFINITY, f64::min);
         }
-        let axis = |n: usize| -> Vec<f64> { (0..=n).map(|k| k as f64 / n as f64).collect() };
-        let u = i as f64 / self.cells[0] as f64;
-        self.clip.clip_plane(
-            u,
-            &axis(self.cells[1]),
-            &axis(self.cells[2]),
-            self.spacing(),
-            self.bound,
-            out,
-        );
+        let [xs, ys, zs] = &self.nodes;
+        self.clip
+            .clip_plane(xs[i], ys, zs, self.spacing, self.bound, out);
     }
 }
 

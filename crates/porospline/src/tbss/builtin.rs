@@ -128,11 +128,17 @@ fn linear() -> KnotVector {
 }
 
 fn boxed(lx: f64, ly: f64, lz: f64) -> Result<Tbss> {
+    box_solid(DVec3::ZERO, DVec3::new(lx, ly, lz))
+}
+
+/// The axis-aligned box from `lo` with sides `size` as a trilinear TBSS:
+/// x = lo + size * (u, v, w).
+pub fn box_solid(lo: DVec3, size: DVec3) -> Result<Tbss> {
     let mut c = Vec::with_capacity(8);
     for i in 0..2 {
         for j in 0..2 {
             for k in 0..2 {
-                c.push(DVec3::new(lx * i as f64, ly * j as f64, lz * k as f64));
+                c.push(lo + size * DVec3::new(i as f64, j as f64, k as f64));
             }
         }
     }

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::bspline::{BSplineError, BSplineVolume, KnotVector};
 
-pub use builtin::{builtin, builtin_names, BuiltinInfo};
+pub use builtin::{box_solid, builtin, builtin_names, BuiltinInfo};
 pub(crate) use quadrature::gauss_legendre;
 
 /// What can go wrong building a TBSS. Each variant says how to fix the input.
