@@ -1298,6 +1298,20 @@ impl Job {
         } = scaffold;
         let part = thickness::part_surface(&self.design.tbss, 64);
         let mut size_target = self.size_target.take();
+        // The measure's grids voxelized in one pass over the mesh, when it first asks.
+        let mut voxelizers = measure_voxelizers(&self.outputs, &part, &self.design);
+        let mut added = false;
+        let mut voxelize = |g: &thickness::VoxelGrid| -> Result<Vec<bool>> {
+            if !added {
+                let p = |i: u32| mesh.positions[i as usize];
+                thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
+                added = true;
+            }
+            Ok(match voxelizers.iter().position(|v| v.grid() == g) {
+                Some(k) => voxelizers.swap_remove(k).finish(),
+                None => thickness::voxelize(&mesh, g),
+            })
+        };
         // The wall field of the measure, kept for a thickness-coloured preview.
         let wall_field = measure(
             &self.outputs,
@@ -1305,7 +1319,7 @@ impl Job {
             &mut size_target,
             &mut report,
             &part,
-            &mut |g| Ok(thickness::voxelize(&mesh, g)),
+            &mut voxelize,
             progress,
         )?;
         report.size_target = size_target;
@@ -1406,21 +1420,9 @@ impl Job {
         }
         let out = self.outputs.clone();
         let part = thickness::part_surface(&self.design.tbss, 64);
-        // The measure's first grid, and the finest it may refine to when walls are thin
-        // (voxelized during the pass too: a ray crossing list per column is cheap, another
-        // pass over a fine grid is not).
-        let mut voxelizers: Vec<thickness::Voxelizer> = Vec::new();
-        if out.voxel != Some(0.0) {
-            let cell = CellSize::of(&self.design.tbss, self.design.periods);
-            let h = first_spacing(&out, &part, &cell);
-            voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(&part, h)));
-            let finest = finest_spacing(&part);
-            if out.voxel.is_none() && finest < 0.8 * h {
-                voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(
-                    &part, finest,
-                )));
-            }
-        }
+        // The measure's grids, voxelized during the pass (a ray crossing list per column is
+        // cheap, another pass over a fine grid is not).
+        let mut voxelizers = measure_voxelizers(&out, &part, &self.design);
         let (eye, up) = render::named_view("iso").expect("a named view");
         let preview_bounds = part.bounding_box();
         let mut canvas = (out.preview.is_some() && !out.preview_thickness)
@@ -1439,9 +1441,11 @@ impl Job {
                 if let Some(w) = &mut param_writer {
                     w.push(param)?;
                 }
-                for v in voxelizers.iter_mut() {
-                    v.add(&|i| mesh.position(i), mesh.triangles);
-                }
+                thickness::Voxelizer::add_to_all(
+                    &mut voxelizers,
+                    &|i| mesh.position(i),
+                    mesh.triangles,
+                );
                 if let Some(c) = &mut canvas {
                     c.draw(&|i| mesh.position(i), mesh.triangles, None);
                 }
@@ -1762,6 +1766,25 @@ fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
         let c = cell.mean.iter().copied().fold(f64::INFINITY, f64::min);
         (c / 30.0).max(2.0 * finest_spacing(part))
     })
+}
+
+/// Empty voxelizations on the measure's first grid and on the finest it may refine to when
+/// walls are thin (unless a voxel side is given), none when the measure is off: voxelized
+/// together, the mesh is read once for both.
+fn measure_voxelizers(out: &Outputs, part: &Mesh, design: &Design) -> Vec<thickness::Voxelizer> {
+    let mut voxelizers = Vec::new();
+    if out.voxel != Some(0.0) {
+        let cell = CellSize::of(&design.tbss, design.periods);
+        let h = first_spacing(out, part, &cell);
+        voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(part, h)));
+        let finest = finest_spacing(part);
+        if out.voxel.is_none() && finest < 0.8 * h {
+            voxelizers.push(thickness::Voxelizer::new(thickness::measure_grid(
+                part, finest,
+            )));
+        }
+    }
+    voxelizers
 }
 
 /// The finest voxels the measure refines to: [`MAX_THICKNESS_VOXELS`] over the part's box.

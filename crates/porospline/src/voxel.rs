@@ -69,44 +69,102 @@ pub fn squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
     squared_distance_with(inside, dims, Boundary::Open)
 }
 
+/// The buffers of one line's transform, reused from line to line (one set per thread).
+struct Line {
+    len: usize,
+    copies: usize,
+    f: Vec<f64>,
+    d: Vec<f64>,
+    v: Vec<usize>,
+    z: Vec<f64>,
+}
+
+impl Line {
+    fn new(len: usize, copies: usize) -> Line {
+        let n = len * copies;
+        Line {
+            len,
+            copies,
+            f: vec![0.0; n],
+            d: vec![0.0; n],
+            v: vec![0; n],
+            z: vec![0.0; n + 1],
+        }
+    }
+
+    /// The transform of the line whose i-th value is `get(i)`. A periodic line is
+    /// transformed three times over and its middle kept.
+    fn run(&mut self, get: impl Fn(usize) -> f64) -> &[f64] {
+        let len = self.len;
+        for (i, f) in self.f[..len].iter_mut().enumerate() {
+            *f = get(i);
+        }
+        for c in 1..self.copies {
+            self.f.copy_within(0..len, c * len);
+        }
+        dt1(&self.f, &mut self.d, &mut self.v, &mut self.z);
+        let from = (self.copies / 2) * len;
+        &self.d[from..from + len]
+    }
+}
+
 /// [`squared_distance`] with the given boundary.
 pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
     let [nx, ny, nz] = dims;
-    let mut g: Vec<f64> = inside.iter().map(|&i| if i { FAR } else { 0.0 }).collect();
-    // A periodic line is transformed three times over and its middle kept.
     let copies = match boundary {
         Boundary::Open => 1,
         Boundary::Periodic => 3,
     };
-    // One axis at a time: gather each line, transform it, scatter it back.
-    let pass = |g: &mut Vec<f64>, len: usize, stride: usize, lines: Vec<usize>| {
-        let results: Vec<(usize, Vec<f64>)> = lines
-            .into_par_iter()
-            .map(|start| {
-                let n = len * copies;
-                let f: Vec<f64> = (0..n).map(|i| g[start + (i % len) * stride]).collect();
-                let mut d = vec![0.0; n];
-                let mut v = vec![0usize; n];
-                let mut z = vec![0.0; n + 1];
-                dt1(&f, &mut d, &mut v, &mut z);
-                let from = (copies / 2) * len;
-                (start, d[from..from + len].to_vec())
-            })
-            .collect();
-        for (start, d) in results {
-            for (i, x) in d.into_iter().enumerate() {
-                g[start + i * stride] = x;
-            }
-        }
-    };
-    let lines_x: Vec<usize> = (0..ny * nz).map(|l| l * nx).collect();
-    pass(&mut g, nx, 1, lines_x);
-    let lines_y: Vec<usize> = (0..nz)
-        .flat_map(|k| (0..nx).map(move |i| i + nx * ny * k))
+    let mut g: Vec<f64> = inside
+        .par_iter()
+        .map(|&i| if i { FAR } else { 0.0 })
         .collect();
-    pass(&mut g, ny, nx, lines_y);
-    let lines_z: Vec<usize> = (0..nx * ny).collect();
-    pass(&mut g, nz, nx * ny, lines_z);
+    if g.is_empty() {
+        return g;
+    }
+    // One axis at a time, each line in place where lines are disjoint slices: rows along x,
+    // then the columns along y within each z slab.
+    g.par_chunks_mut(nx).for_each_init(
+        || Line::new(nx, copies),
+        |line, row| {
+            let out = line.run(|i| row[i]);
+            row.copy_from_slice(out);
+        },
+    );
+    g.par_chunks_mut(nx * ny).for_each_init(
+        || Line::new(ny, copies),
+        |line, slab| {
+            for i in 0..nx {
+                let out = line.run(|j| slab[i + nx * j]);
+                for (j, &x) in out.iter().enumerate() {
+                    slab[i + nx * j] = x;
+                }
+            }
+        },
+    );
+    // Along z the lines cross every slab: each y row's lines are transformed into a plane
+    // of its own, then the planes are copied back slab by slab.
+    let planes: Vec<Vec<f64>> = (0..ny)
+        .into_par_iter()
+        .map_init(
+            || Line::new(nz, copies),
+            |line, j| {
+                let mut plane = vec![0.0; nx * nz];
+                for i in 0..nx {
+                    let out = line.run(|k| g[i + nx * (j + ny * k)]);
+                    for (k, &x) in out.iter().enumerate() {
+                        plane[i + nx * k] = x;
+                    }
+                }
+                plane
+            },
+        )
+        .collect();
+    g.par_chunks_mut(nx * ny).enumerate().for_each(|(k, slab)| {
+        for (j, plane) in planes.iter().enumerate() {
+            slab[nx * j..nx * (j + 1)].copy_from_slice(&plane[nx * k..nx * (k + 1)]);
+        }
+    });
     g
 }
 
@@ -120,17 +178,16 @@ pub fn local_thickness(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
 pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
     let [nx, ny, nz] = dims;
     let periodic = boundary == Boundary::Periodic;
-    let d2 = squared_distance_with(inside, dims, boundary);
-    let radius: Vec<f64> = d2
-        .iter()
-        .map(|&d| {
-            if d > 0.0 && d < FAR {
-                d.sqrt() - 0.5
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    // The squared distances become radii in place: d - 1/2 where there is a distance (at
+    // least 1, so every radius there is positive), 0 elsewhere.
+    let mut radius = squared_distance_with(inside, dims, boundary);
+    radius.par_iter_mut().for_each(|d| {
+        *d = if *d > 0.0 && *d < FAR {
+            d.sqrt() - 0.5
+        } else {
+            0.0
+        }
+    });
     let idx = |i: usize, j: usize, k: usize| i + nx * (j + ny * k);
     // The neighbour of (i, j, k) at offset (di, dj, dk): wrapped when periodic, none past an
     // open face.
@@ -203,15 +260,15 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
     // A ridge voxel is up to 0.87 voxel off the medial axis. Where the distance is a cone
     // about the axis (rods, balls, plates), a neighbour q across the axis gives the axis's
     // distance as (d_p + d_q + |p - q|) / 2: the ball is centred on p but sized for the axis.
+    // The distance itself (r + 1/2 is exact: both steps are, for distances under 2^51).
     let d = |c: usize| {
-        let x = d2[c];
-        if x > 0.0 && x < FAR {
-            x.sqrt()
+        let r = radius[c];
+        if r > 0.0 {
+            r + 0.5
         } else {
             0.0
         }
     };
-    let mut radius = radius;
     let corrected: Vec<(usize, f64)> = ridge
         .par_iter()
         .map(|&c| {
@@ -295,16 +352,22 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                     let dy = jj as f64 - cj as f64;
                     let rx = (rr - dy * dy).max(0.0).sqrt();
                     let (i0, i1) = span(ci, rx, nx, periodic);
-                    for ii in i0..=i1 {
-                        let v = &mut slab[ii.rem_euclid(nx as i64) as usize + nx * j];
+                    let row = &mut slab[nx * j..nx * (j + 1)];
+                    let paint = |v: &mut f64| {
                         if *v < t {
                             *v = t;
                         }
+                    };
+                    if periodic {
+                        (i0..=i1).for_each(|ii| paint(&mut row[ii.rem_euclid(nx as i64) as usize]));
+                    } else if i0 <= i1 {
+                        // Open: the span is clipped to the row, one run the compiler vectorizes.
+                        row[i0 as usize..=i1 as usize].iter_mut().for_each(paint);
                     }
                 }
             }
         });
-    thick.iter_mut().zip(inside).for_each(|(t, &i)| {
+    thick.par_iter_mut().zip(inside).for_each(|(t, &i)| {
         if !i {
             *t = 0.0;
         }

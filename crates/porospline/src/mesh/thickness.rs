@@ -82,13 +82,19 @@ fn crossings(grid: &VoxelGrid, a: DVec3, b: DVec3, c: DVec3, out: &mut Vec<(u32,
     let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
     let lo = a.min(b).min(c);
     let hi = a.max(b).max(c);
-    // One column more on each side than the box covers: rounding must never drop a column
-    // whose nudged ray the triangle does cover (the barycentric test decides).
-    let j0 = (((lo.y - grid.origin.y) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-    let j1 = (((hi.y - grid.origin.y) / h - 0.5).floor() + 1.0) as isize;
-    let k0 = (((lo.z - grid.origin.z) / h - 0.5).ceil() - 1.0).max(0.0) as usize;
-    let k1 = (((hi.z - grid.origin.z) / h - 0.5).floor() + 1.0) as isize;
-    if j1 < 0 || k1 < 0 {
+    // The columns whose nudged rays lie within the triangle's box, widened by a millionth of
+    // a voxel: rounding must never drop a column the triangle covers (the barycentric test
+    // decides), and most triangles, smaller than a voxel, cover none.
+    const SLACK: f64 = 1e-6;
+    let j0 = ((lo.y - grid.origin.y - dy) / h - 0.5 - SLACK)
+        .ceil()
+        .max(0.0) as usize;
+    let j1 = ((hi.y - grid.origin.y - dy) / h - 0.5 + SLACK).floor() as isize;
+    let k0 = ((lo.z - grid.origin.z - dz) / h - 0.5 - SLACK)
+        .ceil()
+        .max(0.0) as usize;
+    let k1 = ((hi.z - grid.origin.z - dz) / h - 0.5 + SLACK).floor() as isize;
+    if j1 < j0 as isize || k1 < k0 as isize {
         return;
     }
     let (e1, e2) = (b - a, c - a);
@@ -136,21 +142,41 @@ impl Voxelizer {
 
     /// Adds the ray crossings of `triangles` (vertex positions by id from `p`), found in
     /// parallel (the columns are sorted at the end, so the order does not matter).
-    pub fn add(&mut self, p: &(dyn Fn(u32) -> DVec3 + Sync), triangles: &[[u32; 3]]) {
-        let grid = &self.grid;
-        // Per chunk of triangles one list of hits (most small triangles cross no ray).
-        let hits: Vec<Vec<(u32, f64)>> = triangles
+    pub fn add(&mut self, p: &(impl Fn(u32) -> DVec3 + Sync), triangles: &[[u32; 3]]) {
+        Voxelizer::add_to_all(std::slice::from_mut(self), p, triangles);
+    }
+
+    /// [`Voxelizer::add`] to each of `voxelizers`, in one pass over the triangles (each
+    /// triangle's corners fetched once for all the grids).
+    pub fn add_to_all(
+        voxelizers: &mut [Voxelizer],
+        p: &(impl Fn(u32) -> DVec3 + Sync),
+        triangles: &[[u32; 3]],
+    ) {
+        if voxelizers.is_empty() {
+            return;
+        }
+        let grids: Vec<&VoxelGrid> = voxelizers.iter().map(|v| &v.grid).collect();
+        // Per chunk of triangles one list of hits per grid (most small triangles cross no ray).
+        let hits: Vec<Vec<Vec<(u32, f64)>>> = triangles
             .par_chunks(1 << 14)
             .map(|chunk| {
-                let mut out = Vec::new();
+                let mut out = vec![Vec::new(); grids.len()];
                 for t in chunk {
-                    crossings(grid, p(t[0]), p(t[1]), p(t[2]), &mut out);
+                    let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+                    for (grid, out) in grids.iter().zip(out.iter_mut()) {
+                        crossings(grid, a, b, c, out);
+                    }
                 }
                 out
             })
             .collect();
-        for (c, x) in hits.into_iter().flatten() {
-            self.columns[c as usize].push(x);
+        for per_grid in hits {
+            for (v, hits) in voxelizers.iter_mut().zip(per_grid) {
+                for (c, x) in hits {
+                    v.columns[c as usize].push(x);
+                }
+            }
         }
     }
 
@@ -206,14 +232,14 @@ impl Distribution {
     /// Of the non-zero `values`, each times `scale`.
     pub fn of(values: &[f64], scale: f64) -> Distribution {
         let mut v: Vec<f64> = values
-            .iter()
+            .par_iter()
             .filter(|&&x| x > 0.0)
             .map(|&x| x * scale)
             .collect();
         if v.is_empty() {
             return Distribution::default();
         }
-        v.sort_by(|a, b| a.total_cmp(b));
+        v.par_sort_unstable_by(|a, b| a.total_cmp(b));
         let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
         Distribution {
             min: v[0],
