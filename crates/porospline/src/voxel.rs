@@ -52,6 +52,21 @@ fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     }
 }
 
+/// The largest integer at most `x` (`x` finite, |x| < 2^62), inline: without SSE4.1 `f64::floor`
+/// is a library call, and the painting and the ray columns take two per row or triangle.
+#[inline]
+pub(crate) fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    i - i64::from((i as f64) > x)
+}
+
+/// The smallest integer at least `x` (as [`floor_i64`]).
+#[inline]
+pub(crate) fn ceil_i64(x: f64) -> i64 {
+    let i = x as i64;
+    i + i64::from((i as f64) < x)
+}
+
 /// What lies beyond a grid's faces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Boundary {
@@ -300,13 +315,13 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
         radius[c] = r;
     }
     // Paint by z slabs in parallel: each voxel keeps the largest ball that reaches it (the
-    // same as painting smallest first). The centres sorted by z, so that a slab looks only at
-    // those within the largest reach of it.
-    let mut centres: Vec<(usize, usize, usize, f64)> = ridge
+    // same as painting smallest first). The centres come sorted by z (the ridge is in index
+    // order), so that a slab looks only at those within the largest reach of it.
+    let centres: Vec<(usize, usize, usize, f64)> = ridge
         .iter()
         .map(|&c| (c % nx, (c / nx) % ny, c / (nx * ny), radius[c]))
         .collect();
-    centres.sort_unstable_by_key(|c| c.2);
+    debug_assert!(centres.windows(2).all(|w| w[0].2 <= w[1].2));
     let reach_max = centres.iter().map(|c| c.3 + 0.5).fold(0.0, f64::max);
     let mut thick = vec![0.0f64; inside.len()];
     // The offsets of a voxel from a centre along an axis of n voxels: the plain difference,
@@ -348,7 +363,12 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                 let (j0, j1) = span(cj, ry, ny, periodic);
                 let t = 2.0 * r;
                 for jj in j0..=j1 {
-                    let j = jj.rem_euclid(ny as i64) as usize;
+                    // (An integer division only where the range may wrap.)
+                    let j = if periodic {
+                        jj.rem_euclid(ny as i64) as usize
+                    } else {
+                        jj as usize
+                    };
                     let dy = jj as f64 - cj as f64;
                     let rx = (rr - dy * dy).max(0.0).sqrt();
                     let (i0, i1) = span(ci, rx, nx, periodic);
@@ -378,8 +398,8 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
 /// The voxel indices (unwrapped) within `reach` of centre `c` along an axis of `n` voxels:
 /// clipped to the grid when open, at most one period when periodic.
 fn span(c: usize, reach: f64, n: usize, periodic: bool) -> (i64, i64) {
-    let lo = (c as f64 - reach).ceil() as i64;
-    let hi = (c as f64 + reach).floor() as i64;
+    let lo = ceil_i64(c as f64 - reach);
+    let hi = floor_i64(c as f64 + reach);
     if periodic {
         (
             lo.max(c as i64 - (n as i64 - 1) / 2),
@@ -393,6 +413,26 @@ fn span(c: usize, reach: f64, n: usize, periodic: bool) -> (i64, i64) {
 #[cfg(test)]
 mod test {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn the_inline_floor_and_ceil_are_the_library_ones(x in -1e12f64..1e12) {
+            prop_assert_eq!(floor_i64(x), x.floor() as i64);
+            prop_assert_eq!(ceil_i64(x), x.ceil() as i64);
+        }
+    }
+
+    #[test]
+    fn the_inline_floor_and_ceil_hold_at_integers_and_just_beside_them() {
+        for n in -5i64..=5 {
+            let x = n as f64;
+            for y in [x, x.next_up(), x.next_down(), x + 0.5, x - 0.5, -0.0] {
+                assert_eq!(floor_i64(y), y.floor() as i64, "{y}");
+                assert_eq!(ceil_i64(y), y.ceil() as i64, "{y}");
+            }
+        }
+    }
 
     #[test]
     fn a_periodic_slab_is_as_thick_as_one_tile_of_a_repeated_grid() {

@@ -20,6 +20,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Mesh;
+use crate::voxel::{ceil_i64, floor_i64};
 
 /// A regular grid of voxels: `dims` voxels of side `spacing` from `origin` (the corner of
 /// voxel 0, whose centre is origin + spacing/2), x fastest.
@@ -86,24 +87,23 @@ fn crossings(grid: &VoxelGrid, a: DVec3, b: DVec3, c: DVec3, out: &mut Vec<(u32,
     // a voxel: rounding must never drop a column the triangle covers (the barycentric test
     // decides), and most triangles, smaller than a voxel, cover none.
     const SLACK: f64 = 1e-6;
-    let j0 = ((lo.y - grid.origin.y - dy) / h - 0.5 - SLACK)
-        .ceil()
-        .max(0.0) as usize;
-    let j1 = ((hi.y - grid.origin.y - dy) / h - 0.5 + SLACK).floor() as isize;
-    let k0 = ((lo.z - grid.origin.z - dz) / h - 0.5 - SLACK)
-        .ceil()
-        .max(0.0) as usize;
-    let k1 = ((hi.z - grid.origin.z - dz) / h - 0.5 + SLACK).floor() as isize;
-    if j1 < j0 as isize || k1 < k0 as isize {
+    let inv = 1.0 / h;
+    let (y0, z0) = (grid.origin.y + dy, grid.origin.z + dz);
+    let j0 = ceil_i64((lo.y - y0) * inv - 0.5 - SLACK).max(0);
+    let j1 = floor_i64((hi.y - y0) * inv - 0.5 + SLACK);
+    let k0 = ceil_i64((lo.z - z0) * inv - 0.5 - SLACK).max(0);
+    let k1 = floor_i64((hi.z - z0) * inv - 0.5 + SLACK);
+    if j1 < j0 || k1 < k0 {
         return;
     }
+    let (j0, j1, k0, k1) = (j0 as usize, j1 as usize, k0 as usize, k1 as usize);
     let (e1, e2) = (b - a, c - a);
     let det = e1.y * e2.z - e1.z * e2.y;
     if det == 0.0 {
         return;
     }
-    for k in k0..=(k1 as usize).min(nz - 1) {
-        for j in j0..=(j1 as usize).min(ny - 1) {
+    for k in k0..=k1.min(nz - 1) {
+        for j in j0..=j1.min(ny - 1) {
             let y = grid.origin.y + (j as f64 + 0.5) * h + dy;
             let z = grid.origin.z + (k as f64 + 0.5) * h + dz;
             // Barycentric coordinates of (y, z) in the triangle's projection.
