@@ -1312,37 +1312,53 @@ impl Job {
                 None => thickness::voxelize(&mesh, g),
             })
         };
-        // The wall field of the measure, kept for a thickness-coloured preview.
-        let wall_field = measure(
-            &self.outputs,
-            self.options.strict,
-            &mut size_target,
-            &mut report,
-            &part,
-            &mut voxelize,
-            progress,
-        )?;
+        let out = &self.outputs;
+        let format = MeshFormat::from_path(&out.out, out.ascii)?;
+        let param_format = match &out.param_out {
+            Some(p) => Some((p, MeshFormat::from_path(p, out.ascii)?)),
+            None => None,
+        };
+        let meta = mesh_meta(&out.out, &report);
+        // The meshes are encoded and flushed on a thread of their own while the measure runs
+        // (much of writing waits for the disk). Every output is staged (complete, flushed,
+        // unnamed) before any is put in place: if the measure refuses, they vanish.
+        let (written, wall_field) = std::thread::scope(|scope| {
+            let writing = scope.spawn(|| -> Result<(Vec<Staged>, f64)> {
+                let t = Instant::now();
+                let mut staged = vec![stage(&out.out, |w| {
+                    encode_mesh_with(&mesh, format, &meta, w)
+                })?];
+                if let Some((p, format)) = param_format {
+                    staged.push(stage(p, |w| encode_mesh(&param_mesh, format, w))?);
+                }
+                Ok((staged, t.elapsed().as_secs_f64()))
+            });
+            // The wall field of the measure, kept for a thickness-coloured preview.
+            let wall_field = measure(
+                out,
+                self.options.strict,
+                &mut size_target,
+                &mut report,
+                &part,
+                &mut voxelize,
+                progress,
+            );
+            let written = writing
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (written, wall_field)
+        });
+        let wall_field = wall_field?;
+        let (mut staged, writing) = written?;
         report.size_target = size_target;
         self.fill_report(&mut report, memory);
         let t = Instant::now();
         let out = &self.outputs;
         let outputs_in_all = out.files().len();
-        progress.update(Stage::Write, 0, outputs_in_all);
-        // Every output is staged (complete, flushed, unnamed) before any is put in place.
-        let mut staged = Vec::new();
-        let format = MeshFormat::from_path(&out.out, out.ascii)?;
-        let meta = mesh_meta(&out.out, &report);
-        staged.push(stage(&out.out, |w| {
-            encode_mesh_with(&mesh, format, &meta, w)
-        })?);
         progress.update(Stage::Write, staged.len(), outputs_in_all);
         report.bytes.mesh = staged[0].len();
-        if let Some(p) = &out.param_out {
-            let format = MeshFormat::from_path(p, out.ascii)?;
-            let s = stage(p, |w| encode_mesh(&param_mesh, format, w))?;
-            report.bytes.param_mesh = Some(s.len());
-            staged.push(s);
-            progress.update(Stage::Write, staged.len(), outputs_in_all);
+        if out.param_out.is_some() {
+            report.bytes.param_mesh = Some(staged[1].len());
         }
         self.stage_tdf(&mut report, &mut staged)?;
         progress.update(Stage::Write, staged.len(), outputs_in_all);
@@ -1369,7 +1385,8 @@ impl Job {
             stage_png(p, &image, &mut staged, &mut notes)?;
             progress.update(Stage::Write, staged.len(), outputs_in_all);
         }
-        report.seconds.write = t.elapsed().as_secs_f64();
+        // The meshes' writing (beside the measure) and what came after it.
+        report.seconds.write = writing + t.elapsed().as_secs_f64();
         self.finish(report, staged, start, progress, outputs_in_all)
             .map(|report| Outcome {
                 design: self.design,
@@ -1480,15 +1497,34 @@ impl Job {
             Ok(v.finish())
         };
         let mut size_target = self.size_target.take();
-        let wall_field = measure(
-            &out,
-            options.strict,
-            &mut size_target,
-            &mut report,
-            &part,
-            &mut voxelize,
-            progress,
-        )?;
+        let meta = mesh_meta(&out.out, &report);
+        // The meshes are completed and flushed on a thread of their own while the measure
+        // runs; if it refuses, they vanish unnamed.
+        let (finished, wall_field) = std::thread::scope(|scope| {
+            let finishing = scope.spawn(|| -> Result<(Vec<Staged>, f64)> {
+                let t = Instant::now();
+                let mut staged = vec![writer.finish(&meta)?];
+                if let Some(w) = param_writer {
+                    staged.push(w.finish(&MeshMeta::default())?);
+                }
+                Ok((staged, t.elapsed().as_secs_f64()))
+            });
+            let wall_field = measure(
+                &out,
+                options.strict,
+                &mut size_target,
+                &mut report,
+                &part,
+                &mut voxelize,
+                progress,
+            );
+            let finished = finishing
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (finished, wall_field)
+        });
+        let wall_field = wall_field?;
+        let (mut staged, finishing) = finished?;
         report.size_target = size_target;
         let fallback_field =
             if out.preview.is_some() && out.preview_thickness && wall_field.is_none() {
@@ -1502,16 +1538,11 @@ impl Job {
         self.fill_report(&mut report, memory);
         let t = Instant::now();
         let outputs_in_all = out.files().len();
-        progress.update(Stage::Write, 0, outputs_in_all);
-        let mut staged = vec![writer.finish(&mesh_meta(&out.out, &report))?];
         report.bytes.mesh = staged[0].len();
-        progress.update(Stage::Write, staged.len(), outputs_in_all);
-        if let Some(w) = param_writer {
-            let s = w.finish(&MeshMeta::default())?;
-            report.bytes.param_mesh = Some(s.len());
-            staged.push(s);
-            progress.update(Stage::Write, staged.len(), outputs_in_all);
+        if out.param_out.is_some() {
+            report.bytes.param_mesh = Some(staged[1].len());
         }
+        progress.update(Stage::Write, staged.len(), outputs_in_all);
         self.stage_tdf(&mut report, &mut staged)?;
         progress.update(Stage::Write, staged.len(), outputs_in_all);
         if let Some(p) = &out.preview {
@@ -1559,7 +1590,7 @@ impl Job {
                 .join(", ")
             ));
         }
-        report.seconds.write = writing + t.elapsed().as_secs_f64();
+        report.seconds.write = writing + finishing + t.elapsed().as_secs_f64();
         self.finish(report, staged, start, progress, outputs_in_all)
             .map(|report| Outcome {
                 design: self.design,

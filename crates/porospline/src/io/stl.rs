@@ -14,9 +14,13 @@ use crate::mesh::Mesh;
 pub(super) type Lookup<'a> = &'a (dyn Fn(u32) -> DVec3 + Sync);
 
 fn normal(p: Lookup<'_>, t: &[u32; 3]) -> DVec3 {
-    (p(t[1]) - p(t[0]))
-        .cross(p(t[2]) - p(t[0]))
-        .normalize_or_zero()
+    let [a, b, c] = t.map(p);
+    unit_normal(a, b, c)
+}
+
+/// The unit normal of the triangle (a, b, c), or zero.
+fn unit_normal(a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    (b - a).cross(c - a).normalize_or_zero()
 }
 
 /// Triangles per chunk of the parallel encoder (50 bytes each: 1.6 MB).
@@ -27,13 +31,16 @@ fn encode_records(p: Lookup<'_>, triangles: &[[u32; 3]], out: &mut Vec<u8>) {
     out.clear();
     out.reserve(50 * triangles.len());
     for t in triangles {
-        let n = normal(p, t);
-        for v in std::iter::once(n).chain(t.iter().map(|&i| p(i))) {
-            for c in [v.x, v.y, v.z] {
-                out.extend_from_slice(&(c as f32).to_le_bytes());
+        // Each corner fetched once, for the normal and the record.
+        let [a, b, c] = t.map(p);
+        let mut record = [0u8; 50];
+        for (k, v) in [unit_normal(a, b, c), a, b, c].iter().enumerate() {
+            for (l, x) in [v.x, v.y, v.z].into_iter().enumerate() {
+                let at = 12 * k + 4 * l;
+                record[at..at + 4].copy_from_slice(&(x as f32).to_le_bytes());
             }
         }
-        out.extend_from_slice(&[0, 0]);
+        out.extend_from_slice(&record);
     }
 }
 

@@ -291,18 +291,28 @@ fn min_wall_flags_a_thin_sheet_and_strict_refuses_it() {
     .unwrap();
     let v = p.report.thickness.unwrap().thin_walls.unwrap();
     assert!(v.fraction < 0.02, "{v:?}");
-    let strict = DesignSpec {
-        strict: Some(true),
-        out: Some(dir.path().join("strict.stl")),
-        ..spec
-    };
-    let e = Job::new(&strict).unwrap().run(&|_, _, _| {}).unwrap_err();
-    assert!(
-        e.to_string()
-            .contains("100.00% of the walls thinner than 0.8 mm"),
-        "{e}"
-    );
-    assert!(!dir.path().join("strict.stl").exists());
+    // The mesh is written beside the measure: refused, held or streamed, nothing is left.
+    for budget in ["64T", "0"] {
+        let strict = DesignSpec {
+            strict: Some(true),
+            out: Some(dir.path().join("strict.stl")),
+            param_out: Some(dir.path().join("strict-param.ply")),
+            memory_budget: Some(budget.into()),
+            ..spec.clone()
+        };
+        let e = Job::new(&strict).unwrap().run(&|_, _, _| {}).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("100.00% of the walls thinner than 0.8 mm"),
+            "{budget}: {e}"
+        );
+        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["p.stl", "s.stl"], "{budget}");
+    }
 }
 
 #[test]
