@@ -1,8 +1,6 @@
 //! The mesh check: is a mesh a closed, consistently oriented 2-manifold, and what does it
 //! measure (volume, area, components, Euler characteristic)?
 
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
-
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -94,55 +92,26 @@ pub(super) struct Adjacency {
 }
 
 impl Adjacency {
-    /// Over vertices `0..n`, from the directed edges that `edges(k)` yields for each part `k`
-    /// of `0..parts` (each part is read twice, in parallel with the others: to count, then
-    /// to fill). Each vertex's targets come in the order of the parts, then of their edges,
-    /// as one pass over all the parts in order would put them.
-    pub(super) fn new<I: Iterator<Item = (u32, u32)>>(
-        n: usize,
-        parts: usize,
-        edges: impl Fn(usize) -> I + Sync,
-    ) -> Self {
-        // Each part counts its edges by source vertex on its own.
-        let mut counts: Vec<Vec<u32>> = (0..parts)
-            .into_par_iter()
-            .map(|k| {
-                let mut count = vec![0u32; n];
-                for (x, y) in edges(k) {
-                    if x != y {
-                        count[x as usize] += 1;
-                    }
-                }
-                count
-            })
-            .collect();
-        // Each vertex's run of targets, and within it each part's first slot.
+    /// Over vertices `0..n`, from the directed edges that `edges()` yields (it is called
+    /// twice: to count, then to fill).
+    pub(super) fn new<I: Iterator<Item = (u32, u32)>>(n: usize, edges: impl Fn() -> I) -> Self {
         let mut start = vec![0u32; n + 1];
-        let mut total = 0u32;
-        for (x, s) in start.iter_mut().enumerate().take(n) {
-            *s = total;
-            for count in counts.iter_mut() {
-                let c = count[x];
-                count[x] = total;
-                total += c;
+        for (x, y) in edges() {
+            if x != y {
+                start[x as usize + 1] += 1;
             }
         }
-        start[n] = total;
-        // Each part fills its own slots (disjoint: relaxed stores are plain writes).
-        let slots: Vec<AtomicU32> = (0..total)
-            .into_par_iter()
-            .map(|_| AtomicU32::new(0))
-            .collect();
-        counts.par_iter_mut().enumerate().for_each(|(k, fill)| {
-            for (x, y) in edges(k) {
-                if x != y {
-                    slots[fill[x as usize] as usize].store(y, Ordering::Relaxed);
-                    fill[x as usize] += 1;
-                }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut targets = vec![0u32; start[n] as usize];
+        for (x, y) in edges() {
+            if x != y {
+                targets[fill[x as usize] as usize] = y;
+                fill[x as usize] += 1;
             }
-        });
-        drop(counts);
-        let mut targets: Vec<u32> = slots.into_par_iter().map(AtomicU32::into_inner).collect();
+        }
         // Sort each vertex's targets (a few each), in parallel over disjoint slices.
         let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
         let mut rest: &mut [u32] = &mut targets;
@@ -214,26 +183,11 @@ impl Adjacency {
     }
 }
 
-/// How many parts [`Adjacency::new`] reads `triangles` triangles in: one per thread, up to 8
-/// (each part counts into an array as long as the vertices), one for small meshes.
-pub(super) fn adjacency_parts(triangles: usize) -> usize {
-    if triangles < 1 << 16 {
-        1
-    } else {
-        rayon::current_num_threads().clamp(1, 8)
-    }
-}
-
 impl Mesh {
     /// The edge counts of the whole mesh.
     fn edge_stats(&self) -> EdgeStats {
-        let parts = adjacency_parts(self.triangles.len());
-        let per = self.triangles.len().div_ceil(parts).max(1);
-        let adjacency = Adjacency::new(self.positions.len(), parts, |k| {
+        let adjacency = Adjacency::new(self.positions.len(), || {
             self.triangles
-                .chunks(per)
-                .nth(k)
-                .unwrap_or_default()
                 .iter()
                 .flat_map(|t| (0..3).map(move |e| (t[e], t[(e + 1) % 3])))
         });
@@ -304,21 +258,18 @@ impl Mesh {
                 (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
             })
             .count();
-        let used: Vec<AtomicBool> = (0..n)
-            .into_par_iter()
-            .map(|_| AtomicBool::new(false))
-            .collect();
-        self.triangles.par_iter().flatten().for_each(|&v| {
-            used[v as usize].store(true, Ordering::Relaxed);
-        });
-        let used: Vec<bool> = used.into_par_iter().map(AtomicBool::into_inner).collect();
+        let mut used = vec![false; n];
+        for t in &self.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
         let mut pos: Vec<[u64; 3]> = (0..n)
-            .into_par_iter()
             .filter(|&v| used[v])
             .map(|v| super::position_key(p[v]))
             .collect();
         pos.par_sort_unstable();
-        let duplicates = pos.par_windows(2).filter(|w| w[0] == w[1]).count();
+        let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
         let components = self.triangle_components().1.len();
         let vertices = used.iter().filter(|&&u| u).count();
         let volume = self.signed_volume();

@@ -20,7 +20,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::check::{adjacency_parts, Adjacency, EdgeStats};
+use super::check::{Adjacency, EdgeStats};
 use super::{position_key, MeshCheck};
 use crate::extract::Batch;
 
@@ -240,16 +240,9 @@ impl CheckStream {
     fn classify(&mut self, triangles: &[[u32; 3]], keep_from: Option<u32>) {
         let base = self.base;
         let waiting = std::mem::take(&mut self.waiting);
-        // The waiting edges first, in the first part.
-        let parts = adjacency_parts(triangles.len());
-        let per = triangles.len().div_ceil(parts).max(1);
-        let adjacency = Adjacency::new(self.used.len(), parts, |k| {
-            let waiting: &[[u32; 2]] = if k == 0 { &waiting } else { &[] };
+        let adjacency = Adjacency::new(self.used.len(), || {
             waiting.iter().map(|e| (e[0] - base, e[1] - base)).chain(
                 triangles
-                    .chunks(per)
-                    .nth(k)
-                    .unwrap_or_default()
                     .iter()
                     .flat_map(|t| (0..3).map(move |e| (t[e] - base, t[(e + 1) % 3] - base))),
             )
