@@ -31,7 +31,6 @@ for n in sizes:
     subprocess.run([exe, "generate", "-q", "--from", src, "--resolution", str(n), "--out", os.path.join(tmp, f"s{n}.stl"), "--report", rep], check=True)
     ours_cli = time.perf_counter() - t
     r = json.load(open(rep))
-    ours = r["seconds"]["total"] - r["seconds"]["write"]
     # The whole command without the thickness measure (--voxel 0), which at fine grids of the
     # balljoint refines to 16 million voxels and can take as long as the rest.
     t = time.perf_counter()
@@ -58,7 +57,8 @@ for n in sizes:
     ri = json.load(open(rep))
     print(f"grid {n}: porospline generate --mesh (infill, the same job) {infill:.3f} s whole command, "
           f"{ri['triangles']} triangles, grid {ri['resolution']}; PyScaffolder {theirs / infill:.1f}x slower")
-    print(f"grid {n}: porospline generate {ours:.3f} s without writing ({ours_cli:.3f} s whole command with "
-          f"{r['bytes']['mesh'] / 1e6:.0f} MB STL), {r['triangles']} triangles; "
-          f"PyScaffolder {theirs:.3f} s, {len(out.f)} faces; ratio {theirs / ours:.1f}x ({theirs / ours_cli:.1f}x whole command; "
-          f"{ours_no_measure:.3f} s and {theirs / ours_no_measure:.1f}x without the thickness measure)")
+    # (No figure "without writing": the meshes are written beside the thickness measure.)
+    print(f"grid {n}: porospline generate {ours_cli:.3f} s whole command with "
+          f"{r['bytes']['mesh'] / 1e6:.0f} MB STL, {r['triangles']} triangles; "
+          f"PyScaffolder {theirs:.3f} s, {len(out.f)} faces; ratio {theirs / ours_cli:.1f}x whole command; "
+          f"{ours_no_measure:.3f} s and {theirs / ours_no_measure:.1f}x without the thickness measure")
