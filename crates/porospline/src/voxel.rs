@@ -360,29 +360,46 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                 }
                 let rr = reach * reach - dz * dz;
                 let ry = rr.sqrt();
-                let (j0, j1) = span(cj, ry, ny, periodic);
                 let t = 2.0 * r;
-                for jj in j0..=j1 {
-                    // (An integer division only where the range may wrap.)
-                    let j = if periodic {
-                        jj.rem_euclid(ny as i64) as usize
-                    } else {
-                        jj as usize
-                    };
-                    let dy = jj as f64 - cj as f64;
-                    let rx = (rr - dy * dy).max(0.0).sqrt();
-                    let (i0, i1) = span(ci, rx, nx, periodic);
-                    let row = &mut slab[nx * j..nx * (j + 1)];
-                    let paint = |v: &mut f64| {
-                        if *v < t {
-                            *v = t;
-                        }
-                    };
-                    if periodic {
+                let paint = |v: &mut f64| {
+                    if *v < t {
+                        *v = t;
+                    }
+                };
+                if periodic {
+                    let (j0, j1) = span(cj, ry, ny, true);
+                    for jj in j0..=j1 {
+                        let j = jj.rem_euclid(ny as i64) as usize;
+                        let dy = jj as f64 - cj as f64;
+                        let rx = (rr - dy * dy).max(0.0).sqrt();
+                        let (i0, i1) = span(ci, rx, nx, true);
+                        let row = &mut slab[nx * j..nx * (j + 1)];
                         (i0..=i1).for_each(|ii| paint(&mut row[ii.rem_euclid(nx as i64) as usize]));
-                    } else if i0 <= i1 {
-                        // Open: the span is clipped to the row, one run the compiler vectorizes.
-                        row[i0 as usize..=i1 as usize].iter_mut().for_each(paint);
+                    }
+                    continue;
+                }
+                // Open: the rows cj - m and cj + m share their half-width and span (each
+                // side's extent as the span gives it, before clipping); each row's span is
+                // one run the compiler vectorizes.
+                let (j0, j1) = (ceil_i64(cj as f64 - ry), floor_i64(cj as f64 + ry));
+                let (below, above) = (cj as i64 - j0, j1 - cj as i64);
+                for m in 0..=below.max(above) {
+                    let dy = m as f64;
+                    let rx = (rr - dy * dy).max(0.0).sqrt();
+                    let (i0, i1) = span(ci, rx, nx, false);
+                    if i0 > i1 {
+                        continue;
+                    }
+                    let (i0, i1) = (i0 as usize, i1 as usize);
+                    let up = cj as i64 + m;
+                    if m <= above && up < ny as i64 {
+                        let j = up as usize;
+                        slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
+                    }
+                    let down = cj as i64 - m;
+                    if m > 0 && m <= below && down >= 0 {
+                        let j = down as usize;
+                        slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
                     }
                 }
             }
