@@ -1298,20 +1298,8 @@ impl Job {
         } = scaffold;
         let part = thickness::part_surface(&self.design.tbss, 64);
         let mut size_target = self.size_target.take();
-        // The measure's grids voxelized in one pass over the mesh, when it first asks.
+        // The measure's grids, voxelized in one pass over the mesh.
         let mut voxelizers = measure_voxelizers(&self.outputs, &part, &self.design);
-        let mut added = false;
-        let mut voxelize = |g: &thickness::VoxelGrid| -> Result<Vec<bool>> {
-            if !added {
-                let p = |i: u32| mesh.positions[i as usize];
-                thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
-                added = true;
-            }
-            Ok(match voxelizers.iter().position(|v| v.grid() == g) {
-                Some(k) => voxelizers.swap_remove(k).finish(),
-                None => thickness::voxelize(&mesh, g),
-            })
-        };
         let out = &self.outputs;
         let format = MeshFormat::from_path(&out.out, out.ascii)?;
         let param_format = match &out.param_out {
@@ -1319,47 +1307,41 @@ impl Job {
             None => None,
         };
         let meta = mesh_meta(&out.out, &report);
-        // The meshes are encoded and flushed on a thread of their own while the measure runs
-        // (much of writing waits for the disk). Every output is staged (complete, flushed,
-        // unnamed) before any is put in place: if the measure refuses, they vanish.
-        let (written, wall_field) = std::thread::scope(|scope| {
-            let writing = scope.spawn(|| -> Result<(Vec<Staged>, f64)> {
-                let t = Instant::now();
+        let (mut staged, writing, wall_field) = write_beside_measure(
+            || {
                 let mut staged = vec![stage(&out.out, |w| {
                     encode_mesh_with(&mesh, format, &meta, w)
                 })?];
                 if let Some((p, format)) = param_format {
                     staged.push(stage(p, |w| encode_mesh(&param_mesh, format, w))?);
                 }
-                Ok((staged, t.elapsed().as_secs_f64()))
-            });
-            // The wall field of the measure, kept for a thickness-coloured preview.
-            let wall_field = measure(
-                out,
-                self.options.strict,
-                &mut size_target,
-                &mut report,
-                &part,
-                &mut voxelize,
-                progress,
-            );
-            let written = writing
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (written, wall_field)
-        });
-        let wall_field = wall_field?;
-        let (mut staged, writing) = written?;
+                Ok(staged)
+            },
+            || {
+                let p = |i: u32| mesh.positions[i as usize];
+                thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
+                // The wall field of the measure, kept for a thickness-coloured preview.
+                measure(
+                    out,
+                    self.options.strict,
+                    &mut size_target,
+                    &mut report,
+                    &part,
+                    &mut |g| {
+                        Ok(take_voxelized(&mut voxelizers, g)
+                            .unwrap_or_else(|| thickness::voxelize(&mesh, g)))
+                    },
+                    progress,
+                )
+            },
+        )?;
         report.size_target = size_target;
         self.fill_report(&mut report, memory);
         let t = Instant::now();
         let out = &self.outputs;
         let outputs_in_all = out.files().len();
         progress.update(Stage::Write, staged.len(), outputs_in_all);
-        report.bytes.mesh = staged[0].len();
-        if out.param_out.is_some() {
-            report.bytes.param_mesh = Some(staged[1].len());
-        }
+        mesh_bytes(&mut report, &staged);
         self.stage_tdf(&mut report, &mut staged)?;
         progress.update(Stage::Write, staged.len(), outputs_in_all);
         if let Some(p) = &out.preview {
@@ -1486,8 +1468,8 @@ impl Job {
         let design = &self.design;
         let options = &self.options;
         let mut voxelize = |grid: &thickness::VoxelGrid| -> Result<Vec<bool>> {
-            if let Some(k) = voxelizers.iter().position(|v| v.grid() == grid) {
-                return Ok(voxelizers.swap_remove(k).finish());
+            if let Some(inside) = take_voxelized(&mut voxelizers, grid) {
+                return Ok(inside);
             }
             extra += 1;
             let mut v = thickness::Voxelizer::new(grid.clone());
@@ -1498,33 +1480,26 @@ impl Job {
         };
         let mut size_target = self.size_target.take();
         let meta = mesh_meta(&out.out, &report);
-        // The meshes are completed and flushed on a thread of their own while the measure
-        // runs; if it refuses, they vanish unnamed.
-        let (finished, wall_field) = std::thread::scope(|scope| {
-            let finishing = scope.spawn(|| -> Result<(Vec<Staged>, f64)> {
-                let t = Instant::now();
+        let (mut staged, finishing, wall_field) = write_beside_measure(
+            || {
                 let mut staged = vec![writer.finish(&meta)?];
                 if let Some(w) = param_writer {
                     staged.push(w.finish(&MeshMeta::default())?);
                 }
-                Ok((staged, t.elapsed().as_secs_f64()))
-            });
-            let wall_field = measure(
-                &out,
-                options.strict,
-                &mut size_target,
-                &mut report,
-                &part,
-                &mut voxelize,
-                progress,
-            );
-            let finished = finishing
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (finished, wall_field)
-        });
-        let wall_field = wall_field?;
-        let (mut staged, finishing) = finished?;
+                Ok(staged)
+            },
+            || {
+                measure(
+                    &out,
+                    options.strict,
+                    &mut size_target,
+                    &mut report,
+                    &part,
+                    &mut voxelize,
+                    progress,
+                )
+            },
+        )?;
         report.size_target = size_target;
         let fallback_field =
             if out.preview.is_some() && out.preview_thickness && wall_field.is_none() {
@@ -1538,10 +1513,7 @@ impl Job {
         self.fill_report(&mut report, memory);
         let t = Instant::now();
         let outputs_in_all = out.files().len();
-        report.bytes.mesh = staged[0].len();
-        if out.param_out.is_some() {
-            report.bytes.param_mesh = Some(staged[1].len());
-        }
+        mesh_bytes(&mut report, &staged);
         progress.update(Stage::Write, staged.len(), outputs_in_all);
         self.stage_tdf(&mut report, &mut staged)?;
         progress.update(Stage::Write, staged.len(), outputs_in_all);
@@ -1797,6 +1769,46 @@ fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
         let c = cell.mean.iter().copied().fold(f64::INFINITY, f64::min);
         (c / 30.0).max(2.0 * finest_spacing(part))
     })
+}
+
+/// Runs `write` (staging the meshes) on a thread of its own while `measure` runs here, since
+/// much of writing waits for the disk; returns the staged files, the seconds `write` took
+/// and what `measure` gave. Nothing is put in place here: if either fails, the staged files
+/// are dropped and vanish unnamed (the measure's error first).
+fn write_beside_measure<M>(
+    write: impl FnOnce() -> Result<Vec<Staged>> + Send,
+    measure: impl FnOnce() -> Result<M>,
+) -> Result<(Vec<Staged>, f64, M)> {
+    let (written, measured) = std::thread::scope(|scope| {
+        let writing = scope.spawn(|| {
+            let t = Instant::now();
+            write().map(|staged| (staged, t.elapsed().as_secs_f64()))
+        });
+        let measured = measure();
+        let written = writing
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (written, measured)
+    });
+    let measured = measured?;
+    let (staged, seconds) = written?;
+    Ok((staged, seconds, measured))
+}
+
+/// The bytes of the mesh and of the parameter mesh, when there is one: `staged` holds them
+/// in that order.
+fn mesh_bytes(report: &mut Report, staged: &[Staged]) {
+    report.bytes.mesh = staged[0].len();
+    report.bytes.param_mesh = staged.get(1).map(Staged::len);
+}
+
+/// The voxelization on `grid` from `voxelizers` (removed from them), when one was made.
+fn take_voxelized(
+    voxelizers: &mut Vec<thickness::Voxelizer>,
+    grid: &thickness::VoxelGrid,
+) -> Option<Vec<bool>> {
+    let k = voxelizers.iter().position(|v| v.grid() == grid)?;
+    Some(voxelizers.swap_remove(k).finish())
 }
 
 /// Empty voxelizations on the measure's first grid and on the finest it may refine to when

@@ -381,7 +381,7 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                 // Open: the rows cj - m and cj + m share their half-width and span (each
                 // side's extent as the span gives it, before clipping); each row's span is
                 // one run the compiler vectorizes.
-                let (j0, j1) = (ceil_i64(cj as f64 - ry), floor_i64(cj as f64 + ry));
+                let (j0, j1) = extent(cj, ry);
                 let (below, above) = (cj as i64 - j0, j1 - cj as i64);
                 for m in 0..=below.max(above) {
                     let dy = m as f64;
@@ -412,11 +412,15 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
     thick
 }
 
+/// The voxel indices within `reach` of centre `c` along an axis, unclipped.
+fn extent(c: usize, reach: f64) -> (i64, i64) {
+    (ceil_i64(c as f64 - reach), floor_i64(c as f64 + reach))
+}
+
 /// The voxel indices (unwrapped) within `reach` of centre `c` along an axis of `n` voxels:
 /// clipped to the grid when open, at most one period when periodic.
 fn span(c: usize, reach: f64, n: usize, periodic: bool) -> (i64, i64) {
-    let lo = ceil_i64(c as f64 - reach);
-    let hi = floor_i64(c as f64 + reach);
+    let (lo, hi) = extent(c, reach);
     if periodic {
         (
             lo.max(c as i64 - (n as i64 - 1) / 2),
