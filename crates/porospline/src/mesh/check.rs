@@ -91,36 +91,67 @@ pub(super) struct Adjacency {
     targets: Vec<u32>,
 }
 
+/// `slice` cut at `bounds` (ascending, from 0 to the slice's length) into disjoint parts.
+fn split_by<'a, T>(mut slice: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (head, tail) = slice.split_at_mut(w[1] - w[0]);
+        parts.push(head);
+        slice = tail;
+    }
+    parts
+}
+
 impl Adjacency {
-    /// Over vertices `0..n`, from the directed edges that `edges()` yields (it is called
-    /// twice: to count, then to fill).
-    pub(super) fn new<I: Iterator<Item = (u32, u32)>>(n: usize, edges: impl Fn() -> I) -> Self {
+    /// Over vertices `0..n`, from the directed edges that `edges()` yields. The vertices are
+    /// split into one range per thread; each range counts, fills and sorts its own sources'
+    /// lists, calling `edges()` twice (to count, then to fill) and skipping the other ranges'
+    /// edges, so the writes are disjoint and the result does not depend on the thread count.
+    pub(super) fn new<I: Iterator<Item = (u32, u32)>>(
+        n: usize,
+        edges: impl Fn() -> I + Sync,
+    ) -> Self {
+        let parts = rayon::current_num_threads().clamp(1, 64).min(n.max(1));
+        let bounds: Vec<usize> = (0..=parts).map(|p| p * n / parts).collect();
         let mut start = vec![0u32; n + 1];
-        for (x, y) in edges() {
-            if x != y {
-                start[x as usize + 1] += 1;
-            }
-        }
+        // start[x + 1] counts x's edges; range p owns start[b_p + 1..b_(p+1) + 1].
+        split_by(&mut start[1..], &bounds)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(p, counts)| {
+                let (lo, hi) = (bounds[p] as u32, bounds[p + 1] as u32);
+                for (x, y) in edges() {
+                    if x != y && (lo..hi).contains(&x) {
+                        counts[(x - lo) as usize] += 1;
+                    }
+                }
+            });
         for i in 0..n {
             start[i + 1] += start[i];
         }
-        let mut fill = start.clone();
         let mut targets = vec![0u32; start[n] as usize];
-        for (x, y) in edges() {
-            if x != y {
-                targets[fill[x as usize] as usize] = y;
-                fill[x as usize] += 1;
-            }
-        }
-        // Sort each vertex's targets (a few each), in parallel over disjoint slices.
-        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest: &mut [u32] = &mut targets;
-        for v in 0..n {
-            let (head, tail) = rest.split_at_mut((start[v + 1] - start[v]) as usize);
-            slices.push(head);
-            rest = tail;
-        }
-        slices.par_iter_mut().for_each(|s| s.sort_unstable());
+        let edge_bounds: Vec<usize> = bounds.iter().map(|&b| start[b] as usize).collect();
+        let start_ref = &start;
+        split_by(&mut targets, &edge_bounds)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(p, out)| {
+                let (lo, hi) = (bounds[p], bounds[p + 1]);
+                let base = start_ref[lo];
+                let mut fill: Vec<u32> = start_ref[lo..hi].iter().map(|&s| s - base).collect();
+                for (x, y) in edges() {
+                    if x != y && (lo as u32..hi as u32).contains(&x) {
+                        let f = &mut fill[x as usize - lo];
+                        out[*f as usize] = y;
+                        *f += 1;
+                    }
+                }
+                // Each source's targets sorted (a few each).
+                for v in lo..hi {
+                    out[(start_ref[v] - base) as usize..(start_ref[v + 1] - base) as usize]
+                        .sort_unstable();
+                }
+            });
         Adjacency { start, targets }
     }
 
@@ -234,45 +265,62 @@ impl Mesh {
     }
 
     /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
+    /// The edge counts, the components (a serial union-find), the duplicate positions and the
+    /// sums run side by side, each parallel inside where it can be.
     pub fn check(&self) -> MeshCheck {
         let n = self.positions.len();
-        let EdgeStats {
-            edges,
-            boundary,
-            nonmanifold,
-            misoriented,
-        } = self.edge_stats();
         let p = &self.positions;
         let scale = {
             let (lo, hi) = self.bounding_box();
             (hi - lo).length_squared().max(f64::MIN_POSITIVE)
         };
-        let degenerate = self
-            .triangles
-            .par_iter()
-            .filter(|t| {
-                if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-                    return true;
+        let degenerate = || {
+            self.triangles
+                .par_iter()
+                .filter(|t| {
+                    if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                        return true;
+                    }
+                    let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                    (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
+                })
+                .count()
+        };
+        // Vertices used by a triangle, and how many of them share a position.
+        let used_and_duplicates = || {
+            let mut used = vec![false; n];
+            for t in &self.triangles {
+                for &v in t {
+                    used[v as usize] = true;
                 }
-                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
-            })
-            .count();
-        let mut used = vec![false; n];
-        for t in &self.triangles {
-            for &v in t {
-                used[v as usize] = true;
             }
-        }
-        let mut pos: Vec<[u64; 3]> = (0..n)
-            .filter(|&v| used[v])
-            .map(|v| super::position_key(p[v]))
-            .collect();
-        pos.par_sort_unstable();
-        let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
-        let components = self.triangle_components().1.len();
-        let vertices = used.iter().filter(|&&u| u).count();
-        let volume = self.signed_volume();
+            let mut pos: Vec<[u64; 3]> = (0..n)
+                .filter(|&v| used[v])
+                .map(|v| super::position_key(p[v]))
+                .collect();
+            pos.par_sort_unstable();
+            let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
+            (pos.len(), duplicates)
+        };
+        let (
+            (
+                EdgeStats {
+                    edges,
+                    boundary,
+                    nonmanifold,
+                    misoriented,
+                },
+                components,
+            ),
+            ((vertices, duplicates), (degenerate, (volume, area))),
+        ) = rayon::join(
+            || rayon::join(|| self.edge_stats(), || self.triangle_components().1.len()),
+            || {
+                rayon::join(used_and_duplicates, || {
+                    rayon::join(degenerate, || (self.signed_volume(), self.area()))
+                })
+            },
+        );
         let closed = boundary == 0 && nonmanifold == 0 && misoriented == 0;
         MeshCheck {
             triangles: self.triangles.len(),
@@ -286,7 +334,7 @@ impl Mesh {
             components,
             euler_characteristic: vertices as i64 - edges as i64 + self.triangles.len() as i64,
             volume,
-            area: self.area(),
+            area,
             closed,
             ok: closed
                 && degenerate == 0
@@ -449,6 +497,39 @@ mod test {
             assert_eq!(labels, want, "n {n}");
             assert_eq!(sizes.len(), next_label as usize);
             assert_eq!(sizes.iter().sum::<usize>(), count);
+        }
+    }
+
+    #[test]
+    fn adjacency_is_the_same_on_any_thread_count() {
+        // Random directed edges (with self-edges, repeats and vertices without edges) against
+        // a reference built by sorting; on 1, 2, 3 and 7 threads, so the ranges split
+        // unevenly and some hold no edge at all.
+        let mut x: u64 = 0x0F1E_2D3C_4B5A_6978;
+        let mut next = |m: u32| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % m as u64) as u32
+        };
+        for (n, count) in [(1usize, 3usize), (5, 0), (10, 40), (997, 5000)] {
+            let edges: Vec<(u32, u32)> = (0..count)
+                .map(|_| (next(n as u32), next(n as u32)))
+                .collect();
+            let mut want: Vec<(u32, u32)> = edges.iter().copied().filter(|e| e.0 != e.1).collect();
+            want.sort_unstable();
+            for threads in [1, 2, 3, 7] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let a = pool.install(|| Adjacency::new(n, || edges.iter().copied()));
+                let got: Vec<(u32, u32)> = (0..n)
+                    .flat_map(|v| a.out(v).iter().map(move |&y| (v as u32, y)))
+                    .collect();
+                assert_eq!(got, want, "n {n}, {threads} threads");
+                assert_eq!(a.start.len(), n + 1);
+            }
         }
     }
 }
