@@ -122,6 +122,42 @@ impl<'a> Batch<'a> {
     }
 }
 
+/// A plane or a slab whose ids are made global.
+enum IdPart<'a> {
+    Plane(&'a mut polygonize::Plane),
+    Slab(&'a mut polygonize::Slab),
+}
+
+impl IdPart<'_> {
+    fn positions(&self) -> &[DVec3] {
+        match self {
+            IdPart::Plane(p) => &p.positions,
+            IdPart::Slab(s) => &s.positions,
+        }
+    }
+
+    fn finish_ids(&mut self, offset: u64) {
+        match self {
+            IdPart::Plane(p) => p.finish_ids(offset),
+            IdPart::Slab(s) => s.finish_ids(offset),
+        };
+    }
+}
+
+/// `slice` cut into consecutive parts of the given lengths (which sum to its length).
+pub(crate) fn split_lengths<T>(
+    mut slice: &mut [T],
+    lengths: impl Iterator<Item = usize>,
+) -> Vec<&mut [T]> {
+    let mut parts = Vec::new();
+    for n in lengths {
+        let (head, tail) = std::mem::take(&mut slice).split_at_mut(n);
+        parts.push(head);
+        slice = tail;
+    }
+    parts
+}
+
 /// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis and
 /// hands it to `sink` batch by batch, keeping only the planes in flight: memory grows with the
 /// square of the resolution. The concatenated batches are what [`extract`] returns.
@@ -146,6 +182,8 @@ pub fn extract_batches<E: From<ExtractError>>(
     let batch = (4 * rayon::current_num_threads()).max(8);
     // The positions of ids `base..`, and the first id not yet handed to the sink.
     let mut window: Vec<DVec3> = Vec::new();
+    // One batch's triangles (the buffer reused, so its pages are touched once).
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
     let mut base: u64 = 0;
     let mut emitted: u64 = 0;
     let mut offset: u64 = 0;
@@ -168,19 +206,36 @@ pub fn extract_batches<E: From<ExtractError>>(
             .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
             .collect();
         // Ids in order: the inner planes, the slabs, and the last plane last, so that the
-        // vertices later batches use (the last plane's) are the newest.
-        let last = planes.len() - 1;
-        for p in planes[1..last].iter_mut() {
-            offset += p.finish_ids(offset) as u64;
-            window.append(&mut p.positions);
+        // vertices later batches use (the last plane's) are the newest. The offsets come
+        // from the counts; the ids and the positions are then written in parallel.
+        let n_planes = planes.len();
+        let (inner, last) = planes.split_at_mut(n_planes - 1);
+        let mut parts: Vec<IdPart<'_>> = inner[1..]
+            .iter_mut()
+            .map(IdPart::Plane)
+            .chain(slabs.iter_mut().map(IdPart::Slab))
+            .chain(last.iter_mut().map(IdPart::Plane))
+            .collect();
+        let mut offsets = Vec::with_capacity(parts.len());
+        for part in &parts {
+            offsets.push(offset);
+            offset += part.positions().len() as u64;
         }
-        for s in slabs.iter_mut() {
-            offset += s.finish_ids(offset) as u64;
-            window.append(&mut s.positions);
-        }
-        let keep_from = offset;
-        offset += planes[last].finish_ids(offset) as u64;
-        window.append(&mut planes[last].positions);
+        let keep_from = *offsets.last().expect("the last plane");
+        parts
+            .par_iter_mut()
+            .zip(offsets.par_iter())
+            .for_each(|(part, &off)| part.finish_ids(off));
+        let old = window.len();
+        window.resize(old + (offset - offsets[0]) as usize, DVec3::ZERO);
+        let mut dest = split_lengths(
+            &mut window[old..],
+            parts.iter().map(|p| p.positions().len()),
+        );
+        dest.par_iter_mut()
+            .zip(parts.par_iter())
+            .for_each(|(d, part)| d.copy_from_slice(part.positions()));
+        drop(parts);
         if offset > u32::MAX as u64 {
             return Err(ExtractError::TooLarge.into());
         }
@@ -200,7 +255,12 @@ pub fn extract_batches<E: From<ExtractError>>(
                 )
             })
             .collect();
-        let triangles = tris.concat();
+        triangles.clear();
+        triangles.resize(tris.iter().map(Vec::len).sum(), [0; 3]);
+        split_lengths(&mut triangles, tris.iter().map(Vec::len))
+            .into_par_iter()
+            .zip(tris.par_iter())
+            .for_each(|(d, t)| d.copy_from_slice(t));
         drop(tris);
         sink(Batch {
             base: base as u32,
@@ -232,8 +292,8 @@ pub fn extract(
 ) -> Result<()> {
     out.reset();
     extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
-        out.positions.extend_from_slice(b.positions());
-        out.triangles.extend_from_slice(b.triangles);
+        out.positions.par_extend(b.positions().par_iter().copied());
+        out.triangles.par_extend(b.triangles.par_iter().copied());
         progress(b.slabs.0, b.slabs.1);
         Ok(())
     })

@@ -5,6 +5,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::Mesh;
+use crate::extract::split_lengths;
+
+/// The lengths between consecutive `bounds`.
+fn lengths(bounds: &[usize]) -> impl Iterator<Item = usize> + '_ {
+    bounds.windows(2).map(|w| w[1] - w[0])
+}
 
 /// What [`Mesh::check`] found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -91,17 +97,6 @@ pub(super) struct Adjacency {
     targets: Vec<u32>,
 }
 
-/// `slice` cut at `bounds` (ascending, from 0 to the slice's length) into disjoint parts.
-fn split_by<'a, T>(mut slice: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
-    let mut parts = Vec::with_capacity(bounds.len().saturating_sub(1));
-    for w in bounds.windows(2) {
-        let (head, tail) = slice.split_at_mut(w[1] - w[0]);
-        parts.push(head);
-        slice = tail;
-    }
-    parts
-}
-
 impl Adjacency {
     /// Over vertices `0..n`, from the directed edges that `edges()` yields. The vertices are
     /// split into one range per thread; each range counts, fills and sorts its own sources'
@@ -115,7 +110,7 @@ impl Adjacency {
         let bounds: Vec<usize> = (0..=parts).map(|p| p * n / parts).collect();
         let mut start = vec![0u32; n + 1];
         // start[x + 1] counts x's edges; range p owns start[b_p + 1..b_(p+1) + 1].
-        split_by(&mut start[1..], &bounds)
+        split_lengths(&mut start[1..], lengths(&bounds))
             .into_par_iter()
             .enumerate()
             .for_each(|(p, counts)| {
@@ -132,7 +127,7 @@ impl Adjacency {
         let mut targets = vec![0u32; start[n] as usize];
         let edge_bounds: Vec<usize> = bounds.iter().map(|&b| start[b] as usize).collect();
         let start_ref = &start;
-        split_by(&mut targets, &edge_bounds)
+        split_lengths(&mut targets, lengths(&edge_bounds))
             .into_par_iter()
             .enumerate()
             .for_each(|(p, out)| {
