@@ -1,6 +1,12 @@
 //! The `porospline` command line: argument parsing and reporting only; the work is in the library.
 
+#[cfg(target_os = "linux")]
+mod alloc;
 mod cli;
+
+#[cfg(target_os = "linux")]
+#[global_allocator]
+static ALLOCATOR: alloc::HugePages = alloc::HugePages;
 
 fn main() {
     // A closed pipe ends the program quietly, as it does other Unix tools

@@ -292,6 +292,20 @@ pub fn extract(
 ) -> Result<()> {
     out.reset();
     extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
+        // Room for the whole solid at the rate so far (a quarter more), so that the buffers
+        // are seldom moved as they grow; room not yet written costs no memory.
+        let (done, all) = b.slabs;
+        let room = |len: usize, add: usize| (len + add) / done.max(1) * all / 4 * 5;
+        let n = room(out.positions.len(), b.positions().len());
+        if out.positions.capacity() < out.positions.len() + b.positions().len() {
+            out.positions
+                .reserve_exact(n.saturating_sub(out.positions.len()));
+        }
+        let n = room(out.triangles.len(), b.triangles.len());
+        if out.triangles.capacity() < out.triangles.len() + b.triangles.len() {
+            out.triangles
+                .reserve_exact(n.saturating_sub(out.triangles.len()));
+        }
         out.positions.par_extend(b.positions().par_iter().copied());
         out.triangles.par_extend(b.triangles.par_iter().copied());
         progress(b.slabs.0, b.slabs.1);

@@ -289,10 +289,12 @@ impl Mesh {
                     used[v as usize] = true;
                 }
             }
-            let mut pos: Vec<[u64; 3]> = (0..n)
-                .filter(|&v| used[v])
-                .map(|v| super::position_key(p[v]))
-                .collect();
+            let mut pos: Vec<[u64; 3]> = Vec::with_capacity(used.iter().filter(|&&u| u).count());
+            pos.extend(
+                (0..n)
+                    .filter(|&v| used[v])
+                    .map(|v| super::position_key(p[v])),
+            );
             pos.par_sort_unstable();
             let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
             (pos.len(), duplicates)
