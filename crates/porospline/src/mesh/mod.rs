@@ -89,14 +89,17 @@ impl Mesh {
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Mesh {
         let positions = map_points(tbss, &self.positions, progress);
-        let mut m = Mesh {
+        // The triangles copied in parallel, flipped on the way when the TBSS is left-handed.
+        let flip = orientation == Orientation::Negative;
+        let triangles = self
+            .triangles
+            .par_iter()
+            .map(|&[a, b, c]| if flip { [a, c, b] } else { [a, b, c] })
+            .collect();
+        Mesh {
             positions,
-            triangles: self.triangles.clone(),
-        };
-        if orientation == Orientation::Negative {
-            m.flip();
+            triangles,
         }
-        m
     }
 
     /// Appends a batch of a mesh that comes in batches ([`Batch`]): its new vertices and its
