@@ -90,10 +90,9 @@ mod test {
         for line in smaps.lines() {
             let range = line.split_whitespace().next().unwrap_or("");
             if let Some((lo, hi)) = range.split_once('-') {
-                if let (Ok(lo), Ok(hi)) = (
-                    usize::from_str_radix(lo, 16),
-                    usize::from_str_radix(hi, 16),
-                ) {
+                if let (Ok(lo), Ok(hi)) =
+                    (usize::from_str_radix(lo, 16), usize::from_str_radix(hi, 16))
+                {
                     inside = (lo..hi).contains(&addr);
                     continue;
                 }
@@ -127,7 +126,10 @@ mod test {
             eprintln!("skipped the advice check: this kernel has no transparent huge pages");
             return;
         }
-        for addr in [big.as_ptr() as usize + HUGE, zeros.as_ptr() as usize + HUGE / 2] {
+        for addr in [
+            big.as_ptr() as usize + HUGE,
+            zeros.as_ptr() as usize + HUGE / 2,
+        ] {
             let flags = vm_flags(addr).expect("the block's mapping in /proc/self/smaps");
             assert!(flags.split(' ').any(|f| f == "hg"), "{flags}");
         }
