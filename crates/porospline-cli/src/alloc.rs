@@ -29,25 +29,25 @@ fn advise(ptr: *mut u8, len: usize) {
     }
 }
 
+/// `p`, a block of `size` bytes (or null), with huge pages advised when it is large.
+fn advised(p: *mut u8, size: usize) -> *mut u8 {
+    if !p.is_null() && size >= HUGE {
+        advise(p, size);
+    }
+    p
+}
+
 // SAFETY: every call is forwarded to `System` with the same arguments; `advise` only adds
 // advice on memory of the returned block.
 unsafe impl GlobalAlloc for HugePages {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         // SAFETY: the caller's contract for `alloc` is `System.alloc`'s.
-        let p = unsafe { System.alloc(layout) };
-        if !p.is_null() && layout.size() >= HUGE {
-            advise(p, layout.size());
-        }
-        p
+        advised(unsafe { System.alloc(layout) }, layout.size())
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         // SAFETY: as for `alloc`.
-        let p = unsafe { System.alloc_zeroed(layout) };
-        if !p.is_null() && layout.size() >= HUGE {
-            advise(p, layout.size());
-        }
-        p
+        advised(unsafe { System.alloc_zeroed(layout) }, layout.size())
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {

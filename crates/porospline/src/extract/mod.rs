@@ -292,25 +292,22 @@ pub fn extract(
 ) -> Result<()> {
     out.reset();
     extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
-        // Room for the whole solid at the rate so far (a quarter more), so that the buffers
-        // are seldom moved as they grow; room not yet written costs no memory.
-        let (done, all) = b.slabs;
-        let room = |len: usize, add: usize| (len + add) / done.max(1) * all / 4 * 5;
-        let n = room(out.positions.len(), b.positions().len());
-        if out.positions.capacity() < out.positions.len() + b.positions().len() {
-            out.positions
-                .reserve_exact(n.saturating_sub(out.positions.len()));
-        }
-        let n = room(out.triangles.len(), b.triangles.len());
-        if out.triangles.capacity() < out.triangles.len() + b.triangles.len() {
-            out.triangles
-                .reserve_exact(n.saturating_sub(out.triangles.len()));
-        }
-        out.positions.par_extend(b.positions().par_iter().copied());
-        out.triangles.par_extend(b.triangles.par_iter().copied());
+        append_at_rate(&mut out.positions, b.positions(), b.slabs);
+        append_at_rate(&mut out.triangles, b.triangles, b.slabs);
         progress(b.slabs.0, b.slabs.1);
         Ok(())
     })
+}
+
+/// Appends `add` to `v` in parallel, with `slabs` (done, in all) of the solid made. When `v`
+/// is full it first makes room for the whole solid at the rate so far (a quarter more), so
+/// that it is seldom moved as it grows; room not yet written costs no memory.
+fn append_at_rate<T: Copy + Send + Sync>(v: &mut Vec<T>, add: &[T], (done, all): (usize, usize)) {
+    if v.capacity() < v.len() + add.len() {
+        let whole = (v.len() + add.len()) / done.max(1) * all / 4 * 5;
+        v.reserve_exact(whole.saturating_sub(v.len()));
+    }
+    v.par_extend(add.par_iter().copied());
 }
 
 /// A field given by a closure over the node parameters (u, v, w): simple, and used by tests.

@@ -348,6 +348,16 @@ mod test {
 
     use super::*;
 
+    /// Numbers below `m`, from a xorshift generator seeded with `seed` (repeatable).
+    fn below(mut x: u64) -> impl FnMut(u32) -> u32 {
+        move |m| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % m as u64) as u32
+        }
+    }
+
     fn tetra() -> Mesh {
         Mesh {
             positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z],
@@ -440,17 +450,12 @@ mod test {
         );
         assert!(!c.closed);
     }
+
     #[test]
     fn components_match_a_breadth_first_search() {
         // Random sparse triangles over many vertices (many components, long chains), against
         // a breadth-first search: the same labels, numbered in order of first appearance.
-        let mut x: u64 = 0x1234_5678_9ABC_DEF0;
-        let mut next = |m: u32| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x % m as u64) as u32
-        };
+        let mut next = below(0x1234_5678_9ABC_DEF0);
         for (n, count) in [(1000u32, 300usize), (200_000, 90_000), (50_000, 60_000)] {
             let triangles: Vec<[u32; 3]> = (0..count)
                 .map(|_| {
@@ -502,13 +507,7 @@ mod test {
         // Random directed edges (with self-edges, repeats and vertices without edges) against
         // a reference built by sorting; on 1, 2, 3 and 7 threads, so the ranges split
         // unevenly and some hold no edge at all.
-        let mut x: u64 = 0x0F1E_2D3C_4B5A_6978;
-        let mut next = |m: u32| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x % m as u64) as u32
-        };
+        let mut next = below(0x0F1E_2D3C_4B5A_6978);
         for (n, count) in [(1usize, 3usize), (5, 0), (10, 40), (997, 5000)] {
             let edges: Vec<(u32, u32)> = (0..count)
                 .map(|_| (next(n as u32), next(n as u32)))
