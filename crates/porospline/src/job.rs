@@ -441,9 +441,13 @@ pub fn estimated_triangles(periods: PeriodCoefficients, resolution: [usize; 3]) 
     60.0 * cells * per_cell * per_cell
 }
 
-/// Bytes of memory a run needs per triangle: both meshes, the mesh check's edge lists and the
-/// extraction's buffers (measured: about 82).
-pub const MEMORY_PER_TRIANGLE: f64 = 100.0;
+/// Bytes of memory a run needs per triangle: the mesh (mapped in place), the mesh check's
+/// edge lists and the extraction's buffers (measured: about 52 at 200^3).
+pub const MEMORY_PER_TRIANGLE: f64 = 64.0;
+
+/// Bytes per triangle more when the parameter-cube mesh is held beside the mapped one, for
+/// `param_out` or `drop_fragments` (measured: about 25).
+pub const PARAM_MESH_PER_TRIANGLE: f64 = 32.0;
 
 /// A design ready to generate, with its options, outputs and how its TDF was built.
 #[derive(Debug, Clone)]
@@ -499,6 +503,7 @@ fn choose_resolution(design: &Design, tolerance: f64) -> Result<AutoResolution> 
         let options = GenerateOptions {
             resolution: grid(s),
             jacobian_samples: 21,
+            keep_param_mesh: false,
             ..GenerateOptions::default()
         };
         let r = crate::pipeline::generate(design, &options)?.report;
@@ -538,7 +543,8 @@ pub struct Outcome {
     pub report: Report,
     /// The full Jacobian report.
     pub jacobian: JacobianReport,
-    /// The solid in the parameter cube, when the run held it in memory (`None` when it
+    /// The solid in the parameter cube, when the run held it in memory and kept it: for
+    /// `param_out`, `drop_fragments` or [`GenerateOptions::keep_param_mesh`] (`None` when it
     /// streamed).
     pub param_mesh: Option<Mesh>,
     /// The physical solid, likewise.
@@ -1185,6 +1191,8 @@ impl Job {
         let options = GenerateOptions {
             resolution,
             strict: spec.strict.unwrap_or(false),
+            // Kept when the outputs need it (`Job::run`), or when set here by the caller.
+            keep_param_mesh: false,
             ..GenerateOptions::default()
         };
         let simplify_mm = match spec.simplify {
@@ -1268,6 +1276,9 @@ impl Job {
             }
             self.set_simplify(&mut notes);
         }
+        // The parameter mesh is held only for the outputs that need it.
+        self.options.keep_param_mesh |=
+            self.outputs.param_out.is_some() || self.outputs.drop_fragments.is_some();
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
         scaffold.report.conformal = self.conformal.clone();
@@ -1280,7 +1291,7 @@ impl Job {
             }
         }
         if let Some(f) = self.outputs.drop_fragments {
-            let removed = scaffold.drop_fragments(f);
+            let removed = scaffold.drop_fragments(f)?;
             notes.push(format!(
                 "removed {removed} loose fragments (components under {f} of the largest)"
             ));
@@ -1313,7 +1324,8 @@ impl Job {
                     encode_mesh_with(&mesh, format, &meta, w)
                 })?];
                 if let Some((p, format)) = param_format {
-                    staged.push(stage(p, |w| encode_mesh(&param_mesh, format, w))?);
+                    let cube = param_mesh.as_ref().ok_or(PipelineError::NoParamMesh)?;
+                    staged.push(stage(p, |w| encode_mesh(cube, format, w))?);
                 }
                 Ok(staged)
             },
@@ -1374,7 +1386,7 @@ impl Job {
                 design: self.design,
                 report,
                 jacobian,
-                param_mesh: Some(param_mesh),
+                param_mesh,
                 mesh: Some(mesh),
                 notes,
                 defects,
@@ -2067,7 +2079,12 @@ pub fn estimated_memory(
     let plane = ((resolution[1] + 1) * (resolution[2] + 1)) as f64;
     let per_slab = triangles / resolution[0].max(1) as f64;
     let streamed = batch * (plane * 60.0 + per_slab * 250.0) + voxels + 64e6;
-    (triangles * MEMORY_PER_TRIANGLE + voxels, streamed)
+    let per_triangle = if outputs.param_out.is_some() || outputs.drop_fragments.is_some() {
+        MEMORY_PER_TRIANGLE + PARAM_MESH_PER_TRIANGLE
+    } else {
+        MEMORY_PER_TRIANGLE
+    };
+    (triangles * per_triangle + voxels, streamed)
 }
 
 fn check_limits(

@@ -38,6 +38,9 @@ pub enum PipelineError {
         /// Where.
         at: [f64; 3],
     },
+    /// [`Scaffold::drop_fragments`] on a scaffold generated without its parameter mesh.
+    #[error("dropping fragments needs the parameter-cube mesh: generate with keep_param_mesh")]
+    NoParamMesh,
     /// The threshold is not a finite number somewhere: fix the expression.
     #[error("the threshold is not finite at u,v,w = {at:?} ({count} of the grid's samples): fix the expression or its domain")]
     NonFiniteThreshold {
@@ -197,6 +200,10 @@ pub struct GenerateOptions {
     /// Simplify the mesh, keeping the unsimplified surface within this distance (in the
     /// part's units) of the result ([`crate::mesh::simplify`]).
     pub simplify: Option<f64>,
+    /// Keep the solid in the parameter cube ([`Scaffold::param_mesh`]). Without it the
+    /// vertices are mapped in place: the run holds one mesh instead of two (about 24 bytes per
+    /// triangle less) and maps faster.
+    pub keep_param_mesh: bool,
 }
 
 impl Default for GenerateOptions {
@@ -206,6 +213,7 @@ impl Default for GenerateOptions {
             strict: false,
             jacobian_samples: 101,
             simplify: None,
+            keep_param_mesh: true,
         }
     }
 }
@@ -609,8 +617,9 @@ pub struct MemoryUse {
 /// A generated scaffold: the solid in the parameter cube, in physical space, and the report.
 #[derive(Debug, Clone)]
 pub struct Scaffold {
-    /// The solid in the parameter cube (outward normals in parameter space).
-    pub param_mesh: Mesh,
+    /// The solid in the parameter cube (outward normals in parameter space), when
+    /// [`GenerateOptions::keep_param_mesh`] asked for it.
+    pub param_mesh: Option<Mesh>,
     /// The physical solid (same vertices in the same order; outward normals).
     pub mesh: Mesh,
     /// Measurements.
@@ -653,8 +662,13 @@ impl Scaffold {
 
     /// Removes the connected components with fewer than `fraction` of the largest one's
     /// triangles (loose fragments where a sheet or rod is cut by the cube's faces), from both
-    /// meshes alike, and updates the report. Returns the number of components removed.
-    pub fn drop_fragments(&mut self, fraction: f64) -> usize {
+    /// meshes alike, and updates the report. Returns the number of components removed. The
+    /// parametric porosity comes from the parameter mesh: without it
+    /// ([`GenerateOptions::keep_param_mesh`] false) nothing is removed and the call fails.
+    pub fn drop_fragments(&mut self, fraction: f64) -> Result<usize> {
+        let Some(param_mesh) = &mut self.param_mesh else {
+            return Err(PipelineError::NoParamMesh);
+        };
         let (labels, sizes) = self.mesh.triangle_components();
         let largest = sizes.iter().copied().max().unwrap_or(0);
         let small: Vec<bool> = sizes
@@ -663,11 +677,11 @@ impl Scaffold {
             .collect();
         let removed = small.iter().filter(|&&x| x).count();
         if removed == 0 {
-            return 0;
+            return Ok(0);
         }
         let keep: Vec<bool> = labels.iter().map(|&l| !small[l as usize]).collect();
         self.mesh.retain_triangles(&keep);
-        self.param_mesh.retain_triangles(&keep);
+        param_mesh.retain_triangles(&keep);
         let check = self.mesh.check();
         let r = &mut self.report;
         r.triangles = self.mesh.triangles.len();
@@ -675,12 +689,12 @@ impl Scaffold {
         r.closed = check.closed;
         r.volume_solid = check.volume;
         r.porosity = 1.0 - check.volume / r.volume_tbss;
-        r.porosity_parametric = 1.0 - self.param_mesh.signed_volume();
+        r.porosity_parametric = 1.0 - param_mesh.signed_volume();
         r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
         r.bbox_mm = mesh_bbox(&self.mesh);
         r.specific_surface_per_mm = check.area / check.volume;
         r.check = check;
-        removed
+        Ok(removed)
     }
 }
 
@@ -1119,17 +1133,20 @@ pub fn generate_with_progress(
     if options.simplify.is_some() {
         // Simplification works batch by batch: the streamed run, gathered.
         let (mut param_mesh, mut mesh) = (Mesh::default(), Mesh::default());
+        let keep = options.keep_param_mesh;
         let streamed = generate_streamed(design, options, progress, &mut |p: &Batch<'_>,
                                                                           m: &Batch<'_>|
          -> Result<()> {
-            param_mesh.push_batch(p);
+            if keep {
+                param_mesh.push_batch(p);
+            }
             mesh.push_batch(m);
             Ok(())
         })?;
         let mut report = streamed.report;
         report.seconds.write = 0.0;
         return Ok(Scaffold {
-            param_mesh,
+            param_mesh: keep.then_some(param_mesh),
             mesh,
             report,
             jacobian: streamed.jacobian,
@@ -1150,11 +1167,18 @@ pub fn generate_with_progress(
     field.refuse_non_finite(design, options.resolution)?;
     let param_mesh = Mesh::from(solid);
     let loop_seconds = t.elapsed().as_secs_f64();
+    let param_volume = param_mesh.signed_volume();
     let t = Instant::now();
     let orientation = prepared.jacobian.orientation;
-    let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, &|d, n| {
-        progress.update(Stage::Map, d, n)
-    });
+    let mapped = &|d, n| progress.update(Stage::Map, d, n);
+    let (param_mesh, mesh) = if options.keep_param_mesh {
+        let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, mapped);
+        (Some(param_mesh), mesh)
+    } else {
+        let mut mesh = param_mesh;
+        mesh.map_in_place_with_progress(&design.tbss, orientation, mapped);
+        (None, mesh)
+    };
     let map = t.elapsed().as_secs_f64();
     progress.update(Stage::Check, 0, 1);
     let t = Instant::now();
@@ -1164,7 +1188,7 @@ pub fn generate_with_progress(
     let measured = Measured {
         bbox: mesh_bbox(&mesh),
         vertices: mesh.positions.len(),
-        param_volume: param_mesh.signed_volume(),
+        param_volume,
         start,
         loop_seconds,
         map,

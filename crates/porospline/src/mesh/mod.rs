@@ -102,6 +102,20 @@ impl Mesh {
         }
     }
 
+    /// [`Mesh::map_through_with_progress`] on this mesh itself: each vertex replaced by its
+    /// image and the winding flipped in place, with no second copy of the mesh.
+    pub fn map_in_place_with_progress(
+        &mut self,
+        tbss: &Tbss,
+        orientation: Orientation,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) {
+        map_chunks(tbss, &mut self.positions, None, progress);
+        if orientation == Orientation::Negative {
+            self.flip();
+        }
+    }
+
     /// Appends a batch of a mesh that comes in batches ([`Batch`]): its new vertices and its
     /// triangles, whose ids are this mesh's when every batch before it was appended.
     pub fn push_batch(&mut self, b: &Batch<'_>) {
@@ -147,25 +161,36 @@ pub fn map_points(
     params: &[DVec3],
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<DVec3> {
+    let mut positions = vec![DVec3::ZERO; params.len()];
+    map_chunks(tbss, &mut positions, Some(params), progress);
+    positions
+}
+
+/// Sets `out[i]` to `tbss` at `params[i]`, or at `out[i]` itself when `params` is `None`, in
+/// parallel by chunks, calling `progress(points mapped, points)` as chunks finish.
+fn map_chunks(
+    tbss: &Tbss,
+    out: &mut [DVec3],
+    params: Option<&[DVec3]>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) {
     use std::sync::atomic::{AtomicUsize, Ordering};
     const CHUNK: usize = 4096;
-    let total = params.len();
+    let total = out.len();
+    debug_assert!(params.is_none_or(|p| p.len() == total));
     let done = AtomicUsize::new(0);
-    let mut positions = vec![DVec3::ZERO; total];
-    positions
-        .par_chunks_mut(CHUNK)
-        .zip(params.par_chunks(CHUNK))
-        .for_each(|(o, p)| {
-            for (x, q) in o.iter_mut().zip(p) {
-                *x = tbss.eval(q.x, q.y, q.z);
-            }
-            let d = done.fetch_add(p.len(), Ordering::Relaxed) + p.len();
-            // Every 64 chunks: often enough for a bar, rare enough to cost nothing.
-            if d % (64 * CHUNK) < p.len() || d == total {
-                progress(d, total);
-            }
-        });
-    positions
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, o)| {
+        let from = params.map(|p| &p[c * CHUNK..c * CHUNK + o.len()]);
+        for (k, x) in o.iter_mut().enumerate() {
+            let q = from.map_or(*x, |f| f[k]);
+            *x = tbss.eval(q.x, q.y, q.z);
+        }
+        let d = done.fetch_add(o.len(), Ordering::Relaxed) + o.len();
+        // Every 64 chunks: often enough for a bar, rare enough to cost nothing.
+        if d % (64 * CHUNK) < o.len() || d == total {
+            progress(d, total);
+        }
+    });
 }
 
 /// The bits of a position with -0 read as 0: equal coordinates give equal keys, so that

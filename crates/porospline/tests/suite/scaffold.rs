@@ -65,9 +65,10 @@ fn all_types_structures_thresholds_and_resolutions_are_closed() {
                         strict: true,
                         jacobian_samples: 3,
                         simplify: None,
+                        keep_param_mesh: true,
                     };
                     let s = generate(&design(kind, structure, c), &options).unwrap();
-                    let chk = s.param_mesh.check();
+                    let chk = s.param_mesh.as_ref().expect("kept").check();
                     let label = format!("{kind:?} {structure:?} C={c} N={res:?}");
                     assert!(chk.ok, "{label}: {chk:?}");
                     assert_eq!(chk.degenerate_triangles, 0, "{label}");
@@ -163,6 +164,7 @@ fn curved_builtins_map_to_closed_outward_meshes() {
             strict: true,
             jacobian_samples: 21,
             simplify: None,
+            keep_param_mesh: true,
         };
         let s = generate(&d, &options).unwrap();
         assert!(s.report.check.ok, "{name}: {:?}", s.report.check);
@@ -182,19 +184,44 @@ fn mirrored_solid_gets_its_winding_flipped() {
         tbss: mirrored,
         ..design(TpmsKind::P, Structure::Pore, 0.2)
     };
-    let s = generate(
+    let options = GenerateOptions {
+        resolution: [20; 3],
+        strict: true,
+        jacobian_samples: 5,
+        simplify: None,
+        keep_param_mesh: true,
+    };
+    let mut s = generate(&d, &options).unwrap();
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+    assert!((s.report.porosity - s.report.porosity_parametric).abs() < 1e-9);
+    assert_eq!(
+        s.mesh.positions.len(),
+        s.param_mesh.as_ref().expect("kept").positions.len()
+    );
+    // Mapped in place, without the parameter mesh: the same mesh, bit for bit, and the same
+    // report; dropping fragments then refuses, as it cannot update the parametric porosity.
+    let mut alone = generate(
         &d,
         &GenerateOptions {
-            resolution: [20; 3],
-            strict: true,
-            jacobian_samples: 5,
-            simplify: None,
+            keep_param_mesh: false,
+            ..options
         },
     )
     .unwrap();
-    assert!(s.report.check.ok, "{:?}", s.report.check);
-    assert!((s.report.porosity - s.report.porosity_parametric).abs() < 1e-9);
-    assert_eq!(s.mesh.positions.len(), s.param_mesh.positions.len());
+    assert!(alone.param_mesh.is_none());
+    assert_eq!(alone.mesh.triangles, s.mesh.triangles);
+    let bits = |m: &Mesh| -> Vec<[u64; 3]> {
+        m.positions
+            .iter()
+            .map(|p| p.to_array().map(f64::to_bits))
+            .collect()
+    };
+    assert_eq!(bits(&alone.mesh), bits(&s.mesh));
+    alone.report.seconds = s.report.seconds;
+    assert_eq!(alone.report, s.report);
+    assert!(alone.drop_fragments(0.5).is_err());
+    assert_eq!(alone.report, s.report);
+    assert!(s.drop_fragments(0.5).is_ok());
 }
 
 #[test]
@@ -218,9 +245,10 @@ fn extra_types_are_closed_across_their_derived_ranges() {
                     strict: true,
                     jacobian_samples: 3,
                     simplify: None,
+                    keep_param_mesh: true,
                 };
                 let s = generate(&design(kind, structure, c), &options).unwrap();
-                let chk = s.param_mesh.check();
+                let chk = s.param_mesh.as_ref().expect("kept").check();
                 assert!(chk.ok, "{kind:?} {structure:?} C={c}: {chk:?}");
             }
         }

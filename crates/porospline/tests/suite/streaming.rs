@@ -113,6 +113,40 @@ fn streamed_runs_write_the_same_files_and_report() {
     not(shared_data),
     ignore = "needs ../shared/data/balljoint.tdf beside the repository"
 )]
+fn a_held_run_without_a_parameter_mesh_maps_in_place_to_the_same_file() {
+    // Without param_out or drop_fragments the held run keeps one mesh, mapped in place (the
+    // balljoint is left-handed, so the winding is flipped in place too).
+    let spec = DesignSpec {
+        from: Some(shared_file("balljoint.tdf")),
+        resolution: Some(PerAxis::One(40)),
+        voxel: Some(0.0),
+        ..DesignSpec::default()
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (kept, _) = run_in(a.path(), &spec, "stl", "64G");
+    let alone = Job::new(&DesignSpec {
+        out: Some(b.path().join("part.stl")),
+        memory_budget: Some("64G".into()),
+        ..spec.clone()
+    })
+    .unwrap()
+    .run(&|_, _, _| {})
+    .unwrap();
+    assert!(kept.param_mesh.is_some() && alone.param_mesh.is_none());
+    assert_eq!(alone.mesh, kept.mesh);
+    assert!(alone.report.check.ok && alone.report.triangles > 1000);
+    let part = |d: &Path| std::fs::read(d.join("part.stl")).unwrap();
+    assert!(part(a.path()) == part(b.path()));
+    // The estimate counts the parameter mesh only when it is held.
+    let (m, n) = (kept.report.memory.unwrap(), alone.report.memory.unwrap());
+    assert!(n.estimated_in_memory_bytes < m.estimated_in_memory_bytes);
+}
+
+#[test]
+#[cfg_attr(
+    not(shared_data),
+    ignore = "needs ../shared/data/balljoint.tdf beside the repository"
+)]
 fn the_left_handed_balljoint_streams_to_the_same_file() {
     // Left-handed, folded near its edges, unit-less: triangles flipped per batch.
     same_streamed_or_held(

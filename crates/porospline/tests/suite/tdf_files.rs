@@ -72,6 +72,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 strict: true,
                 jacobian_samples: 5,
                 simplify: None,
+                keep_param_mesh: true,
             };
             let a = generate(&d, &o).unwrap();
             let b = generate(&back, &o).unwrap();
@@ -126,6 +127,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
                 strict: true,
                 jacobian_samples: 21,
                 simplify: None,
+                keep_param_mesh: true,
             },
         )
         .unwrap();
