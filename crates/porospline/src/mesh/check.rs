@@ -283,21 +283,16 @@ impl Mesh {
         };
         // Vertices used by a triangle, and how many of them share a position.
         let used_and_duplicates = || {
-            let mut used = vec![false; n];
-            for t in &self.triangles {
-                for &v in t {
-                    used[v as usize] = true;
+            use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+            let used: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+            self.triangles.par_chunks(1 << 13).for_each(|c| {
+                for &v in c.iter().flatten() {
+                    used[v as usize].store(true, Relaxed);
                 }
-            }
-            let mut pos: Vec<[u64; 3]> = Vec::with_capacity(used.iter().filter(|&&u| u).count());
-            pos.extend(
-                (0..n)
-                    .filter(|&v| used[v])
-                    .map(|v| super::position_key(p[v])),
-            );
-            pos.par_sort_unstable();
-            let duplicates = pos.windows(2).filter(|w| w[0] == w[1]).count();
-            (pos.len(), duplicates)
+            });
+            let used: Vec<bool> = used.into_iter().map(AtomicBool::into_inner).collect();
+            let vertices = used.par_iter().filter(|&&u| u).count();
+            (vertices, duplicate_positions(p, &used))
         };
         let (
             (
@@ -340,6 +335,57 @@ impl Mesh {
                 && !self.triangles.is_empty(),
         }
     }
+}
+
+/// How many of the used vertices (`used[v]`) share their position with an earlier one: the
+/// used count less the distinct positions. The positions' 63-bit hashes are sorted, and only
+/// those whose hash repeats are compared whole, so that a mesh without duplicates sorts 8
+/// bytes per vertex instead of 24.
+fn duplicate_positions(p: &[glam::DVec3], used: &[bool]) -> usize {
+    let key = |v: usize| super::position_key(p[v]);
+    // Unused vertices hash to u64::MAX, which no position does: they sort last, and go.
+    let mut hashes: Vec<u64> = p
+        .par_iter()
+        .zip(used)
+        .map(|(&q, &u)| {
+            if u {
+                position_hash(super::position_key(q))
+            } else {
+                u64::MAX
+            }
+        })
+        .collect();
+    hashes.par_sort_unstable();
+    hashes.truncate(hashes.partition_point(|&h| h != u64::MAX));
+    let mut repeated: Vec<u64> = hashes
+        .windows(2)
+        .filter(|w| w[0] == w[1])
+        .map(|w| w[0])
+        .collect();
+    if repeated.is_empty() {
+        return 0;
+    }
+    repeated.dedup();
+    // The vertices whose hash repeats, compared by their whole positions.
+    let mut keys: Vec<[u64; 3]> = (0..p.len())
+        .into_par_iter()
+        .filter(|&v| used[v])
+        .map(key)
+        .filter(|&k| repeated.binary_search(&position_hash(k)).is_ok())
+        .collect();
+    keys.par_sort_unstable();
+    keys.windows(2).filter(|w| w[0] == w[1]).count()
+}
+
+/// A 63-bit hash of a position's key (splitmix64's finalizer over the three words), never
+/// `u64::MAX`.
+fn position_hash(k: [u64; 3]) -> u64 {
+    let mix = |mut z: u64| {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    mix(k[2] ^ mix(k[1] ^ mix(k[0]))) >> 1
 }
 
 #[cfg(test)]
@@ -449,6 +495,36 @@ mod test {
             "{c:?}"
         );
         assert!(!c.closed);
+    }
+
+    #[test]
+    fn duplicate_positions_match_a_count_of_distinct_positions() {
+        // Positions drawn from a few values per axis, so that many repeat (with -0 beside 0),
+        // some vertices unused; against the used count less a set of distinct keys.
+        let mut pick = below(0x2545_f491_4f6c_dd1d);
+        let values = [0.0, -0.0, 1.0, 0.5, -2.25];
+        for (n, kinds) in [(0, 5), (1, 5), (50, 2), (2000, 5), (5000, 1)] {
+            let p: Vec<DVec3> = (0..n)
+                .map(|_| {
+                    let mut c = || values[pick(kinds) as usize];
+                    DVec3::new(c(), c(), c())
+                })
+                .collect();
+            let used: Vec<bool> = (0..n).map(|_| pick(4) != 0).collect();
+            let distinct: std::collections::HashSet<[u64; 3]> = (0..n)
+                .filter(|&v| used[v])
+                .map(|v| super::super::position_key(p[v]))
+                .collect();
+            let count = used.iter().filter(|&&u| u).count();
+            assert_eq!(
+                duplicate_positions(&p, &used),
+                count - distinct.len(),
+                "{n}"
+            );
+        }
+        // Distinct positions: none.
+        let p: Vec<DVec3> = (0..3000).map(|i| DVec3::new(i as f64, 0.5, -1.0)).collect();
+        assert_eq!(duplicate_positions(&p, &vec![true; p.len()]), 0);
     }
 
     #[test]
