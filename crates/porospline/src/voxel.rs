@@ -52,6 +52,32 @@ fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     }
 }
 
+/// [`dt1`] of a row of 0 and [`FAR`] in place, in two scans: each value becomes the squared
+/// distance to the nearest 0, or FAR when the row has none (the same values: every distance
+/// within a grid is below FAR).
+fn row_distance(row: &mut [f64]) {
+    // The distance to the last 0 to the left, then to the right.
+    let mut last: Option<usize> = None;
+    for (q, x) in row.iter_mut().enumerate() {
+        if *x == 0.0 {
+            last = Some(q);
+        } else if let Some(p) = last {
+            *x = ((q - p) * (q - p)) as f64;
+        }
+    }
+    let mut next: Option<usize> = None;
+    for (q, x) in row.iter_mut().enumerate().rev() {
+        if *x == 0.0 {
+            next = Some(q);
+        } else if let Some(p) = next {
+            let s = ((p - q) * (p - q)) as f64;
+            if s < *x {
+                *x = s;
+            }
+        }
+    }
+}
+
 /// The largest integer at most `x` (`x` finite, |x| < 2^62), inline: without SSE4.1 `f64::floor`
 /// is a library call, and the painting and the ray columns take two per row or triangle.
 #[inline]
@@ -138,14 +164,19 @@ pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Bounda
         return g;
     }
     // One axis at a time, each line in place where lines are disjoint slices: rows along x,
-    // then the columns along y within each z slab.
-    g.par_chunks_mut(nx).for_each_init(
-        || Line::new(nx, copies),
-        |line, row| {
-            let out = line.run(|i| row[i]);
-            row.copy_from_slice(out);
-        },
-    );
+    // then the columns along y within each z slab. An open row is still 0 or FAR: its
+    // envelope is the squared distance to the nearest 0 (FAR without one), found in two scans.
+    if boundary == Boundary::Open {
+        g.par_chunks_mut(nx).for_each(row_distance);
+    } else {
+        g.par_chunks_mut(nx).for_each_init(
+            || Line::new(nx, copies),
+            |line, row| {
+                let out = line.run(|i| row[i]);
+                row.copy_from_slice(out);
+            },
+        );
+    }
     g.par_chunks_mut(nx * ny).for_each_init(
         || Line::new(ny, copies),
         |line, slab| {
@@ -437,6 +468,23 @@ mod test {
     use proptest::prelude::*;
 
     proptest! {
+        #[test]
+        fn two_scans_give_the_envelope_of_a_row_of_zeros_and_far(
+            zeros in proptest::collection::vec(proptest::bool::weighted(0.1), 1..300),
+        ) {
+            // Rows with no 0, one, or many, against the parabolas' envelope, bit for bit.
+            let f: Vec<f64> = zeros.iter().map(|&z| if z { 0.0 } else { FAR }).collect();
+            let n = f.len();
+            let (mut d, mut v, mut z) = (vec![0.0; n], vec![0; n], vec![0.0; n + 1]);
+            dt1(&f, &mut d, &mut v, &mut z);
+            let mut row = f.clone();
+            row_distance(&mut row);
+            prop_assert_eq!(
+                row.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                d.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+        }
+
         #[test]
         fn the_inline_floor_and_ceil_are_the_library_ones(x in -1e12f64..1e12) {
             prop_assert_eq!(floor_i64(x), x.floor() as i64);
