@@ -1330,6 +1330,7 @@ impl Job {
                 Ok(staged)
             },
             || {
+                let voxelizing = Instant::now();
                 let p = |i: u32| mesh.positions[i as usize];
                 thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
                 // The wall field of the measure, kept for a thickness-coloured preview.
@@ -1339,6 +1340,7 @@ impl Job {
                     &mut size_target,
                     &mut report,
                     &part,
+                    voxelizing.elapsed().as_secs_f64(),
                     &mut |g| {
                         Ok(take_voxelized(&mut voxelizers, g)
                             .unwrap_or_else(|| thickness::voxelize(&mesh, g)))
@@ -1438,6 +1440,7 @@ impl Job {
         let preview_bounds = part.bounding_box();
         let mut canvas = (out.preview.is_some() && !out.preview_thickness)
             .then(|| render::Canvas::preview(preview_bounds, eye, up, 800));
+        let mut voxelizing = 0.0;
         let mut writer = MeshWriter::create(&out.out, MeshFormat::from_path(&out.out, out.ascii)?)?;
         let mut param_writer = match &out.param_out {
             Some(p) => Some(MeshWriter::create(p, MeshFormat::from_path(p, out.ascii)?)?),
@@ -1452,11 +1455,13 @@ impl Job {
                 if let Some(w) = &mut param_writer {
                     w.push(param)?;
                 }
+                let t = Instant::now();
                 thickness::Voxelizer::add_to_all(
                     &mut voxelizers,
                     &|i| mesh.position(i),
                     mesh.triangles,
                 );
+                voxelizing += t.elapsed().as_secs_f64();
                 if let Some(c) = &mut canvas {
                     c.draw(&|i| mesh.position(i), mesh.triangles, None);
                 }
@@ -1467,6 +1472,8 @@ impl Job {
             mut report,
             jacobian,
         } = streamed;
+        // The pass's voxelizing is the measure's time, not the writing's.
+        report.seconds.write -= voxelizing;
         let writing = report.seconds.write;
         report.scale_to_mm = Some(self.scale_to_mm);
         report.conformal = self.conformal.clone();
@@ -1507,6 +1514,7 @@ impl Job {
                     &mut size_target,
                     &mut report,
                     &part,
+                    voxelizing,
                     &mut voxelize,
                     progress,
                 )
@@ -1851,13 +1859,15 @@ fn finest_spacing(part: &Mesh) -> f64 {
 
 /// The wall and pore thickness measure on the solid that `voxelize` voxelizes (any grid),
 /// into `report`; refuses under `strict` what falls below the minimums; fills `size_target`'s
-/// achieved value. Returns the wall field (for a coloured preview); `None` when skipped.
+/// achieved value. Returns the wall field (for a coloured preview); `None` when skipped. Its
+/// seconds include `voxelized_before`, the time already spent voxelizing the mesh for it.
 fn measure(
     out: &Outputs,
     strict: bool,
     size_target: &mut Option<SizeTargetReport>,
     report: &mut Report,
     part: &Mesh,
+    voxelized_before: f64,
     voxelize: &mut dyn FnMut(&thickness::VoxelGrid) -> Result<Vec<bool>>,
     progress: &dyn Progress,
 ) -> Result<Option<thickness::WallField>> {
@@ -1918,7 +1928,7 @@ fn measure(
         }
     }
     report.thickness = Some(t);
-    report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
+    report.seconds.thickness = Some(voxelized_before + measuring.elapsed().as_secs_f64());
     progress.update(Stage::Measure, 1, 1);
     Ok(Some(field))
 }

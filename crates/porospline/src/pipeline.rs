@@ -244,7 +244,8 @@ pub struct Seconds {
     /// curves, the TDF, trial grids (set by callers).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub design: Option<f64>,
-    /// The wall and pore thickness measure (set by callers that measure).
+    /// The wall and pore thickness measure, voxelizing the mesh included (set by callers that
+    /// measure).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub thickness: Option<f64>,
     /// Everything.
