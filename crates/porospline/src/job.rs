@@ -1317,6 +1317,7 @@ impl Job {
             Some(p) => Some((p, MeshFormat::from_path(p, out.ascii)?)),
             None => None,
         };
+        let mut voxelizing = 0.0;
         let meta = mesh_meta(&out.out, &report);
         let (mut staged, writing, wall_field) = write_beside_measure(
             || {
@@ -1330,9 +1331,10 @@ impl Job {
                 Ok(staged)
             },
             || {
-                let voxelizing = Instant::now();
+                let t = Instant::now();
                 let p = |i: u32| mesh.positions[i as usize];
                 thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
+                voxelizing = t.elapsed().as_secs_f64();
                 // The wall field of the measure, kept for a thickness-coloured preview.
                 measure(
                     out,
@@ -1340,7 +1342,6 @@ impl Job {
                     &mut size_target,
                     &mut report,
                     &part,
-                    voxelizing.elapsed().as_secs_f64(),
                     &mut |g| {
                         Ok(take_voxelized(&mut voxelizers, g)
                             .unwrap_or_else(|| thickness::voxelize(&mesh, g)))
@@ -1349,6 +1350,7 @@ impl Job {
                 )
             },
         )?;
+        voxelized(&mut report, voxelizing);
         report.size_target = size_target;
         self.fill_report(&mut report, memory);
         let t = Instant::now();
@@ -1514,12 +1516,12 @@ impl Job {
                     &mut size_target,
                     &mut report,
                     &part,
-                    voxelizing,
                     &mut voxelize,
                     progress,
                 )
             },
         )?;
+        voxelized(&mut report, voxelizing);
         report.size_target = size_target;
         let fallback_field =
             if out.preview.is_some() && out.preview_thickness && wall_field.is_none() {
@@ -1831,6 +1833,13 @@ fn take_voxelized(
     Some(voxelizers.swap_remove(k).finish())
 }
 
+/// Adds the seconds spent voxelizing the mesh for the measure to the measure's, when it ran.
+fn voxelized(report: &mut Report, seconds: f64) {
+    if let Some(s) = &mut report.seconds.thickness {
+        *s += seconds;
+    }
+}
+
 /// Empty voxelizations on the measure's first grid and on the finest it may refine to when
 /// walls are thin (unless a voxel side is given), none when the measure is off: voxelized
 /// together, the mesh is read once for both.
@@ -1860,14 +1869,13 @@ fn finest_spacing(part: &Mesh) -> f64 {
 /// The wall and pore thickness measure on the solid that `voxelize` voxelizes (any grid),
 /// into `report`; refuses under `strict` what falls below the minimums; fills `size_target`'s
 /// achieved value. Returns the wall field (for a coloured preview); `None` when skipped. Its
-/// seconds include `voxelized_before`, the time already spent voxelizing the mesh for it.
+/// seconds leave out voxelizing the mesh before it, which the callers add ([`voxelized`]).
 fn measure(
     out: &Outputs,
     strict: bool,
     size_target: &mut Option<SizeTargetReport>,
     report: &mut Report,
     part: &Mesh,
-    voxelized_before: f64,
     voxelize: &mut dyn FnMut(&thickness::VoxelGrid) -> Result<Vec<bool>>,
     progress: &dyn Progress,
 ) -> Result<Option<thickness::WallField>> {
@@ -1928,7 +1936,7 @@ fn measure(
         }
     }
     report.thickness = Some(t);
-    report.seconds.thickness = Some(voxelized_before + measuring.elapsed().as_secs_f64());
+    report.seconds.thickness = Some(measuring.elapsed().as_secs_f64());
     progress.update(Stage::Measure, 1, 1);
     Ok(Some(field))
 }
