@@ -409,26 +409,26 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                     }
                     continue;
                 }
-                // Open: the rows cj - m and cj + m share their half-width and span (each
-                // side's extent as the span gives it, before clipping); each row's span is
-                // one run the compiler vectorizes.
-                let (j0, j1) = extent(cj, ry);
-                let (below, above) = (cj as i64 - j0, j1 - cj as i64);
-                for m in 0..=below.max(above) {
+                // Open: the rows cj - m and cj + m share their half-width, floor(rx): for a
+                // centre on the grid, ceil(c - x) = c - floor(x) and floor(c + x) = c +
+                // floor(x), one conversion for both ends. Each row's span is one run the
+                // compiler vectorizes.
+                let (ci, cj) = (ci as i64, cj as i64);
+                for m in 0..=floor_i64(ry) {
                     let dy = m as f64;
-                    let rx = (rr - dy * dy).max(0.0).sqrt();
-                    let (i0, i1) = span(ci, rx, nx, false);
+                    let w = floor_i64((rr - dy * dy).max(0.0).sqrt());
+                    let (i0, i1) = ((ci - w).max(0), (ci + w).min(nx as i64 - 1));
                     if i0 > i1 {
                         continue;
                     }
                     let (i0, i1) = (i0 as usize, i1 as usize);
-                    let up = cj as i64 + m;
-                    if m <= above && up < ny as i64 {
+                    let up = cj + m;
+                    if up < ny as i64 {
                         let j = up as usize;
                         slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
                     }
-                    let down = cj as i64 - m;
-                    if m > 0 && m <= below && down >= 0 {
+                    let down = cj - m;
+                    if m > 0 && down >= 0 {
                         let j = down as usize;
                         slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
                     }
