@@ -356,6 +356,12 @@ impl Outputs {
             .unwrap_or_else(|| available_memory().map_or(8 << 30, |m| m / 4))
     }
 
+    /// Whether a held run must keep the parameter-cube mesh beside the mapped one: to write it
+    /// (`param_out`) or to drop fragments from both (`drop_fragments`).
+    pub fn need_param_mesh(&self) -> bool {
+        self.param_out.is_some() || self.drop_fragments.is_some()
+    }
+
     /// Whether a run on this grid streams: its estimated memory in memory exceeds the budget.
     pub fn streams(&self, periods: PeriodCoefficients, resolution: [usize; 3]) -> bool {
         estimated_memory(periods, resolution, self).0 > self.budget() as f64
@@ -1277,8 +1283,7 @@ impl Job {
             self.set_simplify(&mut notes);
         }
         // The parameter mesh is held only for the outputs that need it.
-        self.options.keep_param_mesh |=
-            self.outputs.param_out.is_some() || self.outputs.drop_fragments.is_some();
+        self.options.keep_param_mesh |= self.outputs.need_param_mesh();
         let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
         scaffold.report.scale_to_mm = Some(self.scale_to_mm);
         scaffold.report.conformal = self.conformal.clone();
@@ -2097,7 +2102,7 @@ pub fn estimated_memory(
     let plane = ((resolution[1] + 1) * (resolution[2] + 1)) as f64;
     let per_slab = triangles / resolution[0].max(1) as f64;
     let streamed = batch * (plane * 60.0 + per_slab * 250.0) + voxels + 64e6;
-    let per_triangle = if outputs.param_out.is_some() || outputs.drop_fragments.is_some() {
+    let per_triangle = if outputs.need_param_mesh() {
         MEMORY_PER_TRIANGLE + PARAM_MESH_PER_TRIANGLE
     } else {
         MEMORY_PER_TRIANGLE

@@ -398,12 +398,12 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                     }
                 };
                 if periodic {
-                    let (j0, j1) = span(cj, ry, ny, true);
+                    let (j0, j1) = periodic_span(cj, ry, ny);
                     for jj in j0..=j1 {
                         let j = jj.rem_euclid(ny as i64) as usize;
                         let dy = jj as f64 - cj as f64;
                         let rx = (rr - dy * dy).max(0.0).sqrt();
-                        let (i0, i1) = span(ci, rx, nx, true);
+                        let (i0, i1) = periodic_span(ci, rx, nx);
                         let row = &mut slab[nx * j..nx * (j + 1)];
                         (i0..=i1).for_each(|ii| paint(&mut row[ii.rem_euclid(nx as i64) as usize]));
                     }
@@ -443,23 +443,15 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
     thick
 }
 
-/// The voxel indices within `reach` of centre `c` along an axis, unclipped.
-fn extent(c: usize, reach: f64) -> (i64, i64) {
-    (ceil_i64(c as f64 - reach), floor_i64(c as f64 + reach))
-}
-
-/// The voxel indices (unwrapped) within `reach` of centre `c` along an axis of `n` voxels:
-/// clipped to the grid when open, at most one period when periodic.
-fn span(c: usize, reach: f64, n: usize, periodic: bool) -> (i64, i64) {
-    let (lo, hi) = extent(c, reach);
-    if periodic {
-        (
-            lo.max(c as i64 - (n as i64 - 1) / 2),
-            hi.min(c as i64 + n as i64 / 2),
-        )
-    } else {
-        (lo.max(0), hi.min(n as i64 - 1))
-    }
+/// The voxel indices (unwrapped) within `reach` of centre `c` along a periodic axis of `n`
+/// voxels: at most one period. (An open axis needs no such span: the painting clips its rows
+/// to the grid directly.)
+fn periodic_span(c: usize, reach: f64, n: usize) -> (i64, i64) {
+    let (lo, hi) = (ceil_i64(c as f64 - reach), floor_i64(c as f64 + reach));
+    (
+        lo.max(c as i64 - (n as i64 - 1) / 2),
+        hi.min(c as i64 + n as i64 / 2),
+    )
 }
 
 #[cfg(test)]
