@@ -52,32 +52,6 @@ fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     }
 }
 
-/// [`dt1`] of a row of 0 and [`FAR`] in place, in two scans: each value becomes the squared
-/// distance to the nearest 0, or FAR when the row has none (the same values: every distance
-/// within a grid is below FAR).
-fn row_distance(row: &mut [f64]) {
-    // The distance to the last 0 to the left, then to the right.
-    let mut last: Option<usize> = None;
-    for (q, x) in row.iter_mut().enumerate() {
-        if *x == 0.0 {
-            last = Some(q);
-        } else if let Some(p) = last {
-            *x = ((q - p) * (q - p)) as f64;
-        }
-    }
-    let mut next: Option<usize> = None;
-    for (q, x) in row.iter_mut().enumerate().rev() {
-        if *x == 0.0 {
-            next = Some(q);
-        } else if let Some(p) = next {
-            let s = ((p - q) * (p - q)) as f64;
-            if s < *x {
-                *x = s;
-            }
-        }
-    }
-}
-
 /// The largest integer at most `x` (`x` finite, |x| < 2^62), inline: without SSE4.1 `f64::floor`
 /// is a library call, and the painting and the ray columns take two per row or triangle.
 #[inline]
@@ -151,11 +125,90 @@ impl Line {
 
 /// [`squared_distance`] with the given boundary.
 pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
+    match boundary {
+        Boundary::Open => open_squared_distance(inside, dims),
+        Boundary::Periodic => periodic_squared_distance(inside, dims),
+    }
+}
+
+/// The slabs' chunk for the sweeps along z: long enough that a chunk's work outweighs its
+/// scheduling.
+const SWEEP_CHUNK: usize = 4096;
+
+/// An open grid's squared distances: along z first, where each column holds only 0 and "far"
+/// and its distance to the nearest 0 comes from two sweeps over whole slabs (each slab from
+/// the one before, contiguous and vectorized, with no line gathered across slabs); then the
+/// parabolas' envelope along the rows (x) and within each slab along y. The order of the axes
+/// does not change the values: each is the exact minimum of a sum of squared integers.
+fn open_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
     let [nx, ny, nz] = dims;
-    let copies = match boundary {
-        Boundary::Open => 1,
-        Boundary::Periodic => 3,
-    };
+    let slab = nx * ny;
+    // Steps along z to the nearest 0 (infinite where the column has none), then squared.
+    let mut g: Vec<f64> = inside
+        .par_iter()
+        .map(|&i| if i { f64::INFINITY } else { 0.0 })
+        .collect();
+    if g.is_empty() {
+        return g;
+    }
+    for k in 1..nz {
+        let (before, after) = g.split_at_mut(k * slab);
+        let prev = &before[(k - 1) * slab..];
+        after[..slab]
+            .par_chunks_mut(SWEEP_CHUNK)
+            .zip(prev.par_chunks(SWEEP_CHUNK))
+            .for_each(|(cur, prev)| {
+                for (x, &p) in cur.iter_mut().zip(prev) {
+                    if *x != 0.0 {
+                        *x = p + 1.0;
+                    }
+                }
+            });
+    }
+    for k in (0..nz.saturating_sub(1)).rev() {
+        let (upto, from) = g.split_at_mut((k + 1) * slab);
+        let next = &from[..slab];
+        upto[k * slab..]
+            .par_chunks_mut(SWEEP_CHUNK)
+            .zip(next.par_chunks(SWEEP_CHUNK))
+            .for_each(|(cur, next)| {
+                for (x, &n) in cur.iter_mut().zip(next) {
+                    *x = x.min(n + 1.0);
+                }
+            });
+    }
+    g.par_chunks_mut(nx).for_each_init(
+        || Line::new(nx, 1),
+        |line, row| {
+            let out = line.run(|i| {
+                let s = row[i];
+                if s.is_finite() {
+                    s * s
+                } else {
+                    FAR
+                }
+            });
+            row.copy_from_slice(out);
+        },
+    );
+    g.par_chunks_mut(slab).for_each_init(
+        || Line::new(ny, 1),
+        |line, slab| {
+            for i in 0..nx {
+                let out = line.run(|j| slab[i + nx * j]);
+                for (j, &x) in out.iter().enumerate() {
+                    slab[i + nx * j] = x;
+                }
+            }
+        },
+    );
+    g
+}
+
+/// A periodic grid's squared distances: each axis's lines transformed three times over.
+fn periodic_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
+    let [nx, ny, nz] = dims;
+    let copies = 3;
     let mut g: Vec<f64> = inside
         .par_iter()
         .map(|&i| if i { FAR } else { 0.0 })
@@ -164,19 +217,14 @@ pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Bounda
         return g;
     }
     // One axis at a time, each line in place where lines are disjoint slices: rows along x,
-    // then the columns along y within each z slab. An open row is still 0 or FAR: its
-    // envelope is the squared distance to the nearest 0 (FAR without one), found in two scans.
-    if boundary == Boundary::Open {
-        g.par_chunks_mut(nx).for_each(row_distance);
-    } else {
-        g.par_chunks_mut(nx).for_each_init(
-            || Line::new(nx, copies),
-            |line, row| {
-                let out = line.run(|i| row[i]);
-                row.copy_from_slice(out);
-            },
-        );
-    }
+    // then the columns along y within each z slab.
+    g.par_chunks_mut(nx).for_each_init(
+        || Line::new(nx, copies),
+        |line, row| {
+            let out = line.run(|i| row[i]);
+            row.copy_from_slice(out);
+        },
+    );
     g.par_chunks_mut(nx * ny).for_each_init(
         || Line::new(ny, copies),
         |line, slab| {
@@ -461,20 +509,34 @@ mod test {
 
     proptest! {
         #[test]
-        fn two_scans_give_the_envelope_of_a_row_of_zeros_and_far(
-            zeros in proptest::collection::vec(proptest::bool::weighted(0.1), 1..300),
+        fn open_distances_match_brute_force(
+            nx in 1usize..9, ny in 1usize..9, nz in 1usize..9,
+            seed in any::<u64>(), density in 0.0f64..0.3,
         ) {
-            // Rows with no 0, one, or many, against the parabolas' envelope, bit for bit.
-            let f: Vec<f64> = zeros.iter().map(|&z| if z { 0.0 } else { FAR }).collect();
-            let n = f.len();
-            let (mut d, mut v, mut z) = (vec![0.0; n], vec![0; n], vec![0.0; n + 1]);
-            dt1(&f, &mut d, &mut v, &mut z);
-            let mut row = f.clone();
-            row_distance(&mut row);
-            prop_assert_eq!(
-                row.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                d.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
-            );
+            // Grids with no feature, one, or many; lines of one voxel; against every pair.
+            let n = nx * ny * nz;
+            let mut state = seed | 1;
+            let inside: Vec<bool> = (0..n)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    (state % 1000) as f64 >= 1000.0 * density
+                })
+                .collect();
+            let d = squared_distance(&inside, [nx, ny, nz]);
+            let at = |a: usize| [a % nx, (a / nx) % ny, a / (nx * ny)];
+            for (a, &da) in d.iter().enumerate() {
+                let p = at(a);
+                let best = (0..n)
+                    .filter(|&b| !inside[b])
+                    .map(|b| {
+                        let q = at(b);
+                        (0..3).map(|k| (p[k] as f64 - q[k] as f64).powi(2)).sum::<f64>()
+                    })
+                    .fold(FAR, f64::min);
+                prop_assert_eq!(da.to_bits(), best.to_bits(), "voxel {:?}", p);
+            }
         }
 
         #[test]
