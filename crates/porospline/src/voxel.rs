@@ -131,13 +131,13 @@ pub fn squared_distance_with(inside: &[bool], dims: [usize; 3], boundary: Bounda
     }
 }
 
-/// The slabs' chunk for the sweeps along z: long enough that a chunk's work outweighs its
-/// scheduling.
-const SWEEP_CHUNK: usize = 4096;
+/// The columns of one task of the sweeps along z (per slab, a contiguous run of this many):
+/// enough work per task to outweigh its scheduling.
+const SWEEP_CHUNK: usize = 2048;
 
 /// An open grid's squared distances: along z first, where each column holds only 0 and "far"
-/// and its distance to the nearest 0 comes from two sweeps over whole slabs (each slab from
-/// the one before, contiguous and vectorized, with no line gathered across slabs); then the
+/// and its distance to the nearest 0 comes from two sweeps over the slabs (each slab's values
+/// from the one before, contiguous runs that vectorize, with no line gathered across slabs); then the
 /// parabolas' envelope along the rows (x) and within each slab along y. The order of the axes
 /// does not change the values: each is the exact minimum of a sum of squared integers.
 fn open_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
@@ -151,32 +151,33 @@ fn open_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
     if g.is_empty() {
         return g;
     }
-    for k in 1..nz {
-        let (before, after) = g.split_at_mut(k * slab);
-        let prev = &before[(k - 1) * slab..];
-        after[..slab]
-            .par_chunks_mut(SWEEP_CHUNK)
-            .zip(prev.par_chunks(SWEEP_CHUNK))
-            .for_each(|(cur, prev)| {
-                for (x, &p) in cur.iter_mut().zip(prev) {
-                    if *x != 0.0 {
-                        *x = p + 1.0;
-                    }
-                }
-            });
+    // Each task sweeps a block of columns through every slab: one parallel step, however
+    // many slabs (each slab split into its blocks, the pieces gathered by block).
+    let mut blocks: Vec<Vec<&mut [f64]>> = Vec::new();
+    for s in g.chunks_mut(slab) {
+        for (b, piece) in s.chunks_mut(SWEEP_CHUNK).enumerate() {
+            if b == blocks.len() {
+                blocks.push(Vec::with_capacity(nz));
+            }
+            blocks[b].push(piece);
+        }
     }
-    for k in (0..nz.saturating_sub(1)).rev() {
-        let (upto, from) = g.split_at_mut((k + 1) * slab);
-        let next = &from[..slab];
-        upto[k * slab..]
-            .par_chunks_mut(SWEEP_CHUNK)
-            .zip(next.par_chunks(SWEEP_CHUNK))
-            .for_each(|(cur, next)| {
-                for (x, &n) in cur.iter_mut().zip(next) {
-                    *x = x.min(n + 1.0);
+    blocks.into_par_iter().for_each(|mut column| {
+        for k in 1..nz {
+            let (before, after) = column.split_at_mut(k);
+            for (x, &p) in after[0].iter_mut().zip(before[k - 1].iter()) {
+                if *x != 0.0 {
+                    *x = p + 1.0;
                 }
-            });
-    }
+            }
+        }
+        for k in (0..nz - 1).rev() {
+            let (upto, from) = column.split_at_mut(k + 1);
+            for (x, &n) in upto[k].iter_mut().zip(from[0].iter()) {
+                *x = x.min(n + 1.0);
+            }
+        }
+    });
     g.par_chunks_mut(nx).for_each_init(
         || Line::new(nx, 1),
         |line, row| {
