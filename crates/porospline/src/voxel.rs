@@ -396,31 +396,43 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
     }
     // Paint by z slabs in parallel: each voxel keeps the largest ball that reaches it (the
     // same as painting smallest first). The centres come sorted by z (the ridge is in index
-    // order), so that a slab looks only at those within the largest reach of it.
+    // order).
     let centres: Vec<(usize, usize, usize, f64)> = ridge
         .iter()
         .map(|&c| (c % nx, (c / nx) % ny, c / (nx * ny), radius[c]))
         .collect();
     debug_assert!(centres.windows(2).all(|w| w[0].2 <= w[1].2));
+    let mut thick = if periodic {
+        paint_periodic(&centres, dims)
+    } else {
+        paint_open(centres, dims)
+    };
+    thick.par_iter_mut().zip(inside).for_each(|(t, &i)| {
+        if !i {
+            *t = 0.0;
+        }
+    });
+    thick
+}
+
+/// The painting of [`local_thickness_with`] on a periodic grid: each slab looks at the centres
+/// within the largest reach of it, the ball's rows and spans wrapped.
+fn paint_periodic(centres: &[(usize, usize, usize, f64)], dims: [usize; 3]) -> Vec<f64> {
+    let [nx, ny, nz] = dims;
     let reach_max = centres.iter().map(|c| c.3 + 0.5).fold(0.0, f64::max);
-    let mut thick = vec![0.0f64; inside.len()];
-    // The offsets of a voxel from a centre along an axis of n voxels: the plain difference,
-    // or the nearest image when periodic.
+    let mut thick = vec![0.0f64; nx * ny * nz];
+    // The offset of a voxel from a centre along an axis of n voxels: the nearest image's.
     let offset = move |x: usize, c: usize, n: usize| -> f64 {
         let d = x as f64 - c as f64;
-        if periodic {
-            let n = n as f64;
-            d - n * (d / n).round()
-        } else {
-            d
-        }
+        let n = n as f64;
+        d - n * (d / n).round()
     };
     // The centres whose slab is within the largest reach of slab k.
     let r = reach_max.ceil() as usize;
     let near = |k: usize| -> &[(usize, usize, usize, f64)] {
-        // Where a periodic range wraps (slabs near the faces, or a thin grid): all of them.
-        if periodic && (k < r || k + r >= nz) {
-            return &centres;
+        // Where the range wraps (slabs near the faces, or a thin grid): all of them.
+        if k < r || k + r >= nz {
+            return centres;
         }
         let lo = centres.partition_point(|c| c.2 + r < k);
         let hi = centres.partition_point(|c| c.2 <= k + r);
@@ -446,49 +458,122 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                         *v = t;
                     }
                 };
-                if periodic {
-                    let (j0, j1) = periodic_span(cj, ry, ny);
-                    for jj in j0..=j1 {
-                        let j = jj.rem_euclid(ny as i64) as usize;
-                        let dy = jj as f64 - cj as f64;
-                        let rx = (rr - dy * dy).max(0.0).sqrt();
-                        let (i0, i1) = periodic_span(ci, rx, nx);
-                        let row = &mut slab[nx * j..nx * (j + 1)];
-                        (i0..=i1).for_each(|ii| paint(&mut row[ii.rem_euclid(nx as i64) as usize]));
-                    }
-                    continue;
+                let (j0, j1) = periodic_span(cj, ry, ny);
+                for jj in j0..=j1 {
+                    let j = jj.rem_euclid(ny as i64) as usize;
+                    let dy = jj as f64 - cj as f64;
+                    let rx = (rr - dy * dy).max(0.0).sqrt();
+                    let (i0, i1) = periodic_span(ci, rx, nx);
+                    let row = &mut slab[nx * j..nx * (j + 1)];
+                    (i0..=i1).for_each(|ii| paint(&mut row[ii.rem_euclid(nx as i64) as usize]));
                 }
-                // Open: the rows cj - m and cj + m share their half-width, floor(rx): for a
-                // centre on the grid, ceil(c - x) = c - floor(x) and floor(c + x) = c +
-                // floor(x), one conversion for both ends. Each row's span is one run the
-                // compiler vectorizes.
-                let (ci, cj) = (ci as i64, cj as i64);
-                for m in 0..=floor_i64(ry) {
+            }
+        });
+    thick
+}
+
+/// The rows of a ball of radius `r` painted by [`paint_open`]: for each distance `dz` from
+/// the centre's slab (while `dz` is within the reach r + 1/2), the half-widths of the rows
+/// dy = 0, 1, ... (the same for -dy): a voxel centre within the reach. The rows depend on the
+/// radius alone, so that each distinct radius's are worked out once, with the same
+/// arithmetic a ball would use.
+fn ball_rows(r: f64) -> Vec<Vec<i64>> {
+    let reach = r + 0.5;
+    let mut rows = Vec::new();
+    let mut dz = 0.0f64;
+    while dz <= reach {
+        let rr = reach * reach - dz * dz;
+        let ry = rr.sqrt();
+        rows.push(
+            (0..=floor_i64(ry))
+                .map(|m| {
                     let dy = m as f64;
-                    let w = floor_i64((rr - dy * dy).max(0.0).sqrt());
-                    let (i0, i1) = ((ci - w).max(0), (ci + w).min(nx as i64 - 1));
-                    if i0 > i1 {
-                        continue;
-                    }
-                    let (i0, i1) = (i0 as usize, i1 as usize);
-                    let up = cj + m;
-                    if up < ny as i64 {
-                        let j = up as usize;
-                        slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
-                    }
-                    let down = cj - m;
-                    if m > 0 && down >= 0 {
-                        let j = down as usize;
-                        slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
+                    floor_i64((rr - dy * dy).max(0.0).sqrt())
+                })
+                .collect(),
+        );
+        dz += 1.0;
+    }
+    rows
+}
+
+/// The painting of [`local_thickness_with`] on an open grid. Each slab takes, from each slab
+/// within the largest reach of it, only the centres that reach it: a slab's centres are
+/// sorted by radius, largest first, so that those are a prefix. The rows of a ball come from
+/// its radius's table ([`ball_rows`]); a row's span is clipped to the grid.
+fn paint_open(mut centres: Vec<(usize, usize, usize, f64)>, dims: [usize; 3]) -> Vec<f64> {
+    let [nx, ny, nz] = dims;
+    let mut thick = vec![0.0f64; nx * ny * nz];
+    if centres.is_empty() {
+        return thick;
+    }
+    // Where each slab's centres start, then each slab's sorted by radius, largest first.
+    let starts: Vec<usize> = (0..=nz)
+        .map(|k| centres.partition_point(|c| c.2 < k))
+        .collect();
+    let mut pieces = Vec::with_capacity(nz);
+    let mut rest = centres.as_mut_slice();
+    for k in 0..nz {
+        let (piece, tail) = rest.split_at_mut(starts[k + 1] - starts[k]);
+        pieces.push(piece);
+        rest = tail;
+    }
+    pieces
+        .into_par_iter()
+        .for_each(|p| p.sort_unstable_by(|a, b| b.3.total_cmp(&a.3)));
+    // The distinct radii and their rows.
+    let mut radii: Vec<f64> = centres.par_iter().map(|c| c.3).collect();
+    radii.par_sort_unstable_by(f64::total_cmp);
+    radii.dedup();
+    let rows: Vec<Vec<Vec<i64>>> = radii.par_iter().map(|&r| ball_rows(r)).collect();
+    let shape: Vec<u32> = centres
+        .par_iter()
+        .map(|c| radii.partition_point(|&r| r < c.3) as u32)
+        .collect();
+    let reach_max = radii[radii.len() - 1] + 0.5;
+    let reach = floor_i64(reach_max) as usize;
+    thick
+        .par_chunks_mut(nx * ny)
+        .enumerate()
+        .for_each(|(k, slab)| {
+            for ck in k.saturating_sub(reach)..=(k + reach).min(nz - 1) {
+                let dz = k.abs_diff(ck);
+                let from = starts[ck];
+                let these = &centres[from..starts[ck + 1]];
+                // The prefix whose balls reach this slab: dz within r + 1/2.
+                let n = these.partition_point(|c| dz as f64 <= c.3 + 0.5);
+                for (a, &(ci, cj, _, r)) in these[..n].iter().enumerate() {
+                    let t = 2.0 * r;
+                    let paint = |v: &mut f64| {
+                        if *v < t {
+                            *v = t;
+                        }
+                    };
+                    let (ci, cj) = (ci as i64, cj as i64);
+                    // The rows cj - m and cj + m share their half-width w: for a centre on
+                    // the grid, ceil(c - x) = c - floor(x) and floor(c + x) = c + floor(x).
+                    // Each row's span is one run the compiler vectorizes.
+                    for (m, &w) in rows[shape[from + a] as usize][dz].iter().enumerate() {
+                        let m = m as i64;
+                        let (i0, i1) = ((ci - w).max(0), (ci + w).min(nx as i64 - 1));
+                        if i0 > i1 {
+                            continue;
+                        }
+                        let (i0, i1) = (i0 as usize, i1 as usize);
+                        let up = cj + m;
+                        if up < ny as i64 {
+                            let j = up as usize;
+                            slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
+                        }
+                        let down = cj - m;
+                        if m > 0 && down >= 0 {
+                            let j = down as usize;
+                            slab[nx * j + i0..=nx * j + i1].iter_mut().for_each(paint);
+                        }
                     }
                 }
             }
         });
-    thick.par_iter_mut().zip(inside).for_each(|(t, &i)| {
-        if !i {
-            *t = 0.0;
-        }
-    });
     thick
 }
 
