@@ -30,13 +30,7 @@ fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
                 break;
             }
         }
-        if s <= z[k] {
-            // k == 0 and the new parabola is lower everywhere.
-            v[0] = q;
-            z[0] = f64::NEG_INFINITY;
-            z[1] = f64::INFINITY;
-            continue;
-        }
+        // Here s > z[k] (z[0] is -infinity): the new parabola starts where it crosses v[k].
         k += 1;
         v[k] = q;
         z[k] = s;
@@ -594,6 +588,24 @@ mod test {
     use proptest::prelude::*;
 
     proptest! {
+        #[test]
+        fn the_envelope_is_the_least_parabola(
+            f in proptest::collection::vec(
+                prop_oneof![Just(0.0), Just(FAR), (0u32..2000).prop_map(f64::from)],
+                1..200,
+            ),
+        ) {
+            let n = f.len();
+            let (mut d, mut v, mut z) = (vec![0.0; n], vec![0; n], vec![0.0; n + 1]);
+            dt1(&f, &mut d, &mut v, &mut z);
+            for (q, &dq) in d.iter().enumerate() {
+                let best = (0..n)
+                    .map(|p| (q as f64 - p as f64).powi(2) + f[p])
+                    .fold(FAR, f64::min);
+                prop_assert_eq!(dq.to_bits(), best.to_bits(), "q {}", q);
+            }
+        }
+
         #[test]
         fn open_distances_match_brute_force(
             nx in 1usize..9, ny in 1usize..9, nz in 1usize..9,
