@@ -263,6 +263,15 @@ pub fn local_thickness(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
     local_thickness_with(inside, dims, Boundary::Open)
 }
 
+/// A ball of the local thickness's ridge: its centre voxel and its radius (voxels).
+#[derive(Debug, Clone, Copy)]
+struct Ball {
+    i: u32,
+    j: u32,
+    k: u32,
+    r: f64,
+}
+
 /// [`local_thickness`] with the given boundary.
 pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundary) -> Vec<f64> {
     let [nx, ny, nz] = dims;
@@ -306,46 +315,6 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
         }
     }
     let neighbours = &neighbours;
-    // The ridge: balls that no neighbour's ball contains (r_q >= r_p + |p - q|).
-    let ridge: Vec<usize> = (0..nz)
-        .into_par_iter()
-        .flat_map_iter(|k| {
-            let radius = &radius;
-            (0..ny).flat_map(move |j| {
-                (0..nx).filter_map(move |i| {
-                    let r = radius[idx(i, j, k)];
-                    if r <= 0.0 {
-                        return None;
-                    }
-                    let c = idx(i, j, k);
-                    if i > 0 && j > 0 && k > 0 && i + 1 < nx && j + 1 < ny && k + 1 < nz {
-                        // Away from the faces: the 26 neighbours by fixed offsets.
-                        let contained = neighbours
-                            .iter()
-                            .any(|&(o, s)| radius[(c as isize + o) as usize] >= r + s);
-                        return (!contained).then_some(c);
-                    }
-                    for dk in -1i64..=1 {
-                        for dj in -1i64..=1 {
-                            for di in -1i64..=1 {
-                                if di == 0 && dj == 0 && dk == 0 {
-                                    continue;
-                                }
-                                let Some(q) = step(i, j, k, di, dj, dk) else {
-                                    continue;
-                                };
-                                let s = ((di * di + dj * dj + dk * dk) as f64).sqrt();
-                                if radius[q] >= r + s {
-                                    return None;
-                                }
-                            }
-                        }
-                    }
-                    Some(idx(i, j, k))
-                })
-            })
-        })
-        .collect();
     // A ridge voxel is up to 0.87 voxel off the medial axis. Where the distance is a cone
     // about the axis (rods, balls, plates), a neighbour q across the axis gives the axis's
     // distance as (d_p + d_q + |p - q|) / 2: the ball is centred on p but sized for the axis.
@@ -358,49 +327,80 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
             0.0
         }
     };
-    let corrected: Vec<(usize, f64)> = ridge
-        .par_iter()
-        .map(|&c| {
-            let (i, j, k) = (c % nx, (c / nx) % ny, c / (nx * ny));
-            let dc = d(c);
-            let mut best = dc;
-            // Face neighbours only: along a diagonal step the distance to the axis is not the
-            // step's length (a plate's mid-plane is half a voxel from p, whatever the step).
-            for (di, dj, dk) in [
-                (1, 0, 0),
-                (-1, 0, 0),
-                (0, 1, 0),
-                (0, -1, 0),
-                (0, 0, 1),
-                (0, 0, -1),
-            ] {
-                let Some(n) = step(i, j, k, di, dj, dk) else {
-                    continue;
-                };
-                let q = d(n);
-                if q > 0.0 {
-                    best = best.max((0.5 * (dc + q + 1.0)).min(dc + 0.5));
-                }
+    let corrected = |i: usize, j: usize, k: usize| {
+        let dc = d(idx(i, j, k));
+        let mut best = dc;
+        // Face neighbours only: along a diagonal step the distance to the axis is not the
+        // step's length (a plate's mid-plane is half a voxel from p, whatever the step).
+        for (di, dj, dk) in [
+            (1, 0, 0),
+            (-1, 0, 0),
+            (0, 1, 0),
+            (0, -1, 0),
+            (0, 0, 1),
+            (0, 0, -1),
+        ] {
+            let Some(n) = step(i, j, k, di, dj, dk) else {
+                continue;
+            };
+            let q = d(n);
+            if q > 0.0 {
+                best = best.max((0.5 * (dc + q + 1.0)).min(dc + 0.5));
             }
-            (c, best - 0.5)
+        }
+        best - 0.5
+    };
+    // The ridge: balls that no neighbour's ball contains (r_q >= r_p + |p - q|), each with
+    // its corrected radius, in index order (so sorted by z).
+    let centres: Vec<Ball> = (0..nz)
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let radius = &radius;
+            (0..ny).flat_map(move |j| {
+                (0..nx).filter_map(move |i| {
+                    let c = idx(i, j, k);
+                    let r = radius[c];
+                    if r <= 0.0 {
+                        return None;
+                    }
+                    let contained =
+                        if i > 0 && j > 0 && k > 0 && i + 1 < nx && j + 1 < ny && k + 1 < nz {
+                            // Away from the faces: the 26 neighbours by fixed offsets.
+                            neighbours
+                                .iter()
+                                .any(|&(o, s)| radius[(c as isize + o) as usize] >= r + s)
+                        } else {
+                            (-1i64..=1).any(|dk| {
+                                (-1i64..=1).any(|dj| {
+                                    (-1i64..=1).any(|di| {
+                                        let s = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                                        (di, dj, dk) != (0, 0, 0)
+                                            && step(i, j, k, di, dj, dk)
+                                                .is_some_and(|q| radius[q] >= r + s)
+                                    })
+                                })
+                            })
+                        };
+                    (!contained).then(|| Ball {
+                        i: i as u32,
+                        j: j as u32,
+                        k: k as u32,
+                        r: corrected(i, j, k),
+                    })
+                })
+            })
         })
         .collect();
-    for &(c, r) in &corrected {
-        radius[c] = r;
-    }
-    // Paint by z slabs in parallel: each voxel keeps the largest ball that reaches it (the
-    // same as painting smallest first). The centres come sorted by z (the ridge is in index
-    // order).
-    let centres: Vec<(usize, usize, usize, f64)> = ridge
-        .iter()
-        .map(|&c| (c % nx, (c / nx) % ny, c / (nx * ny), radius[c]))
-        .collect();
-    debug_assert!(centres.windows(2).all(|w| w[0].2 <= w[1].2));
-    let mut thick = if periodic {
-        paint_periodic(&centres, dims)
+    debug_assert!(centres.windows(2).all(|w| w[0].k <= w[1].k));
+    // Paint by z slabs in parallel, into the radii's grid (no longer needed): each voxel
+    // keeps the largest ball that reaches it (the same as painting smallest first).
+    let mut thick = radius;
+    thick.par_iter_mut().for_each(|t| *t = 0.0);
+    if periodic {
+        paint_periodic(&centres, dims, &mut thick);
     } else {
-        paint_open(centres, dims)
-    };
+        paint_open(centres, dims, &mut thick);
+    }
     thick.par_iter_mut().zip(inside).for_each(|(t, &i)| {
         if !i {
             *t = 0.0;
@@ -411,10 +411,9 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
 
 /// The painting of [`local_thickness_with`] on a periodic grid: each slab looks at the centres
 /// within the largest reach of it, the ball's rows and spans wrapped.
-fn paint_periodic(centres: &[(usize, usize, usize, f64)], dims: [usize; 3]) -> Vec<f64> {
+fn paint_periodic(centres: &[Ball], dims: [usize; 3], thick: &mut [f64]) {
     let [nx, ny, nz] = dims;
-    let reach_max = centres.iter().map(|c| c.3 + 0.5).fold(0.0, f64::max);
-    let mut thick = vec![0.0f64; nx * ny * nz];
+    let reach_max = centres.iter().map(|c| c.r + 0.5).fold(0.0, f64::max);
     // The offset of a voxel from a centre along an axis of n voxels: the nearest image's.
     let offset = move |x: usize, c: usize, n: usize| -> f64 {
         let d = x as f64 - c as f64;
@@ -423,20 +422,21 @@ fn paint_periodic(centres: &[(usize, usize, usize, f64)], dims: [usize; 3]) -> V
     };
     // The centres whose slab is within the largest reach of slab k.
     let r = reach_max.ceil() as usize;
-    let near = |k: usize| -> &[(usize, usize, usize, f64)] {
+    let near = |k: usize| -> &[Ball] {
         // Where the range wraps (slabs near the faces, or a thin grid): all of them.
         if k < r || k + r >= nz {
             return centres;
         }
-        let lo = centres.partition_point(|c| c.2 + r < k);
-        let hi = centres.partition_point(|c| c.2 <= k + r);
+        let lo = centres.partition_point(|c| c.k as usize + r < k);
+        let hi = centres.partition_point(|c| c.k as usize <= k + r);
         &centres[lo..hi]
     };
     thick
         .par_chunks_mut(nx * ny)
         .enumerate()
         .for_each(|(k, slab)| {
-            for &(ci, cj, ck, r) in near(k) {
+            for b in near(k) {
+                let (ci, cj, ck, r) = (b.i as usize, b.j as usize, b.k as usize, b.r);
                 let dz = offset(k, ck, nz);
                 // Voxel centres within r + 1/2 of the centre: the ball reaches the voxel's
                 // inside half.
@@ -463,7 +463,6 @@ fn paint_periodic(centres: &[(usize, usize, usize, f64)], dims: [usize; 3]) -> V
                 }
             }
         });
-    thick
 }
 
 /// The rows of a ball of radius `r` painted by [`paint_open`]: for each distance `dz` from
@@ -495,15 +494,14 @@ fn ball_rows(r: f64) -> Vec<Vec<i64>> {
 /// within the largest reach of it, only the centres that reach it: a slab's centres are
 /// sorted by radius, largest first, so that those are a prefix. The rows of a ball come from
 /// its radius's table ([`ball_rows`]); a row's span is clipped to the grid.
-fn paint_open(mut centres: Vec<(usize, usize, usize, f64)>, dims: [usize; 3]) -> Vec<f64> {
+fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
     let [nx, ny, nz] = dims;
-    let mut thick = vec![0.0f64; nx * ny * nz];
     if centres.is_empty() {
-        return thick;
+        return;
     }
     // Where each slab's centres start, then each slab's sorted by radius, largest first.
     let starts: Vec<usize> = (0..=nz)
-        .map(|k| centres.partition_point(|c| c.2 < k))
+        .map(|k| centres.partition_point(|c| (c.k as usize) < k))
         .collect();
     let mut pieces = Vec::with_capacity(nz);
     let mut rest = centres.as_mut_slice();
@@ -514,15 +512,15 @@ fn paint_open(mut centres: Vec<(usize, usize, usize, f64)>, dims: [usize; 3]) ->
     }
     pieces
         .into_par_iter()
-        .for_each(|p| p.sort_unstable_by(|a, b| b.3.total_cmp(&a.3)));
+        .for_each(|p| p.sort_unstable_by(|a, b| b.r.total_cmp(&a.r)));
     // The distinct radii and their rows.
-    let mut radii: Vec<f64> = centres.par_iter().map(|c| c.3).collect();
+    let mut radii: Vec<f64> = centres.par_iter().map(|c| c.r).collect();
     radii.par_sort_unstable_by(f64::total_cmp);
     radii.dedup();
     let rows: Vec<Vec<Vec<i64>>> = radii.par_iter().map(|&r| ball_rows(r)).collect();
     let shape: Vec<u32> = centres
         .par_iter()
-        .map(|c| radii.partition_point(|&r| r < c.3) as u32)
+        .map(|c| radii.partition_point(|&r| r < c.r) as u32)
         .collect();
     let reach_max = radii[radii.len() - 1] + 0.5;
     let reach = floor_i64(reach_max) as usize;
@@ -535,15 +533,15 @@ fn paint_open(mut centres: Vec<(usize, usize, usize, f64)>, dims: [usize; 3]) ->
                 let from = starts[ck];
                 let these = &centres[from..starts[ck + 1]];
                 // The prefix whose balls reach this slab: dz within r + 1/2.
-                let n = these.partition_point(|c| dz as f64 <= c.3 + 0.5);
-                for (a, &(ci, cj, _, r)) in these[..n].iter().enumerate() {
-                    let t = 2.0 * r;
+                let n = these.partition_point(|c| dz as f64 <= c.r + 0.5);
+                for (a, b) in these[..n].iter().enumerate() {
+                    let t = 2.0 * b.r;
                     let paint = |v: &mut f64| {
                         if *v < t {
                             *v = t;
                         }
                     };
-                    let (ci, cj) = (ci as i64, cj as i64);
+                    let (ci, cj) = (i64::from(b.i), i64::from(b.j));
                     // The rows cj - m and cj + m share their half-width w: for a centre on
                     // the grid, ceil(c - x) = c - floor(x) and floor(c + x) = c + floor(x).
                     // Each row's span is one run the compiler vectorizes.
@@ -568,7 +566,6 @@ fn paint_open(mut centres: Vec<(usize, usize, usize, f64)>, dims: [usize; 3]) ->
                 }
             }
         });
-    thick
 }
 
 /// The voxel indices (unwrapped) within `reach` of centre `c` along a periodic axis of `n`
