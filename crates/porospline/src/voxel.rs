@@ -54,6 +54,22 @@ pub(crate) fn floor_i64(x: f64) -> i64 {
     i - i64::from((i as f64) > x)
 }
 
+/// The largest integer at most `x` clamped to +-2^50, in floating point alone (no conversion,
+/// for tests that only compare): adding and taking away 1.5 * 2^52 rounds to an integer (the
+/// sum keeps no fraction), then one less where that rounded up.
+#[inline]
+pub(crate) fn floor_f64(x: f64) -> f64 {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    const LIMIT: f64 = 1_125_899_906_842_624.0;
+    let x = x.clamp(-LIMIT, LIMIT);
+    let r = (x + ROUND) - ROUND;
+    if r > x {
+        r - 1.0
+    } else {
+        r
+    }
+}
+
 /// The smallest integer at least `x` (as [`floor_i64`]).
 #[inline]
 pub(crate) fn ceil_i64(x: f64) -> i64 {
@@ -635,6 +651,16 @@ mod test {
         }
 
         #[test]
+        fn the_float_floor_is_the_library_one_within_its_clamp(
+            x in prop_oneof![-1e12f64..1e12, -4.0f64..4.0, any::<f64>()],
+        ) {
+            let limit = 2f64.powi(50);
+            if x.is_finite() {
+                prop_assert_eq!(floor_f64(x), x.clamp(-limit, limit).floor());
+            }
+        }
+
+        #[test]
         fn the_inline_floor_and_ceil_are_the_library_ones(x in -1e12f64..1e12) {
             prop_assert_eq!(floor_i64(x), x.floor() as i64);
             prop_assert_eq!(ceil_i64(x), x.ceil() as i64);
@@ -646,6 +672,7 @@ mod test {
         for n in -5i64..=5 {
             let x = n as f64;
             for y in [x, x.next_up(), x.next_down(), x + 0.5, x - 0.5, -0.0] {
+                assert_eq!(floor_f64(y), y.floor(), "{y}");
                 assert_eq!(floor_i64(y), y.floor() as i64, "{y}");
                 assert_eq!(ceil_i64(y), y.ceil() as i64, "{y}");
             }

@@ -20,7 +20,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Mesh;
-use crate::voxel::{ceil_i64, floor_i64};
+use crate::voxel::{ceil_i64, floor_f64, floor_i64};
 
 /// A regular grid of voxels: `dims` voxels of side `spacing` from `origin` (the corner of
 /// voxel 0, whose centre is origin + spacing/2), x fastest.
@@ -75,27 +75,45 @@ pub fn voxelize(mesh: &Mesh, grid: &VoxelGrid) -> Vec<bool> {
 }
 
 /// The columns (index j + ny k) whose rays the triangle (a, b, c) crosses, and where along x.
-fn crossings(grid: &VoxelGrid, a: DVec3, b: DVec3, c: DVec3, out: &mut Vec<(u32, f64)>) {
+/// `lo` and `hi` are the corners of the triangle's box (found once for every grid).
+fn crossings(
+    grid: &VoxelGrid,
+    [a, b, c]: [DVec3; 3],
+    [lo, hi]: [DVec3; 2],
+    out: &mut Vec<(u32, f64)>,
+) {
     let [_, ny, nz] = grid.dims;
     let h = grid.spacing;
     // The rays run along x through the voxel centres, nudged off the grid by an irrational
     // fraction so that they never pass exactly through a vertex or along an edge.
     let (dy, dz) = (1.234_567e-6 * h, 2.345_678e-6 * h);
-    let lo = a.min(b).min(c);
-    let hi = a.max(b).max(c);
     // The columns whose nudged rays lie within the triangle's box, widened by a millionth of
     // a voxel: rounding must never drop a column the triangle covers (the barycentric test
     // decides), and most triangles, smaller than a voxel, cover none.
     const SLACK: f64 = 1e-6;
     let inv = 1.0 / h;
     let (y0, z0) = (grid.origin.y + dy, grid.origin.z + dz);
-    let j0 = ceil_i64((lo.y - y0) * inv - 0.5 - SLACK).max(0);
-    let j1 = floor_i64((hi.y - y0) * inv - 0.5 + SLACK);
-    let k0 = ceil_i64((lo.z - z0) * inv - 0.5 - SLACK).max(0);
-    let k1 = floor_i64((hi.z - z0) * inv - 0.5 + SLACK);
-    if j1 < j0 || k1 < k0 {
+    // The columns j0..=j1 along y, k0..=k1 along z. None when the box's range along an axis
+    // holds no integer at or above 0: floor(hi) < ceil(lo) exactly when floor(hi) < lo, a
+    // floor in floating point alone for the many triangles that stop there.
+    let (ylo, yhi) = (
+        (lo.y - y0) * inv - 0.5 - SLACK,
+        (hi.y - y0) * inv - 0.5 + SLACK,
+    );
+    let j1 = floor_f64(yhi);
+    if j1 < 0.0 || j1 < ylo {
         return;
     }
+    let (zlo, zhi) = (
+        (lo.z - z0) * inv - 0.5 - SLACK,
+        (hi.z - z0) * inv - 0.5 + SLACK,
+    );
+    let k1 = floor_f64(zhi);
+    if k1 < 0.0 || k1 < zlo {
+        return;
+    }
+    let (j0, j1) = (ceil_i64(ylo).max(0), floor_i64(yhi));
+    let (k0, k1) = (ceil_i64(zlo).max(0), floor_i64(zhi));
     let (j0, j1, k0, k1) = (j0 as usize, j1 as usize, k0 as usize, k1 as usize);
     let (e1, e2) = (b - a, c - a);
     let det = e1.y * e2.z - e1.z * e2.y;
@@ -164,8 +182,9 @@ impl Voxelizer {
                 let mut out = vec![Vec::new(); grids.len()];
                 for t in chunk {
                     let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+                    let bounds = [a.min(b).min(c), a.max(b).max(c)];
                     for (grid, out) in grids.iter().zip(out.iter_mut()) {
-                        crossings(grid, a, b, c, out);
+                        crossings(grid, [a, b, c], bounds, out);
                     }
                 }
                 out
