@@ -725,33 +725,15 @@ mod test {
         }
     }
 
-    #[test]
-    fn local_thickness_matches_a_brute_force_over_every_inscribed_ball() {
-        // Three overlapping balls and a rod in a 22^3 grid (an empty margin all round). The
-        // brute force: every inside voxel is a centre whose ball is as large as its distance
-        // allows (r = d - 1/2), and a voxel takes the largest ball that reaches it. The fast
-        // algorithm paints only the ridge, and sizes ridge balls for the axis between voxels
-        // (up to half a voxel more radius, where a discrete ball falls short of the shape:
-        // a rod of radius 2 holds a ball of 1.74), so it never lies below the brute force and
-        // on average lies a fraction of a voxel above it.
-        let n = 22;
+    /// The fast local thickness against a brute force over every inscribed ball on an n^3
+    /// grid: never below it; returns the mean excess and how many voxels exceed it by over
+    /// one voxel, of how many. The brute force: every inside voxel is a centre whose ball is
+    /// as large as its distance allows (r = d - 1/2), and a voxel takes the largest ball that
+    /// reaches it.
+    fn excess_over_brute_force(inside: &[bool], n: usize) -> (f64, usize, usize) {
         let at = |a: usize| [a % n, (a / n) % n, a / (n * n)].map(|x| x as f64);
-        let inside: Vec<bool> = (0..n * n * n)
-            .map(|a| {
-                let p = at(a);
-                let ball = |c: [f64; 3], r: f64| {
-                    (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() <= r * r
-                };
-                let rod = (p[0] - 15.0).powi(2) + (p[1] - 6.0).powi(2) <= 4.0
-                    && (2.0..20.0).contains(&p[2]);
-                ball([8.0, 8.0, 8.0], 5.5)
-                    || ball([13.0, 12.0, 10.0], 4.2)
-                    || ball([6.0, 15.0, 14.0], 3.1)
-                    || rod
-            })
-            .collect();
-        let fast = local_thickness(&inside, [n, n, n]);
-        let d2 = squared_distance(&inside, [n, n, n]);
+        let fast = local_thickness(inside, [n, n, n]);
+        let d2 = squared_distance(inside, [n, n, n]);
         let centres: Vec<([f64; 3], f64)> = (0..n * n * n)
             .filter(|&a| inside[a])
             .map(|a| (at(a), d2[a].sqrt() - 0.5))
@@ -775,10 +757,61 @@ mod test {
             count += 1;
             above += usize::from(fast[a] > brute + 1.0 + 1e-9);
         }
-        let mean = sum / count as f64;
+        (sum / count as f64, above, count)
+    }
+
+    #[test]
+    fn local_thickness_matches_a_brute_force_over_every_inscribed_ball() {
+        // Three overlapping balls and a rod in a 22^3 grid (an empty margin all round). The
+        // brute force ([`excess_over_brute_force`]) sizes every voxel's ball. The fast
+        // algorithm paints only the ridge, and sizes ridge balls for the axis between voxels
+        // (up to half a voxel more radius, where a discrete ball falls short of the shape:
+        // a rod of radius 2 holds a ball of 1.74), so it never lies below the brute force and
+        // on average lies a fraction of a voxel above it.
+        let n = 22;
+        let at = |a: usize| [a % n, (a / n) % n, a / (n * n)].map(|x| x as f64);
+        let inside: Vec<bool> = (0..n * n * n)
+            .map(|a| {
+                let p = at(a);
+                let ball = |c: [f64; 3], r: f64| {
+                    (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() <= r * r
+                };
+                let rod = (p[0] - 15.0).powi(2) + (p[1] - 6.0).powi(2) <= 4.0
+                    && (2.0..20.0).contains(&p[2]);
+                ball([8.0, 8.0, 8.0], 5.5)
+                    || ball([13.0, 12.0, 10.0], 4.2)
+                    || ball([6.0, 15.0, 14.0], 3.1)
+                    || rod
+            })
+            .collect();
+        let (mean, above, count) = excess_over_brute_force(&inside, n);
         eprintln!("fast - brute: mean {mean:.3} voxels, {above} of {count} voxels over 1");
         assert!(mean > 0.0 && mean < 0.6, "mean {mean}");
         // Measured: mean 0.43 voxel, 68 of 1335 voxels more than 1 above (rod and ball rims).
         assert!(above * 10 < count, "{above} of {count}");
+    }
+
+    #[test]
+    fn local_thickness_holds_against_the_brute_force_where_the_solid_meets_the_faces() {
+        // A ball cut by three faces and a slab along the bottom face, with no margin: the
+        // balls on the faces are tested against their in-grid neighbours only, and nothing
+        // lies beyond (the open boundary).
+        let n = 16;
+        let at = |a: usize| [a % n, (a / n) % n, a / (n * n)].map(|x| x as f64);
+        let inside: Vec<bool> = (0..n * n * n)
+            .map(|a| {
+                let p = at(a);
+                let ball = (0..3).map(|k| (p[k] - 2.0).powi(2)).sum::<f64>() <= 30.0;
+                ball || p[2] < 3.0
+            })
+            .collect();
+        // Never below the brute force (asserted per voxel). Above it by more than the shapes
+        // with a margin: measured mean 1.23 voxels, 156 of 982 voxels more than 1 above (I
+        // have not traced which balls give the excess). The measure's grids keep a margin of
+        // outside voxels, so no solid of theirs meets a face.
+        let (mean, above, count) = excess_over_brute_force(&inside, n);
+        eprintln!("fast - brute: mean {mean:.3} voxels, {above} of {count} voxels over 1");
+        assert!(mean > 0.0 && mean < 1.5, "mean {mean}");
+        assert!(above * 4 < count, "{above} of {count}");
     }
 }
