@@ -10,8 +10,9 @@ use rayon::prelude::*;
 /// enough that FAR + q^2 keeps q^2 exactly (at 1e20 it did not, and the envelope broke).
 pub(crate) const FAR: f64 = 1e10;
 
-/// The 1D squared distance transform of `f` (0 on features, [`FAR`] elsewhere) into `d`: the
-/// lower envelope of the parabolas (q - p)^2 + f(p) (Felzenszwalb & Huttenlocher 2012).
+/// The 1D squared distance transform of `f` (squared distances so far: 0 on features, [`FAR`]
+/// where there is none yet) into `d`: the lower envelope of the parabolas (q - p)^2 + f(p)
+/// (Felzenszwalb & Huttenlocher 2012).
 fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     let n = f.len();
     let mut k = 0usize;
@@ -47,7 +48,7 @@ fn dt1(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 }
 
 /// The largest integer at most `x` (`x` finite, |x| < 2^62), inline: without SSE4.1 `f64::floor`
-/// is a library call, and the painting and the ray columns take two per row or triangle.
+/// is a library call (the balls' rows and the ray columns take one per row or crossing).
 #[inline]
 pub(crate) fn floor_i64(x: f64) -> i64 {
     let i = x as i64;
@@ -188,22 +189,28 @@ fn open_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
             }
         }
     });
+    // The steps squared (far where a column had no 0) on the way into the rows' transform.
+    along_x(&mut g, nx, 1, |s| if s.is_finite() { s * s } else { FAR });
+    along_y(&mut g, [nx, ny], 1);
+    g
+}
+
+/// The transform of every row along x in place, each value passed through `value` first;
+/// `copies` as [`Line::new`]'s.
+fn along_x(g: &mut [f64], nx: usize, copies: usize, value: impl Fn(f64) -> f64 + Sync) {
     g.par_chunks_mut(nx).for_each_init(
-        || Line::new(nx, 1),
+        || Line::new(nx, copies),
         |line, row| {
-            let out = line.run(|i| {
-                let s = row[i];
-                if s.is_finite() {
-                    s * s
-                } else {
-                    FAR
-                }
-            });
+            let out = line.run(|i| value(row[i]));
             row.copy_from_slice(out);
         },
     );
-    g.par_chunks_mut(slab).for_each_init(
-        || Line::new(ny, 1),
+}
+
+/// The transform of every column along y in place, within each z slab of `nx` x `ny`.
+fn along_y(g: &mut [f64], [nx, ny]: [usize; 2], copies: usize) {
+    g.par_chunks_mut(nx * ny).for_each_init(
+        || Line::new(ny, copies),
         |line, slab| {
             for i in 0..nx {
                 let out = line.run(|j| slab[i + nx * j]);
@@ -213,7 +220,6 @@ fn open_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
             }
         },
     );
-    g
 }
 
 /// A periodic grid's squared distances: each axis's lines transformed three times over.
@@ -229,24 +235,8 @@ fn periodic_squared_distance(inside: &[bool], dims: [usize; 3]) -> Vec<f64> {
     }
     // One axis at a time, each line in place where lines are disjoint slices: rows along x,
     // then the columns along y within each z slab.
-    g.par_chunks_mut(nx).for_each_init(
-        || Line::new(nx, copies),
-        |line, row| {
-            let out = line.run(|i| row[i]);
-            row.copy_from_slice(out);
-        },
-    );
-    g.par_chunks_mut(nx * ny).for_each_init(
-        || Line::new(ny, copies),
-        |line, slab| {
-            for i in 0..nx {
-                let out = line.run(|j| slab[i + nx * j]);
-                for (j, &x) in out.iter().enumerate() {
-                    slab[i + nx * j] = x;
-                }
-            }
-        },
-    );
+    along_x(&mut g, nx, copies, |x| x);
+    along_y(&mut g, [nx, ny], copies);
     // Along z the lines cross every slab: each y row's lines are transformed into a plane
     // of its own, then the planes are copied back slab by slab.
     let planes: Vec<Vec<f64>> = (0..ny)
@@ -285,6 +275,9 @@ struct Ball {
     i: u32,
     j: u32,
     k: u32,
+    /// The index of its radius among the distinct radii, for its rows ([`paint_open`]; in
+    /// what would be padding, so a ball stays 24 bytes).
+    shape: u32,
     r: f64,
 }
 
@@ -401,6 +394,7 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
                         i: i as u32,
                         j: j as u32,
                         k: k as u32,
+                        shape: 0,
                         r: corrected(i, j, k),
                     })
                 })
@@ -529,15 +523,14 @@ fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
     pieces
         .into_par_iter()
         .for_each(|p| p.sort_unstable_by(|a, b| b.r.total_cmp(&a.r)));
-    // The distinct radii and their rows.
+    // The distinct radii and their rows, each ball pointed at its radius's.
     let mut radii: Vec<f64> = centres.par_iter().map(|c| c.r).collect();
     radii.par_sort_unstable_by(f64::total_cmp);
     radii.dedup();
     let rows: Vec<Vec<Vec<i64>>> = radii.par_iter().map(|&r| ball_rows(r)).collect();
-    let shape: Vec<u32> = centres
-        .par_iter()
-        .map(|c| radii.partition_point(|&r| r < c.r) as u32)
-        .collect();
+    centres
+        .par_iter_mut()
+        .for_each(|c| c.shape = radii.partition_point(|&r| r < c.r) as u32);
     let reach_max = radii[radii.len() - 1] + 0.5;
     let reach = floor_i64(reach_max) as usize;
     thick
@@ -546,11 +539,10 @@ fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
         .for_each(|(k, slab)| {
             for ck in k.saturating_sub(reach)..=(k + reach).min(nz - 1) {
                 let dz = k.abs_diff(ck);
-                let from = starts[ck];
-                let these = &centres[from..starts[ck + 1]];
+                let these = &centres[starts[ck]..starts[ck + 1]];
                 // The prefix whose balls reach this slab: dz within r + 1/2.
                 let n = these.partition_point(|c| dz as f64 <= c.r + 0.5);
-                for (a, b) in these[..n].iter().enumerate() {
+                for b in &these[..n] {
                     let t = 2.0 * b.r;
                     let paint = |v: &mut f64| {
                         if *v < t {
@@ -561,7 +553,7 @@ fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
                     // The rows cj - m and cj + m share their half-width w: for a centre on
                     // the grid, ceil(c - x) = c - floor(x) and floor(c + x) = c + floor(x).
                     // Each row's span is one run the compiler vectorizes.
-                    for (m, &w) in rows[shape[from + a] as usize][dz].iter().enumerate() {
+                    for (m, &w) in rows[b.shape as usize][dz].iter().enumerate() {
                         let m = m as i64;
                         let (i0, i1) = ((ci - w).max(0), (ci + w).min(nx as i64 - 1));
                         if i0 > i1 {

@@ -20,7 +20,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Mesh;
-use crate::voxel::{ceil_i64, floor_f64, floor_i64};
+use crate::voxel::{ceil_i64, floor_f64};
 
 /// A regular grid of voxels: `dims` voxels of side `spacing` from `origin` (the corner of
 /// voxel 0, whose centre is origin + spacing/2), x fastest.
@@ -93,28 +93,21 @@ fn crossings(
     const SLACK: f64 = 1e-6;
     let inv = 1.0 / h;
     let (y0, z0) = (grid.origin.y + dy, grid.origin.z + dz);
-    // The columns j0..=j1 along y, k0..=k1 along z. None when the box's range along an axis
-    // holds no integer at or above 0: floor(hi) < ceil(lo) exactly when floor(hi) < lo, a
-    // floor in floating point alone for the many triangles that stop there.
-    let (ylo, yhi) = (
-        (lo.y - y0) * inv - 0.5 - SLACK,
-        (hi.y - y0) * inv - 0.5 + SLACK,
-    );
-    let j1 = floor_f64(yhi);
-    if j1 < 0.0 || j1 < ylo {
+    // The columns lo..=hi along one axis (y or z, from the rays' first coordinate `o`). None
+    // when the box's range holds no integer at or above 0: floor(hi) < ceil(lo) exactly when
+    // floor(hi) < lo, a floor in floating point alone for the many triangles that stop there.
+    let span = |lo: f64, hi: f64, o: f64| -> Option<(usize, usize)> {
+        let (lo, hi) = ((lo - o) * inv - 0.5 - SLACK, (hi - o) * inv - 0.5 + SLACK);
+        let top = floor_f64(hi);
+        // top is an integer in 0..=2^50 here: the conversion is exact.
+        (top >= 0.0 && top >= lo).then(|| (ceil_i64(lo).max(0) as usize, top as usize))
+    };
+    let Some((j0, j1)) = span(lo.y, hi.y, y0) else {
         return;
-    }
-    let (zlo, zhi) = (
-        (lo.z - z0) * inv - 0.5 - SLACK,
-        (hi.z - z0) * inv - 0.5 + SLACK,
-    );
-    let k1 = floor_f64(zhi);
-    if k1 < 0.0 || k1 < zlo {
+    };
+    let Some((k0, k1)) = span(lo.z, hi.z, z0) else {
         return;
-    }
-    let (j0, j1) = (ceil_i64(ylo).max(0), floor_i64(yhi));
-    let (k0, k1) = (ceil_i64(zlo).max(0), floor_i64(zhi));
-    let (j0, j1, k0, k1) = (j0 as usize, j1 as usize, k0 as usize, k1 as usize);
+    };
     let (e1, e2) = (b - a, c - a);
     let det = e1.y * e2.z - e1.z * e2.y;
     if det == 0.0 {
