@@ -6,7 +6,9 @@
 //! (fitting TDFs) and [`crate::pipeline`].
 
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::extract::Batch;
@@ -23,9 +25,9 @@ use crate::mesh::{render, thickness, Mesh};
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
-    check_grid, generate_streamed, generate_with_progress, AutoResolution, CellSize, Design,
-    GenerateOptions, MemoryUse, PipelineError, Progress, Report, Scaffold, SizeTargetReport, Stage,
-    Streamed, MIN_SAMPLES_PER_CELL,
+    check_grid, generate_beside, generate_streamed, generate_with_progress, AutoResolution,
+    CellSize, Design, GenerateOptions, MemoryUse, PipelineError, Progress, Report, Scaffold,
+    SizeTargetReport, Stage, Streamed, MIN_SAMPLES_PER_CELL,
 };
 use crate::tbss::{JacobianReport, Tbss};
 use crate::tdf::{
@@ -1284,78 +1286,109 @@ impl Job {
         }
         // The parameter mesh is held only for the outputs that need it.
         self.options.keep_param_mesh |= self.outputs.need_param_mesh();
-        let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
-        scaffold.report.scale_to_mm = Some(self.scale_to_mm);
-        scaffold.report.conformal = self.conformal.clone();
-        if let Some(size) = self.size_mm.filter(|_| !sized) {
-            // The solid was scaled by its sampled bounding box; the mesh's own box decides.
-            if let Some(f) = size_factor(size, scaffold.report.bbox_mm) {
-                scaffold.rescale(f);
-                self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
-                self.scale_to_mm *= f;
-            }
-        }
-        if let Some(f) = self.outputs.drop_fragments {
-            let removed = scaffold.drop_fragments(f)?;
-            notes.push(format!(
-                "removed {removed} loose fragments (components under {f} of the largest)"
-            ));
-        }
-        // The result is checked before anything is kept.
-        let defects = scaffold.report.check.defects();
-        if !defects.is_empty() && !self.outputs.keep_invalid {
-            return Err(JobError::Invalid(defects));
-        }
-        let Scaffold {
-            mesh,
-            param_mesh,
-            mut report,
-            jacobian,
-        } = scaffold;
-        let part = thickness::part_surface(&self.design.tbss, 64);
         let mut size_target = self.size_target.take();
-        // The measure's grids, voxelized in one pass over the mesh.
-        let mut voxelizers = measure_voxelizers(&self.outputs, &part, &self.design);
-        let out = &self.outputs;
-        let format = MeshFormat::from_path(&out.out, out.ascii)?;
-        let param_format = match &out.param_out {
-            Some(p) => Some((p, MeshFormat::from_path(p, out.ascii)?)),
-            None => None,
-        };
-        let mut voxelizing = 0.0;
-        let meta = mesh_meta(&out.out, &report);
-        let (mut staged, writing, wall_field) = write_beside_measure(
-            || {
-                let mut staged = vec![stage(&out.out, |w| {
-                    encode_mesh_with(&mesh, format, &meta, w)
-                })?];
-                if let Some((p, format)) = param_format {
-                    let cube = param_mesh.as_ref().ok_or(PipelineError::NoParamMesh)?;
-                    staged.push(stage(p, |w| encode_mesh(cube, format, w))?);
-                }
-                Ok(staged)
-            },
-            || {
-                let t = Instant::now();
-                let p = |i: u32| mesh.positions[i as usize];
-                thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
-                voxelizing = t.elapsed().as_secs_f64();
-                // The wall field of the measure, kept for a thickness-coloured preview.
-                measure(
-                    out,
-                    self.options.strict,
-                    &mut size_target,
-                    &mut report,
-                    &part,
-                    &mut |g| {
-                        Ok(take_voxelized(&mut voxelizers, g)
-                            .unwrap_or_else(|| thickness::voxelize(&mesh, g)))
-                    },
+        let resize = self.size_mm.filter(|_| !sized);
+        let (mesh, param_mesh, mut report, jacobian, mut staged, writing, wall_field) =
+            if resize.is_none() && self.outputs.drop_fragments.is_none() {
+                // Nothing changes the mesh after its check: the writing starts beside the
+                // check, and is abandoned when the check refuses the mesh.
+                let (out, design) = (&self.outputs, &self.design);
+                let part = thickness::part_surface(&design.tbss, 64);
+                let abandon = AtomicBool::new(false);
+                let (scaffold, written, measured) = generate_beside(
+                    design,
+                    &self.options,
                     progress,
+                    |mesh, param_mesh, report| {
+                        let meta = mesh_meta(&out.out, report);
+                        write_meshes(out, mesh, param_mesh, &meta, &abandon)
+                    },
+                    |mesh, report| {
+                        let measured = refuse_defects(out, report).and_then(|()| {
+                            let mut voxelizers = measure_voxelizers(out, &part, design);
+                            measure_mesh(
+                                out,
+                                self.options.strict,
+                                &mut size_target,
+                                report,
+                                &part,
+                                mesh,
+                                &mut voxelizers,
+                                progress,
+                            )
+                        });
+                        if measured.is_err() {
+                            abandon.store(true, Ordering::Relaxed);
+                        }
+                        measured
+                    },
+                )?;
+                let wall_field = measured?;
+                let (staged, writing) = written?;
+                let Scaffold {
+                    mesh,
+                    param_mesh,
+                    mut report,
+                    jacobian,
+                } = scaffold;
+                report.scale_to_mm = Some(self.scale_to_mm);
+                report.conformal = self.conformal.clone();
+                (
+                    mesh, param_mesh, report, jacobian, staged, writing, wall_field,
                 )
-            },
-        )?;
-        voxelized(&mut report, voxelizing);
+            } else {
+                let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
+                scaffold.report.scale_to_mm = Some(self.scale_to_mm);
+                scaffold.report.conformal = self.conformal.clone();
+                if let Some(size) = resize {
+                    // The solid was scaled by its sampled bounding box; the mesh's own box
+                    // decides.
+                    if let Some(f) = size_factor(size, scaffold.report.bbox_mm) {
+                        scaffold.rescale(f);
+                        self.design.tbss = self.design.tbss.scaled(f).map_err(IoError::from)?;
+                        self.scale_to_mm *= f;
+                    }
+                }
+                if let Some(f) = self.outputs.drop_fragments {
+                    let removed = scaffold.drop_fragments(f)?;
+                    notes.push(format!(
+                        "removed {removed} loose fragments (components under {f} of the largest)"
+                    ));
+                }
+                // The result is checked before anything is kept.
+                refuse_defects(&self.outputs, &scaffold.report)?;
+                let Scaffold {
+                    mesh,
+                    param_mesh,
+                    mut report,
+                    jacobian,
+                } = scaffold;
+                let (out, design) = (&self.outputs, &self.design);
+                let part = thickness::part_surface(&design.tbss, 64);
+                // The measure's grids, voxelized in one pass over the mesh.
+                let mut voxelizers = measure_voxelizers(out, &part, design);
+                let meta = mesh_meta(&out.out, &report);
+                let never = AtomicBool::new(false);
+                let ((staged, writing), wall_field) = write_beside_measure(
+                    || write_meshes(out, &mesh, param_mesh.as_ref(), &meta, &never),
+                    || {
+                        measure_mesh(
+                            out,
+                            self.options.strict,
+                            &mut size_target,
+                            &mut report,
+                            &part,
+                            &mesh,
+                            &mut voxelizers,
+                            progress,
+                        )
+                    },
+                )?;
+                (
+                    mesh, param_mesh, report, jacobian, staged, writing, wall_field,
+                )
+            };
+        let defects = report.check.defects();
         report.size_target = size_target;
         self.fill_report(&mut report, memory);
         let t = Instant::now();
@@ -1484,10 +1517,8 @@ impl Job {
         let writing = report.seconds.write;
         report.scale_to_mm = Some(self.scale_to_mm);
         report.conformal = self.conformal.clone();
+        refuse_defects(&out, &report)?;
         let defects = report.check.defects();
-        if !defects.is_empty() && !out.keep_invalid {
-            return Err(JobError::Invalid(defects));
-        }
         // The measure voxelizes on the grids voxelized during the pass, and streams again for
         // any other grid.
         let mut extra = 0;
@@ -1506,13 +1537,14 @@ impl Job {
         };
         let mut size_target = self.size_target.take();
         let meta = mesh_meta(&out.out, &report);
-        let (mut staged, finishing, wall_field) = write_beside_measure(
+        let ((mut staged, finishing), wall_field) = write_beside_measure(
             || {
+                let t = Instant::now();
                 let mut staged = vec![writer.finish(&meta)?];
                 if let Some(w) = param_writer {
                     staged.push(w.finish(&MeshMeta::default())?);
                 }
-                Ok(staged)
+                Ok((staged, t.elapsed().as_secs_f64()))
             },
             || {
                 measure(
@@ -1799,18 +1831,15 @@ fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
 }
 
 /// Runs `write` (staging the meshes) on a thread of its own while `measure` runs here, since
-/// much of writing waits for the disk; returns the staged files, the seconds `write` took
-/// and what `measure` gave. Nothing is put in place here: if either fails, the staged files
-/// are dropped and vanish unnamed (the measure's error first).
-fn write_beside_measure<M>(
-    write: impl FnOnce() -> Result<Vec<Staged>> + Send,
+/// much of writing waits for the disk; returns what `write` gave and what `measure` gave.
+/// Nothing is put in place here: if either fails, the staged files are dropped and vanish
+/// unnamed (the measure's error first).
+fn write_beside_measure<W: Send, M>(
+    write: impl FnOnce() -> Result<W> + Send,
     measure: impl FnOnce() -> Result<M>,
-) -> Result<(Vec<Staged>, f64, M)> {
+) -> Result<(W, M)> {
     let (written, measured) = std::thread::scope(|scope| {
-        let writing = scope.spawn(|| {
-            let t = Instant::now();
-            write().map(|staged| (staged, t.elapsed().as_secs_f64()))
-        });
+        let writing = scope.spawn(write);
         let measured = measure();
         let written = writing
             .join()
@@ -1818,8 +1847,91 @@ fn write_beside_measure<M>(
         (written, measured)
     });
     let measured = measured?;
-    let (staged, seconds) = written?;
-    Ok((staged, seconds, measured))
+    Ok((written?, measured))
+}
+
+/// Stages the mesh in the format of `out.out`, and the parameter-cube mesh when
+/// `out.param_out` asks for it; returns the staged files and the seconds it took. Once
+/// `abandon` is set, the next write fails and the staging stops.
+fn write_meshes(
+    out: &Outputs,
+    mesh: &Mesh,
+    param_mesh: Option<&Mesh>,
+    meta: &MeshMeta,
+    abandon: &AtomicBool,
+) -> Result<(Vec<Staged>, f64)> {
+    let t = Instant::now();
+    let format = MeshFormat::from_path(&out.out, out.ascii)?;
+    let mut staged = vec![stage(&out.out, |w| {
+        encode_mesh_with(mesh, format, meta, &mut Abandonable { w, abandon })
+    })?];
+    if let Some(p) = &out.param_out {
+        let format = MeshFormat::from_path(p, out.ascii)?;
+        let cube = param_mesh.ok_or(PipelineError::NoParamMesh)?;
+        staged.push(stage(p, |w| {
+            encode_mesh(cube, format, &mut Abandonable { w, abandon })
+        })?);
+    }
+    Ok((staged, t.elapsed().as_secs_f64()))
+}
+
+/// A writer that fails once `abandon` is set, so that a staging no longer wanted stops.
+struct Abandonable<'a> {
+    w: &'a mut dyn Write,
+    abandon: &'a AtomicBool,
+}
+
+impl Write for Abandonable<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.abandon.load(Ordering::Relaxed) {
+            return Err(std::io::Error::other("abandoned: the run was refused"));
+        }
+        self.w.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
+    }
+}
+
+/// Refuses a mesh with defects unless `out.keep_invalid` keeps it.
+fn refuse_defects(out: &Outputs, report: &Report) -> Result<()> {
+    let defects = report.check.defects();
+    if defects.is_empty() || out.keep_invalid {
+        Ok(())
+    } else {
+        Err(JobError::Invalid(defects))
+    }
+}
+
+/// Voxelizes `mesh` on the grids of `voxelizers` and runs [`measure`] on it, adding the
+/// seconds spent voxelizing to the measure's.
+#[allow(clippy::too_many_arguments)]
+fn measure_mesh(
+    out: &Outputs,
+    strict: bool,
+    size_target: &mut Option<SizeTargetReport>,
+    report: &mut Report,
+    part: &Mesh,
+    mesh: &Mesh,
+    voxelizers: &mut Vec<thickness::Voxelizer>,
+    progress: &dyn Progress,
+) -> Result<Option<thickness::WallField>> {
+    let t = Instant::now();
+    let p = |i: u32| mesh.positions[i as usize];
+    thickness::Voxelizer::add_to_all(voxelizers, &p, &mesh.triangles);
+    let voxelizing = t.elapsed().as_secs_f64();
+    // The wall field of the measure, kept for a thickness-coloured preview.
+    let field = measure(
+        out,
+        strict,
+        size_target,
+        report,
+        part,
+        &mut |g| Ok(take_voxelized(voxelizers, g).unwrap_or_else(|| thickness::voxelize(mesh, g))),
+        progress,
+    )?;
+    voxelized(report, voxelizing);
+    Ok(field)
 }
 
 /// The bytes of the mesh and of the parameter mesh, when there is one: `staged` holds them

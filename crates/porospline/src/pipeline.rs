@@ -1131,27 +1131,30 @@ pub fn generate_with_progress(
     options: &GenerateOptions,
     progress: &dyn Progress,
 ) -> Result<Scaffold> {
+    generate_beside(design, options, progress, |_, _, _| (), |_, _| ()).map(|(s, ..)| s)
+}
+
+/// [`generate_with_progress`], with `beside` run on a thread of its own from the moment the
+/// mesh is mapped, while the mesh is checked here and `after` then runs on the checked mesh
+/// and its report: work that needs the mesh but not the check's verdict (writing it to a
+/// staged file, say) starts a check's time earlier. `beside` gets the physical mesh, the
+/// parameter-cube mesh when one is held, and the report as the check will leave it but for
+/// the check's own counts (`check`, `closed`, `triangles`, the area and the specific
+/// surface): its volume, porosity and box are final. A simplified run is checked batch by
+/// batch as it is made, so there both closures run after it, `beside` on this thread.
+/// Returns the scaffold and what the two closures gave.
+pub fn generate_beside<T: Send, U>(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+    beside: impl FnOnce(&Mesh, Option<&Mesh>, &Report) -> T + Send,
+    after: impl FnOnce(&Mesh, &mut Report) -> U,
+) -> Result<(Scaffold, T, U)> {
     if options.simplify.is_some() {
-        // Simplification works batch by batch: the streamed run, gathered.
-        let (mut param_mesh, mut mesh) = (Mesh::default(), Mesh::default());
-        let keep = options.keep_param_mesh;
-        let streamed = generate_streamed(design, options, progress, &mut |p: &Batch<'_>,
-                                                                          m: &Batch<'_>|
-         -> Result<()> {
-            if keep {
-                param_mesh.push_batch(p);
-            }
-            mesh.push_batch(m);
-            Ok(())
-        })?;
-        let mut report = streamed.report;
-        report.seconds.write = 0.0;
-        return Ok(Scaffold {
-            param_mesh: keep.then_some(param_mesh),
-            mesh,
-            report,
-            jacobian: streamed.jacobian,
-        });
+        let mut s = generate_gathered(design, options, progress)?;
+        let t = beside(&s.mesh, s.param_mesh.as_ref(), &s.report);
+        let u = after(&s.mesh, &mut s.report);
+        return Ok((s, t, u));
     }
     let start = Instant::now();
     let prepared = prepare(design, options, progress)?;
@@ -1181,13 +1184,10 @@ pub fn generate_with_progress(
         (None, mesh)
     };
     let map = t.elapsed().as_secs_f64();
-    progress.update(Stage::Check, 0, 1);
-    let t = Instant::now();
-    let check = mesh.check();
-    let check_seconds = t.elapsed().as_secs_f64();
-    progress.update(Stage::Check, 1, 1);
-    let measured = Measured {
-        bbox: mesh_bbox(&mesh),
+    let volume = mesh.signed_volume();
+    let bbox = mesh_bbox(&mesh);
+    let measured = |check, check_seconds| Measured {
+        bbox,
         vertices: mesh.positions.len(),
         param_volume,
         start,
@@ -1198,12 +1198,62 @@ pub fn generate_with_progress(
         simplify: None,
         check,
     };
-    let report = report(design, options, &prepared, measured);
+    let unchecked = MeshCheck {
+        volume,
+        ..MeshCheck::default()
+    };
+    let unchecked = report(design, options, &prepared, measured(unchecked, 0.0));
+    let (report, t, u) = std::thread::scope(|scope| {
+        let beside = scope.spawn(|| beside(&mesh, param_mesh.as_ref(), &unchecked));
+        progress.update(Stage::Check, 0, 1);
+        let t = Instant::now();
+        let check = mesh.check_knowing(Some(volume));
+        let check_seconds = t.elapsed().as_secs_f64();
+        progress.update(Stage::Check, 1, 1);
+        let mut report = report(design, options, &prepared, measured(check, check_seconds));
+        let u = after(&mesh, &mut report);
+        let t = beside
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (report, t, u)
+    });
+    Ok((
+        Scaffold {
+            param_mesh,
+            mesh,
+            report,
+            jacobian: prepared.jacobian,
+        },
+        t,
+        u,
+    ))
+}
+
+/// A simplified run, made and checked batch by batch ([`generate_streamed`]) and gathered.
+fn generate_gathered(
+    design: &Design,
+    options: &GenerateOptions,
+    progress: &dyn Progress,
+) -> Result<Scaffold> {
+    // Simplification works batch by batch: the streamed run, gathered.
+    let (mut param_mesh, mut mesh) = (Mesh::default(), Mesh::default());
+    let keep = options.keep_param_mesh;
+    let streamed = generate_streamed(design, options, progress, &mut |p: &Batch<'_>,
+                                                                      m: &Batch<'_>|
+     -> Result<()> {
+        if keep {
+            param_mesh.push_batch(p);
+        }
+        mesh.push_batch(m);
+        Ok(())
+    })?;
+    let mut report = streamed.report;
+    report.seconds.write = 0.0;
     Ok(Scaffold {
-        param_mesh,
+        param_mesh: keep.then_some(param_mesh),
         mesh,
         report,
-        jacobian: prepared.jacobian,
+        jacobian: streamed.jacobian,
     })
 }
 

@@ -14,6 +14,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicPtr, AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use super::{IoError, Result};
 
@@ -216,14 +217,21 @@ fn write_delay() -> Option<std::time::Duration> {
 impl StagedFile {
     /// Opens the temporary that will become `path`.
     pub fn create(path: &Path) -> Result<StagedFile> {
+        StagedFile::open(path, true)
+    }
+
+    /// A temporary beside `path`; `durable` when it is to be put in place, so that its data
+    /// is flushed to disk while it is written ([`Flusher`]).
+    fn open(path: &Path, durable: bool) -> Result<StagedFile> {
         let (file, named) = open_temporary(path).map_err(|e| IoError::io(path, e))?;
         Ok(StagedFile {
             buf: std::io::BufWriter::with_capacity(
                 1 << 20,
                 Throttled {
-                    file,
+                    file: Arc::new(file),
                     delay: write_delay(),
                     unsynced: 0,
+                    flusher: durable.then(Flusher::default),
                 },
             ),
             target: path.to_path_buf(),
@@ -241,7 +249,7 @@ impl StagedFile {
     /// once with [`StagedFile::copy_into`], never put in place; unnamed where `O_TMPFILE`
     /// works, else named and removed on drop and on signals.
     pub fn spool_beside(path: &Path) -> Result<StagedFile> {
-        StagedFile::create(path)
+        StagedFile::open(path, false)
     }
 
     /// Copies everything written to `out` (a spool's data), and removes the temporary.
@@ -249,7 +257,11 @@ impl StagedFile {
         use std::io::{Read, Seek};
         let path = self.target.clone();
         let io = |e| IoError::io(&path, e);
-        let mut file = self.buf.into_inner().map_err(|e| io(e.into_error()))?.file;
+        let mut file = self
+            .buf
+            .into_inner()
+            .map_err(|e| io(e.into_error()))?
+            .into_file();
         file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
         let mut chunk = vec![0u8; 1 << 20];
         let mut n = 0u64;
@@ -269,7 +281,11 @@ impl StagedFile {
         let path = self.target.clone();
         let named = self.named;
         let result = (|| -> std::io::Result<(File, u64)> {
-            let file = self.buf.into_inner().map_err(|e| e.into_error())?.file;
+            let file = self
+                .buf
+                .into_inner()
+                .map_err(|e| e.into_error())?
+                .into_file();
             file.sync_all()?;
             let len = file.metadata()?.len();
             Ok((file, len))
@@ -306,14 +322,17 @@ impl std::io::Seek for StagedFile {
 
 #[derive(Debug)]
 struct Throttled {
-    file: File,
+    file: Arc<File>,
     delay: Option<std::time::Duration>,
     /// Bytes written since the disk was last asked to start writing them.
     unsynced: usize,
+    /// For a file to be put in place; none for a spool.
+    flusher: Option<Flusher>,
 }
 
 /// Every this many bytes written, the disk is asked to start writing them back (without
-/// waiting), so that the flush at the end has little left to wait for.
+/// waiting), and the [`Flusher`] to flush them, so that the flush at the end has little left
+/// to wait for.
 const WRITEBACK_EVERY: usize = 32 << 20;
 
 impl Throttled {
@@ -329,6 +348,50 @@ impl Throttled {
 
     #[cfg(not(target_os = "linux"))]
     fn start_writeback(&self) {}
+
+    /// The file, once the flusher has stopped.
+    fn into_file(self) -> File {
+        if let Some(f) = self.flusher {
+            f.stop();
+        }
+        Arc::into_inner(self.file).expect("the flusher has stopped")
+    }
+}
+
+/// A thread that flushes a file's data to disk (`fdatasync`) while it is still being written,
+/// woken every [`WRITEBACK_EVERY`] bytes (a wake while it flushes is dropped). On a virtual
+/// disk whose host caches writes, starting the write-back is not enough: writing 633 MB at
+/// 280 MB/s with the write-back started every 32 MB, the flush at the end still took 0.45 to
+/// 0.58 s; flushing as it goes, 0.07 s. Its errors are left to the final flush, which reports
+/// them.
+#[derive(Debug, Default)]
+struct Flusher {
+    running: Option<(std::sync::mpsc::SyncSender<()>, std::thread::JoinHandle<()>)>,
+}
+
+impl Flusher {
+    /// Wakes the thread (starting it the first time) to flush `file`.
+    fn wake(&mut self, file: &Arc<File>) {
+        let (wake, _) = self.running.get_or_insert_with(|| {
+            let (wake, woken) = std::sync::mpsc::sync_channel::<()>(1);
+            let file = Arc::clone(file);
+            let thread = std::thread::spawn(move || {
+                while woken.recv().is_ok() {
+                    let _ = file.sync_data();
+                }
+            });
+            (wake, thread)
+        });
+        let _ = wake.try_send(());
+    }
+
+    /// Stops the thread, waiting for a flush under way.
+    fn stop(self) {
+        if let Some((wake, thread)) = self.running {
+            drop(wake);
+            let _ = thread.join();
+        }
+    }
 }
 
 impl Write for Throttled {
@@ -336,22 +399,25 @@ impl Write for Throttled {
         if let Some(d) = self.delay {
             std::thread::sleep(d);
         }
-        let n = self.file.write(buf)?;
+        let n = (&*self.file).write(buf)?;
         self.unsynced += n;
         if self.unsynced >= WRITEBACK_EVERY {
             self.unsynced = 0;
             self.start_writeback();
+            if let Some(f) = &mut self.flusher {
+                f.wake(&self.file);
+            }
         }
         Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
-        self.file.flush()
+        (&*self.file).flush()
     }
 }
 
 impl std::io::Seek for Throttled {
     fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
-        self.file.seek(pos)
+        (&*self.file).seek(pos)
     }
 }
 
@@ -600,5 +666,52 @@ mod test {
             assert!(e.contains("same file"), "{e}");
         }
         check_outputs(&[("--out", &q), ("--report", &p)], &[]).unwrap();
+    }
+
+    #[test]
+    fn a_large_staged_file_is_flushed_as_it_is_written_and_keeps_its_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.bin");
+        // Over twice WRITEBACK_EVERY, in odd-sized writes, with a seek back (as the STL
+        // writer patches its count): the flusher wakes while the writing goes on.
+        let len = 2 * WRITEBACK_EVERY + 12_345;
+        let byte = |i: usize| (i.wrapping_mul(2_654_435_761) >> 13) as u8;
+        let data: Vec<u8> = (0..len).map(byte).collect();
+        let mut f = StagedFile::create(&p).unwrap();
+        for c in data.chunks(777_777) {
+            f.write_all(c).unwrap();
+        }
+        let flusher = &f.buf.get_ref().flusher;
+        assert!(flusher.as_ref().is_some_and(|f| f.running.is_some()));
+        use std::io::Seek;
+        f.seek(std::io::SeekFrom::Start(5)).unwrap();
+        f.write_all(b"patch").unwrap();
+        let staged = f.finish().unwrap();
+        assert_eq!(staged.len(), len as u64);
+        assert!(!p.exists());
+        staged.commit().unwrap();
+        let back = std::fs::read(&p).unwrap();
+        assert_eq!(&back[5..10], b"patch");
+        assert_eq!(back[..5], data[..5]);
+        assert_eq!(back[10..], data[10..]);
+        // A spool is not flushed: it is read back, never put in place.
+        let mut spool = StagedFile::spool_beside(&dir.path().join("spool.bin")).unwrap();
+        spool.write_all(&data).unwrap();
+        assert!(spool.buf.get_ref().flusher.is_none());
+        let mut copied = Vec::new();
+        assert_eq!(spool.copy_into(&mut copied).unwrap(), len as u64);
+        assert!(copied == data);
+        // Dropped unfinished while its flusher runs, it leaves nothing.
+        let q = dir.path().join("dropped.bin");
+        let mut f = StagedFile::create(&q).unwrap();
+        f.write_all(&data).unwrap();
+        drop(f);
+        assert!(!q.exists());
+        let mut left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["big.bin"]);
     }
 }

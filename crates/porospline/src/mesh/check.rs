@@ -13,7 +13,7 @@ fn lengths(bounds: &[usize]) -> impl Iterator<Item = usize> + '_ {
 }
 
 /// What [`Mesh::check`] found.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct MeshCheck {
     /// Number of triangles.
     pub triangles: usize,
@@ -263,6 +263,11 @@ impl Mesh {
     /// The edge counts, the components (a serial union-find), the duplicate positions and the
     /// sums run side by side, each parallel inside where it can be.
     pub fn check(&self) -> MeshCheck {
+        self.check_knowing(None)
+    }
+
+    /// [`Mesh::check`], given the mesh's [`Mesh::signed_volume`] when it is known already.
+    pub(crate) fn check_knowing(&self, volume: Option<f64>) -> MeshCheck {
         let n = self.positions.len();
         let p = &self.positions;
         let scale = {
@@ -309,7 +314,9 @@ impl Mesh {
             || rayon::join(|| self.edge_stats(), || self.triangle_components().1.len()),
             || {
                 rayon::join(used_and_duplicates, || {
-                    rayon::join(degenerate, || (self.signed_volume(), self.area()))
+                    rayon::join(degenerate, || {
+                        (volume.unwrap_or_else(|| self.signed_volume()), self.area())
+                    })
                 })
             },
         );

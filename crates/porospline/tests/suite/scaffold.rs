@@ -225,6 +225,77 @@ fn mirrored_solid_gets_its_winding_flipped() {
 }
 
 #[test]
+fn generate_beside_hands_on_the_mapped_mesh_before_its_check_with_the_final_volume() {
+    // Left-handed, so that the winding is flipped before the mesh is handed on.
+    let t = builtin("box:1,2,1").unwrap();
+    let mirrored =
+        porospline::tbss::Tbss::new(t.volume().map_control(|p| glam::DVec3::new(-p.x, p.y, p.z)))
+            .unwrap();
+    let d = Design {
+        tbss: mirrored,
+        ..design(TpmsKind::G, Structure::Pore, 0.3)
+    };
+    for keep_param_mesh in [false, true] {
+        let options = GenerateOptions {
+            resolution: [18, 24, 16],
+            strict: true,
+            jacobian_samples: 5,
+            simplify: None,
+            keep_param_mesh,
+        };
+        let whole = generate(&d, &options).unwrap();
+        let checked_here = std::sync::atomic::AtomicBool::new(false);
+        let (s, seen, after) = porospline::pipeline::generate_beside(
+            &d,
+            &options,
+            &|_: porospline::pipeline::Stage, _: usize, _: usize| {},
+            |mesh, param_mesh, report| {
+                (
+                    mesh.clone(),
+                    param_mesh.map(|m| m.triangles.len()),
+                    report.clone(),
+                )
+            },
+            |mesh, report| {
+                checked_here.store(true, std::sync::atomic::Ordering::Relaxed);
+                (mesh.triangles.len(), report.check.ok)
+            },
+        )
+        .unwrap();
+        let (mesh, param_triangles, unchecked) = seen;
+        assert!(checked_here.into_inner());
+        assert_eq!(after, (whole.mesh.triangles.len(), true));
+        // The mesh handed on is the final one, bit for bit, winding flipped.
+        assert_eq!(mesh.triangles, whole.mesh.triangles);
+        let bits = |m: &Mesh| -> Vec<[u64; 3]> {
+            m.positions
+                .iter()
+                .map(|p| p.to_array().map(f64::to_bits))
+                .collect()
+        };
+        assert_eq!(bits(&mesh), bits(&whole.mesh));
+        assert_eq!(bits(&s.mesh), bits(&whole.mesh));
+        assert_eq!(
+            param_triangles,
+            keep_param_mesh.then_some(whole.mesh.triangles.len())
+        );
+        // Its report has the final volume, porosity and box; the check's counts come after.
+        let r = &whole.report;
+        assert_eq!(unchecked.volume_solid.to_bits(), r.volume_solid.to_bits());
+        assert_eq!(unchecked.porosity.to_bits(), r.porosity.to_bits());
+        assert_eq!(unchecked.bbox_mm, r.bbox_mm);
+        assert_eq!(unchecked.cells, r.cells);
+        assert_eq!(unchecked.threshold, r.threshold);
+        assert_eq!(unchecked.check.triangles, 0);
+        assert!(!unchecked.check.ok);
+        // The scaffold is generate's.
+        let mut report = s.report.clone();
+        report.seconds = r.seconds;
+        assert_eq!(&report, r);
+    }
+}
+
+#[test]
 fn extra_types_are_closed_across_their_derived_ranges() {
     for kind in [
         TpmsKind::Neovius,
