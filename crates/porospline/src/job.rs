@@ -1304,23 +1304,22 @@ impl Job {
                         write_meshes(out, mesh, param_mesh, &meta, &abandon)
                     },
                     |mesh, report| {
-                        let measured = refuse_defects(out, report).and_then(|()| {
-                            let mut voxelizers = measure_voxelizers(out, &part, design);
-                            measure_mesh(
-                                out,
-                                self.options.strict,
-                                &mut size_target,
-                                report,
-                                &part,
-                                mesh,
-                                &mut voxelizers,
-                                progress,
-                            )
-                        });
-                        if measured.is_err() {
-                            abandon.store(true, Ordering::Relaxed);
-                        }
-                        measured
+                        abandoning(
+                            &abandon,
+                            refuse_defects(out, report).and_then(|()| {
+                                let mut voxelizers = measure_voxelizers(out, &part, design);
+                                measure_mesh(
+                                    out,
+                                    self.options.strict,
+                                    &mut size_target,
+                                    report,
+                                    &part,
+                                    mesh,
+                                    &mut voxelizers,
+                                    progress,
+                                )
+                            }),
+                        )
                     },
                 )?;
                 let wall_field = measured?;
@@ -1368,19 +1367,22 @@ impl Job {
                 // The measure's grids, voxelized in one pass over the mesh.
                 let mut voxelizers = measure_voxelizers(out, &part, design);
                 let meta = mesh_meta(&out.out, &report);
-                let never = AtomicBool::new(false);
+                let abandon = AtomicBool::new(false);
                 let ((staged, writing), wall_field) = write_beside_measure(
-                    || write_meshes(out, &mesh, param_mesh.as_ref(), &meta, &never),
+                    || write_meshes(out, &mesh, param_mesh.as_ref(), &meta, &abandon),
                     || {
-                        measure_mesh(
-                            out,
-                            self.options.strict,
-                            &mut size_target,
-                            &mut report,
-                            &part,
-                            &mesh,
-                            &mut voxelizers,
-                            progress,
+                        abandoning(
+                            &abandon,
+                            measure_mesh(
+                                out,
+                                self.options.strict,
+                                &mut size_target,
+                                &mut report,
+                                &part,
+                                &mesh,
+                                &mut voxelizers,
+                                progress,
+                            ),
                         )
                     },
                 )?;
@@ -1891,6 +1893,14 @@ impl Write for Abandonable<'_> {
     fn flush(&mut self) -> std::io::Result<()> {
         self.w.flush()
     }
+}
+
+/// `result`, after setting `abandon` when it is an error: the staging beside it stops.
+fn abandoning<T>(abandon: &AtomicBool, result: Result<T>) -> Result<T> {
+    if result.is_err() {
+        abandon.store(true, Ordering::Relaxed);
+    }
+    result
 }
 
 /// Refuses a mesh with defects unless `out.keep_invalid` keeps it.

@@ -372,17 +372,23 @@ struct Flusher {
 impl Flusher {
     /// Wakes the thread (starting it the first time) to flush `file`.
     fn wake(&mut self, file: &Arc<File>) {
-        let (wake, _) = self.running.get_or_insert_with(|| {
+        if self.running.is_none() {
             let (wake, woken) = std::sync::mpsc::sync_channel::<()>(1);
             let file = Arc::clone(file);
-            let thread = std::thread::spawn(move || {
-                while woken.recv().is_ok() {
-                    let _ = file.sync_data();
-                }
-            });
-            (wake, thread)
-        });
-        let _ = wake.try_send(());
+            // Where no thread can be made, the final flush does it all.
+            self.running = std::thread::Builder::new()
+                .name("flush".into())
+                .spawn(move || {
+                    while woken.recv().is_ok() {
+                        let _ = file.sync_data();
+                    }
+                })
+                .ok()
+                .map(|thread| (wake, thread));
+        }
+        if let Some((wake, _)) = &self.running {
+            let _ = wake.try_send(());
+        }
     }
 
     /// Stops the thread, waiting for a flush under way.
