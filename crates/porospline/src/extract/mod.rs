@@ -205,16 +205,15 @@ pub fn extract_batches<E: From<ExtractError>>(
             .into_par_iter()
             .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
             .collect();
-        // Ids in order: the inner planes, the slabs, and the last plane last, so that the
-        // vertices later batches use (the last plane's) are the newest. The offsets come
-        // from the counts; the ids and the positions are then written in parallel.
-        let n_planes = planes.len();
-        let (inner, last) = planes.split_at_mut(n_planes - 1);
-        let mut parts: Vec<IdPart<'_>> = inner[1..]
+        // Ids in the order of the grid: each slab's crossings, then the plane after it. The
+        // order does not depend on where batches start (nor so on the thread count, which
+        // sizes them), and the vertices later batches use, the last plane's, are the newest.
+        // The offsets come from the counts; the ids and the positions are then written in
+        // parallel.
+        let mut parts: Vec<IdPart<'_>> = slabs
             .iter_mut()
-            .map(IdPart::Plane)
-            .chain(slabs.iter_mut().map(IdPart::Slab))
-            .chain(last.iter_mut().map(IdPart::Plane))
+            .zip(planes[1..].iter_mut())
+            .flat_map(|(s, p)| [IdPart::Slab(s), IdPart::Plane(p)])
             .collect();
         let mut offsets = Vec::with_capacity(parts.len());
         for part in &parts {
@@ -343,6 +342,38 @@ mod test {
         let mut out = ExtractBuffer::default();
         extract(&FnField { cells, f }, cells, levels, &|_, _| {}, &mut out).unwrap();
         Mesh::from(out)
+    }
+
+    #[test]
+    fn the_mesh_is_the_same_on_any_thread_count() {
+        // Batches are 4 slabs per thread (at least 8): 1, 2, 3 and 5 threads cut the 45 slabs
+        // into batches of 8, 8, 12 and 20, and give the same vertices in the same order.
+        let cells = [45, 10, 12];
+        let f = |u: f64, v: f64, w: f64| {
+            let t = std::f64::consts::TAU;
+            (3.0 * t * u).sin() * (t * v).cos()
+                + (t * v).sin() * (t * w).cos()
+                + (t * w).sin() * (3.0 * t * u).cos()
+                - 0.3
+        };
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let m = pool.install(|| solid(cells, &[(1.0, 0.0)], f));
+            let bits: Vec<[u64; 3]> = m
+                .positions
+                .iter()
+                .map(|p| p.to_array().map(f64::to_bits))
+                .collect();
+            (bits, m.triangles)
+        };
+        let one = on(1);
+        assert!(one.1.len() > 1000, "{}", one.1.len());
+        for threads in [2, 3, 5] {
+            assert!(on(threads) == one, "{threads} threads");
+        }
     }
 
     #[test]
