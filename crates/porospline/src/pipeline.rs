@@ -1295,10 +1295,17 @@ pub fn generate_streamed<E: From<PipelineError>>(
         .map(|tol| Simplifier::new(tol, orientation == Orientation::Negative));
     let t = Instant::now();
     progress.update(Stage::Stream, 0, options.resolution[0]);
-    extract::extract_batches(
+    // The simplification fixes the vertices where batches meet: its batches are the same on
+    // any thread count, so that its result is too.
+    let batch = match simplifier {
+        Some(_) => extract::MIN_BATCH_SLABS,
+        None => extract::batch_slabs(),
+    };
+    extract::extract_batches_of(
         field,
         options.resolution,
         &design.levels(),
+        batch,
         &mut |b: extract::Batch<'_>| -> std::result::Result<(), Stop<E>> {
             let t = Instant::now();
             physical.extend(map_points(&design.tbss, b.positions(), &|_, _| {}));

@@ -170,6 +170,29 @@ pub fn extract_batches<E: From<ExtractError>>(
     levels: &[(f64, f64)],
     sink: &mut dyn FnMut(Batch<'_>) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
+    extract_batches_of(field, cells, levels, batch_slabs(), sink)
+}
+
+/// The slabs in a batch of [`extract_batches`]: 4 per thread, at least [`MIN_BATCH_SLABS`].
+pub fn batch_slabs() -> usize {
+    (4 * rayon::current_num_threads()).max(MIN_BATCH_SLABS)
+}
+
+/// The fewest slabs in a batch of [`extract_batches`] (which takes 4 per thread), and the
+/// batch of a run whose result depends on where batches meet (a simplified one), so that it
+/// is the same on any thread count.
+pub const MIN_BATCH_SLABS: usize = 8;
+
+/// [`extract_batches`] in batches of `batch` slabs (at least 1; the last one may be shorter).
+/// The vertices and triangles do not depend on it; only where the batches meet does.
+pub fn extract_batches_of<E: From<ExtractError>>(
+    field: &dyn FieldSource,
+    cells: [usize; 3],
+    levels: &[(f64, f64)],
+    batch: usize,
+    sink: &mut dyn FnMut(Batch<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    let batch = batch.max(1);
     assert!(
         (1..=2).contains(&levels.len()),
         "extract takes one or two levels"
@@ -179,7 +202,6 @@ pub fn extract_batches<E: From<ExtractError>>(
     }
     let grid = polygonize::Grid::new(cells, levels);
     let nx = cells[0];
-    let batch = (4 * rayon::current_num_threads()).max(8);
     // The positions of ids `base..`, and the first id not yet handed to the sink.
     let mut window: Vec<DVec3> = Vec::new();
     // One batch's triangles (the buffer reused, so its pages are touched once).

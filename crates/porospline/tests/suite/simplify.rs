@@ -204,6 +204,33 @@ fn the_left_handed_balljoint_simplifies_within_its_guarantees() {
 }
 
 #[test]
+fn a_simplified_mesh_is_the_same_on_any_thread_count() {
+    // The simplification fixes the vertices where batches meet, and its batches do not grow
+    // with the threads: 1, 2, 3 and 5 threads write the same files.
+    let spec = DesignSpec {
+        tbss: Some("tube".into()),
+        tpms: Some("g".into()),
+        structure: Some("pore".into()),
+        cells: Some(PerAxis::Three([2.0, 6.0, 2.0])),
+        resolution: Some(PerAxis::Three([50, 60, 20])),
+        ..DesignSpec::default()
+    };
+    let files = |threads: usize| {
+        let dir = tempfile::tempdir().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run_in(dir.path(), &spec, "64T", Some(Simplify::On(true))));
+        ["part.stl", "cube.stl"].map(|n| std::fs::read(dir.path().join(n)).unwrap())
+    };
+    let one = files(1);
+    for threads in [2, 3, 5] {
+        assert!(files(threads) == one, "{threads} threads");
+    }
+}
+
+#[test]
 fn a_tolerance_in_mm_is_kept_and_a_bad_one_refused() {
     let dir = tempfile::tempdir().unwrap();
     let spec = DesignSpec {
