@@ -1288,14 +1288,14 @@ impl Job {
         self.options.keep_param_mesh |= self.outputs.need_param_mesh();
         let mut size_target = self.size_target.take();
         let resize = self.size_mm.filter(|_| !sized);
-        let (mesh, param_mesh, mut report, jacobian, mut staged, writing, wall_field) =
+        let strict = self.options.strict;
+        let abandon = AtomicBool::new(false);
+        let (scaffold, written, measured) =
             if resize.is_none() && self.outputs.drop_fragments.is_none() {
                 // Nothing changes the mesh after its check: the writing starts beside the
                 // check, and is abandoned when the check refuses the mesh.
                 let (out, design) = (&self.outputs, &self.design);
-                let part = thickness::part_surface(&design.tbss, 64);
-                let abandon = AtomicBool::new(false);
-                let (scaffold, written, measured) = generate_beside(
+                generate_beside(
                     design,
                     &self.options,
                     progress,
@@ -1304,41 +1304,15 @@ impl Job {
                         write_meshes(out, mesh, param_mesh, &meta, &abandon)
                     },
                     |mesh, report| {
-                        abandoning(
-                            &abandon,
-                            refuse_defects(out, report).and_then(|()| {
-                                let mut voxelizers = measure_voxelizers(out, &part, design);
-                                measure_mesh(
-                                    out,
-                                    self.options.strict,
-                                    &mut size_target,
-                                    report,
-                                    &part,
-                                    mesh,
-                                    &mut voxelizers,
-                                    progress,
-                                )
-                            }),
-                        )
+                        let measured = refuse_defects(out, report).and_then(|()| {
+                            let m = (out, design, strict);
+                            measure_mesh(m, &mut size_target, report, mesh, progress)
+                        });
+                        abandoning(&abandon, measured)
                     },
-                )?;
-                let wall_field = measured?;
-                let (staged, writing) = written?;
-                let Scaffold {
-                    mesh,
-                    param_mesh,
-                    mut report,
-                    jacobian,
-                } = scaffold;
-                report.scale_to_mm = Some(self.scale_to_mm);
-                report.conformal = self.conformal.clone();
-                (
-                    mesh, param_mesh, report, jacobian, staged, writing, wall_field,
-                )
+                )?
             } else {
                 let mut scaffold = generate_with_progress(&self.design, &self.options, progress)?;
-                scaffold.report.scale_to_mm = Some(self.scale_to_mm);
-                scaffold.report.conformal = self.conformal.clone();
                 if let Some(size) = resize {
                     // The solid was scaled by its sampled bounding box; the mesh's own box
                     // decides.
@@ -1356,40 +1330,33 @@ impl Job {
                 }
                 // The result is checked before anything is kept.
                 refuse_defects(&self.outputs, &scaffold.report)?;
+                let (out, design) = (&self.outputs, &self.design);
                 let Scaffold {
                     mesh,
                     param_mesh,
-                    mut report,
-                    jacobian,
-                } = scaffold;
-                let (out, design) = (&self.outputs, &self.design);
-                let part = thickness::part_surface(&design.tbss, 64);
-                // The measure's grids, voxelized in one pass over the mesh.
-                let mut voxelizers = measure_voxelizers(out, &part, design);
-                let meta = mesh_meta(&out.out, &report);
-                let abandon = AtomicBool::new(false);
-                let ((staged, writing), wall_field) = write_beside_measure(
-                    || write_meshes(out, &mesh, param_mesh.as_ref(), &meta, &abandon),
+                    report,
+                    ..
+                } = &mut scaffold;
+                let meta = mesh_meta(&out.out, report);
+                let (written, measured) = write_beside_measure(
+                    || write_meshes(out, mesh, param_mesh.as_ref(), &meta, &abandon),
                     || {
-                        abandoning(
-                            &abandon,
-                            measure_mesh(
-                                out,
-                                self.options.strict,
-                                &mut size_target,
-                                &mut report,
-                                &part,
-                                &mesh,
-                                &mut voxelizers,
-                                progress,
-                            ),
-                        )
+                        let m = (out, design, strict);
+                        let measured = measure_mesh(m, &mut size_target, report, mesh, progress);
+                        abandoning(&abandon, measured)
                     },
-                )?;
-                (
-                    mesh, param_mesh, report, jacobian, staged, writing, wall_field,
-                )
+                );
+                (scaffold, written, measured)
             };
+        let ((mut staged, writing), wall_field) = measured_first(written, measured)?;
+        let Scaffold {
+            mesh,
+            param_mesh,
+            mut report,
+            jacobian,
+        } = scaffold;
+        report.scale_to_mm = Some(self.scale_to_mm);
+        report.conformal = self.conformal.clone();
         let defects = report.check.defects();
         report.size_target = size_target;
         self.fill_report(&mut report, memory);
@@ -1539,7 +1506,7 @@ impl Job {
         };
         let mut size_target = self.size_target.take();
         let meta = mesh_meta(&out.out, &report);
-        let ((mut staged, finishing), wall_field) = write_beside_measure(
+        let (written, measured) = write_beside_measure(
             || {
                 let t = Instant::now();
                 let mut staged = vec![writer.finish(&meta)?];
@@ -1559,7 +1526,8 @@ impl Job {
                     progress,
                 )
             },
-        )?;
+        );
+        let ((mut staged, finishing), wall_field) = measured_first(written, measured)?;
         voxelized(&mut report, voxelizing);
         report.size_target = size_target;
         let fallback_field =
@@ -1833,21 +1801,24 @@ fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
 }
 
 /// Runs `write` (staging the meshes) on a thread of its own while `measure` runs here, since
-/// much of writing waits for the disk; returns what `write` gave and what `measure` gave.
-/// Nothing is put in place here: if either fails, the staged files are dropped and vanish
-/// unnamed (the measure's error first).
+/// much of writing waits for the disk; returns what each gave. Nothing is put in place here:
+/// if either fails, the staged files are dropped and vanish unnamed ([`measured_first`]).
 fn write_beside_measure<W: Send, M>(
     write: impl FnOnce() -> Result<W> + Send,
     measure: impl FnOnce() -> Result<M>,
-) -> Result<(W, M)> {
-    let (written, measured) = std::thread::scope(|scope| {
+) -> (Result<W>, Result<M>) {
+    std::thread::scope(|scope| {
         let writing = scope.spawn(write);
         let measured = measure();
         let written = writing
             .join()
             .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
         (written, measured)
-    });
+    })
+}
+
+/// Both results, or the measure's error first (a writing abandoned for it fails too).
+fn measured_first<W, M>(written: Result<W>, measured: Result<M>) -> Result<(W, M)> {
     let measured = measured?;
     Ok((written?, measured))
 }
@@ -1913,22 +1884,20 @@ fn refuse_defects(out: &Outputs, report: &Report) -> Result<()> {
     }
 }
 
-/// Voxelizes `mesh` on the grids of `voxelizers` and runs [`measure`] on it, adding the
-/// seconds spent voxelizing to the measure's.
-#[allow(clippy::too_many_arguments)]
+/// Voxelizes `mesh` on the measure's grids (in one pass) and runs [`measure`] on it, in the
+/// part of `design`'s TBSS, adding the seconds spent voxelizing to the measure's.
 fn measure_mesh(
-    out: &Outputs,
-    strict: bool,
+    (out, design, strict): (&Outputs, &Design, bool),
     size_target: &mut Option<SizeTargetReport>,
     report: &mut Report,
-    part: &Mesh,
     mesh: &Mesh,
-    voxelizers: &mut Vec<thickness::Voxelizer>,
     progress: &dyn Progress,
 ) -> Result<Option<thickness::WallField>> {
+    let part = thickness::part_surface(&design.tbss, 64);
+    let mut voxelizers = measure_voxelizers(out, &part, design);
     let t = Instant::now();
     let p = |i: u32| mesh.positions[i as usize];
-    thickness::Voxelizer::add_to_all(voxelizers, &p, &mesh.triangles);
+    thickness::Voxelizer::add_to_all(&mut voxelizers, &p, &mesh.triangles);
     let voxelizing = t.elapsed().as_secs_f64();
     // The wall field of the measure, kept for a thickness-coloured preview.
     let field = measure(
@@ -1936,8 +1905,10 @@ fn measure_mesh(
         strict,
         size_target,
         report,
-        part,
-        &mut |g| Ok(take_voxelized(voxelizers, g).unwrap_or_else(|| thickness::voxelize(mesh, g))),
+        &part,
+        &mut |g| {
+            Ok(take_voxelized(&mut voxelizers, g).unwrap_or_else(|| thickness::voxelize(mesh, g)))
+        },
         progress,
     )?;
     voxelized(report, voxelizing);
