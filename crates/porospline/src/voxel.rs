@@ -360,48 +360,50 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
         best - 0.5
     };
     // The ridge: balls that no neighbour's ball contains (r_q >= r_p + |p - q|), each with
-    // its corrected radius, in index order (so sorted by z).
-    let centres: Vec<Ball> = (0..nz)
+    // its corrected radius, slab by slab (kept apart: gathering them into one list was a
+    // copy on one thread).
+    let centres: Vec<Vec<Ball>> = (0..nz)
         .into_par_iter()
-        .flat_map_iter(|k| {
+        .map(|k| {
             let radius = &radius;
-            (0..ny).flat_map(move |j| {
-                (0..nx).filter_map(move |i| {
-                    let c = idx(i, j, k);
-                    let r = radius[c];
-                    if r <= 0.0 {
-                        return None;
-                    }
-                    let contained =
-                        if i > 0 && j > 0 && k > 0 && i + 1 < nx && j + 1 < ny && k + 1 < nz {
-                            // Away from the faces: the 26 neighbours by fixed offsets.
-                            neighbours
-                                .iter()
-                                .any(|&(o, s)| radius[(c as isize + o) as usize] >= r + s)
-                        } else {
-                            (-1i64..=1).any(|dk| {
-                                (-1i64..=1).any(|dj| {
-                                    (-1i64..=1).any(|di| {
-                                        let s = ((di * di + dj * dj + dk * dk) as f64).sqrt();
-                                        (di, dj, dk) != (0, 0, 0)
-                                            && step(i, j, k, di, dj, dk)
-                                                .is_some_and(|q| radius[q] >= r + s)
+            (0..ny)
+                .flat_map(move |j| {
+                    (0..nx).filter_map(move |i| {
+                        let c = idx(i, j, k);
+                        let r = radius[c];
+                        if r <= 0.0 {
+                            return None;
+                        }
+                        let contained =
+                            if i > 0 && j > 0 && k > 0 && i + 1 < nx && j + 1 < ny && k + 1 < nz {
+                                // Away from the faces: the 26 neighbours by fixed offsets.
+                                neighbours
+                                    .iter()
+                                    .any(|&(o, s)| radius[(c as isize + o) as usize] >= r + s)
+                            } else {
+                                (-1i64..=1).any(|dk| {
+                                    (-1i64..=1).any(|dj| {
+                                        (-1i64..=1).any(|di| {
+                                            let s = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                                            (di, dj, dk) != (0, 0, 0)
+                                                && step(i, j, k, di, dj, dk)
+                                                    .is_some_and(|q| radius[q] >= r + s)
+                                        })
                                     })
                                 })
-                            })
-                        };
-                    (!contained).then(|| Ball {
-                        i: i as u32,
-                        j: j as u32,
-                        k: k as u32,
-                        shape: 0,
-                        r: corrected(i, j, k),
+                            };
+                        (!contained).then(|| Ball {
+                            i: i as u32,
+                            j: j as u32,
+                            k: k as u32,
+                            shape: 0,
+                            r: corrected(i, j, k),
+                        })
                     })
                 })
-            })
+                .collect()
         })
         .collect();
-    debug_assert!(centres.windows(2).all(|w| w[0].k <= w[1].k));
     // Paint by z slabs in parallel, into the radii's grid (no longer needed): each voxel
     // keeps the largest ball that reaches it (the same as painting smallest first).
     let mut thick = radius;
@@ -421,9 +423,13 @@ pub fn local_thickness_with(inside: &[bool], dims: [usize; 3], boundary: Boundar
 
 /// The painting of [`local_thickness_with`] on a periodic grid: each slab looks at the centres
 /// within the largest reach of it, the ball's rows and spans wrapped.
-fn paint_periodic(centres: &[Ball], dims: [usize; 3], thick: &mut [f64]) {
+fn paint_periodic(centres: &[Vec<Ball>], dims: [usize; 3], thick: &mut [f64]) {
     let [nx, ny, nz] = dims;
-    let reach_max = centres.iter().map(|c| c.r + 0.5).fold(0.0, f64::max);
+    let reach_max = centres
+        .iter()
+        .flatten()
+        .map(|c| c.r + 0.5)
+        .fold(0.0, f64::max);
     // The offset of a voxel from a centre along an axis of n voxels: the nearest image's.
     let offset = move |x: usize, c: usize, n: usize| -> f64 {
         let d = x as f64 - c as f64;
@@ -432,20 +438,18 @@ fn paint_periodic(centres: &[Ball], dims: [usize; 3], thick: &mut [f64]) {
     };
     // The centres whose slab is within the largest reach of slab k.
     let r = reach_max.ceil() as usize;
-    let near = |k: usize| -> &[Ball] {
+    let near = |k: usize| -> &[Vec<Ball>] {
         // Where the range wraps (slabs near the faces, or a thin grid): all of them.
         if k < r || k + r >= nz {
             return centres;
         }
-        let lo = centres.partition_point(|c| c.k as usize + r < k);
-        let hi = centres.partition_point(|c| c.k as usize <= k + r);
-        &centres[lo..hi]
+        &centres[k - r..=k + r]
     };
     thick
         .par_chunks_mut(nx * ny)
         .enumerate()
         .for_each(|(k, slab)| {
-            for b in near(k) {
+            for b in near(k).iter().flatten() {
                 let (ci, cj, ck, r) = (b.i as usize, b.j as usize, b.k as usize, b.r);
                 let dz = offset(k, ck, nz);
                 // Voxel centres within r + 1/2 of the centre: the ball reaches the voxel's
@@ -504,33 +508,33 @@ fn ball_rows(r: f64) -> Vec<Vec<i64>> {
 /// within the largest reach of it, only the centres that reach it: a slab's centres are
 /// sorted by radius, largest first, so that those are a prefix. The rows of a ball come from
 /// its radius's table ([`ball_rows`]); a row's span is clipped to the grid.
-fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
+fn paint_open(mut centres: Vec<Vec<Ball>>, dims: [usize; 3], thick: &mut [f64]) {
     let [nx, ny, nz] = dims;
-    if centres.is_empty() {
+    if centres.iter().all(Vec::is_empty) {
         return;
     }
-    // Where each slab's centres start, then each slab's sorted by radius, largest first.
-    let starts: Vec<usize> = (0..=nz)
-        .map(|k| centres.partition_point(|c| (c.k as usize) < k))
-        .collect();
-    let mut pieces = Vec::with_capacity(nz);
-    let mut rest = centres.as_mut_slice();
-    for k in 0..nz {
-        let (piece, tail) = rest.split_at_mut(starts[k + 1] - starts[k]);
-        pieces.push(piece);
-        rest = tail;
-    }
-    pieces
-        .into_par_iter()
+    // Each slab's centres sorted by radius, largest first.
+    centres
+        .par_iter_mut()
         .for_each(|p| p.sort_unstable_by(|a, b| b.r.total_cmp(&a.r)));
     // The distinct radii and their rows, each ball pointed at its radius's.
-    let mut radii: Vec<f64> = centres.par_iter().map(|c| c.r).collect();
+    // (Each slab's distinct radii first: few, so that gathering them is cheap.)
+    let mut radii: Vec<f64> = centres
+        .par_iter()
+        .flat_map_iter(|p| {
+            let mut r: Vec<f64> = p.iter().map(|c| c.r).collect();
+            r.dedup_by(|a, b| a.total_cmp(b).is_eq());
+            r
+        })
+        .collect();
     radii.par_sort_unstable_by(f64::total_cmp);
     radii.dedup();
     let rows: Vec<Vec<Vec<i64>>> = radii.par_iter().map(|&r| ball_rows(r)).collect();
-    centres
-        .par_iter_mut()
-        .for_each(|c| c.shape = radii.partition_point(|&r| r < c.r) as u32);
+    centres.par_iter_mut().for_each(|p| {
+        for c in p {
+            c.shape = radii.partition_point(|&r| r < c.r) as u32;
+        }
+    });
     let reach_max = radii[radii.len() - 1] + 0.5;
     let reach = floor_i64(reach_max) as usize;
     thick
@@ -539,7 +543,7 @@ fn paint_open(mut centres: Vec<Ball>, dims: [usize; 3], thick: &mut [f64]) {
         .for_each(|(k, slab)| {
             for ck in k.saturating_sub(reach)..=(k + reach).min(nz - 1) {
                 let dz = k.abs_diff(ck);
-                let these = &centres[starts[ck]..starts[ck + 1]];
+                let these = &centres[ck];
                 // The prefix whose balls reach this slab: dz within r + 1/2.
                 let n = these.partition_point(|c| dz as f64 <= c.r + 0.5);
                 for b in &these[..n] {

@@ -158,6 +158,26 @@ pub(crate) fn split_lengths<T>(
     parts
 }
 
+/// Appends `parts` to `v` in order, each copied in parallel straight into `v`'s spare room:
+/// filling the room first (to copy into it safely) was a pass over it on one thread.
+fn append_parts<T: Copy + Send + Sync>(v: &mut Vec<T>, parts: &[&[T]]) {
+    let n: usize = parts.iter().map(|p| p.len()).sum();
+    v.reserve(n);
+    let room = &mut v.spare_capacity_mut()[..n];
+    split_lengths(room, parts.iter().map(|p| p.len()))
+        .into_par_iter()
+        .zip(parts.par_iter())
+        .for_each(|(d, s)| {
+            for (d, &x) in d.iter_mut().zip(s.iter()) {
+                d.write(x);
+            }
+        });
+    // SAFETY: the parts' lengths sum to n, and each part was copied whole into its own piece
+    // of the first n slots of spare room (split_lengths cuts them in order, without overlap),
+    // so those n slots are initialized.
+    unsafe { v.set_len(v.len() + n) };
+}
+
 /// Extracts the closed solid `{every level >= 0}` on a grid of `cells` cells per axis and
 /// hands it to `sink` batch by batch, keeping only the planes in flight: memory grows with the
 /// square of the resolution. The concatenated batches are what [`extract`] returns.
@@ -247,15 +267,9 @@ pub fn extract_batches_of<E: From<ExtractError>>(
             .par_iter_mut()
             .zip(offsets.par_iter())
             .for_each(|(part, &off)| part.finish_ids(off));
-        let old = window.len();
-        window.resize(old + (offset - offsets[0]) as usize, DVec3::ZERO);
-        let mut dest = split_lengths(
-            &mut window[old..],
-            parts.iter().map(|p| p.positions().len()),
-        );
-        dest.par_iter_mut()
-            .zip(parts.par_iter())
-            .for_each(|(d, part)| d.copy_from_slice(part.positions()));
+        let new: Vec<&[DVec3]> = parts.iter().map(|p| p.positions()).collect();
+        append_parts(&mut window, &new);
+        drop(new);
         drop(parts);
         if offset > u32::MAX as u64 {
             return Err(ExtractError::TooLarge.into());
@@ -277,11 +291,9 @@ pub fn extract_batches_of<E: From<ExtractError>>(
             })
             .collect();
         triangles.clear();
-        triangles.resize(tris.iter().map(Vec::len).sum(), [0; 3]);
-        split_lengths(&mut triangles, tris.iter().map(Vec::len))
-            .into_par_iter()
-            .zip(tris.par_iter())
-            .for_each(|(d, t)| d.copy_from_slice(t));
+        let new: Vec<&[[u32; 3]]> = tris.iter().map(Vec::as_slice).collect();
+        append_parts(&mut triangles, &new);
+        drop(new);
         drop(tris);
         sink(Batch {
             base: base as u32,
