@@ -811,17 +811,7 @@ pub fn check_grid(periods: PeriodCoefficients, resolution: [usize; 3]) -> Result
 }
 
 fn mesh_bbox(mesh: &Mesh) -> [[f64; 3]; 2] {
-    if mesh.positions.is_empty() {
-        return [[0.0; 3]; 2];
-    }
-    let lo = mesh
-        .positions
-        .iter()
-        .fold(glam::DVec3::splat(f64::INFINITY), |a, &b| a.min(b));
-    let hi = mesh
-        .positions
-        .iter()
-        .fold(glam::DVec3::splat(f64::NEG_INFINITY), |a, &b| a.max(b));
+    let (lo, hi) = mesh.bounding_box();
     [lo.to_array(), hi.to_array()]
 }
 

@@ -62,15 +62,17 @@ impl Mesh {
         self.triangles.par_iter_mut().for_each(|t| t.swap(1, 2));
     }
 
-    /// The axis-aligned bounding box (min, max); zero for an empty mesh.
+    /// The axis-aligned bounding box (min, max); zero for an empty mesh. In parallel (min
+    /// and max are exact, so the same on any thread count).
     pub fn bounding_box(&self) -> (DVec3, DVec3) {
         if self.positions.is_empty() {
             return (DVec3::ZERO, DVec3::ZERO);
         }
-        self.positions.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), &p| (lo.min(p), hi.max(p)),
-        )
+        let empty = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        self.positions
+            .par_chunks(1 << 16)
+            .map(|c| c.iter().fold(empty, |(lo, hi), &p| (lo.min(p), hi.max(p))))
+            .reduce(|| empty, |(a, b), (c, d)| (a.min(c), b.max(d)))
     }
 
     /// Maps a mesh of the parameter cube through the TBSS: same vertices in the same order and

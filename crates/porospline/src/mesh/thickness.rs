@@ -128,6 +128,9 @@ fn crossings(
     }
 }
 
+/// One grid's ray crossings (column, x) from a chunk of triangles, by range of columns.
+type ByRange = Vec<Vec<(u32, f64)>>;
+
 /// [`voxelize`] for a mesh that comes in batches: [`Voxelizer::add`] each batch's triangles,
 /// then [`Voxelizer::finish`]. Memory holds the grid's ray crossings, not the mesh.
 #[derive(Debug, Clone)]
@@ -168,8 +171,25 @@ impl Voxelizer {
             return;
         }
         let grids: Vec<&VoxelGrid> = voxelizers.iter().map(|v| &v.grid).collect();
-        // Per chunk of triangles one list of hits per grid (most small triangles cross no ray).
-        let hits: Vec<Vec<Vec<(u32, f64)>>> = triangles
+        // Each grid's columns in ranges, so that the hits go into their columns in parallel
+        // (on one thread, with the pool idle, this was 60-100 ms of a 200^3 run): a chunk's
+        // hits are sorted into the ranges as they are found, and each range then takes its
+        // own from every chunk, in chunk order.
+        let threads = rayon::current_num_threads().max(1);
+        let ranges: Vec<(usize, usize)> = voxelizers
+            .iter()
+            .map(|v| {
+                let n = v.columns.len();
+                (n, (4 * threads).min(n).max(1))
+            })
+            .collect();
+        let range_of = |g: usize, c: u32| {
+            let (n, r) = ranges[g];
+            c as usize * r / n
+        };
+        // Per chunk of triangles, per grid, per range: the hits (most small triangles cross
+        // no ray).
+        let hits: Vec<Vec<ByRange>> = triangles
             .par_chunks(1 << 14)
             .map(|chunk| {
                 let mut out = vec![Vec::new(); grids.len()];
@@ -180,15 +200,34 @@ impl Voxelizer {
                         crossings(grid, [a, b, c], bounds, out);
                     }
                 }
-                out
+                out.into_iter()
+                    .enumerate()
+                    .map(|(g, found)| {
+                        let mut by_range = vec![Vec::new(); ranges[g].1];
+                        for (c, x) in found {
+                            by_range[range_of(g, c)].push((c, x));
+                        }
+                        by_range
+                    })
+                    .collect()
             })
             .collect();
-        for per_grid in hits {
-            for (v, hits) in voxelizers.iter_mut().zip(per_grid) {
-                for (c, x) in hits {
-                    v.columns[c as usize].push(x);
+        for (g, v) in voxelizers.iter_mut().enumerate() {
+            let (n, r) = ranges[g];
+            // The columns c with c * r / n == k: from ceil(k n / r) on.
+            let starts: Vec<usize> = (0..=r).map(|k| (k * n).div_ceil(r)).collect();
+            let parts = crate::extract::split_lengths(
+                &mut v.columns,
+                starts.windows(2).map(|w| w[1] - w[0]),
+            );
+            let (hits, starts) = (&hits, &starts);
+            parts.into_par_iter().enumerate().for_each(|(k, cols)| {
+                for chunk in hits {
+                    for &(c, x) in &chunk[g][k] {
+                        cols[c as usize - starts[k]].push(x);
+                    }
                 }
-            }
+            });
         }
     }
 
@@ -306,25 +345,54 @@ impl Profile {
         let axis = (0..3).max_by_key(|&a| grid.dims[a]).unwrap_or(0);
         // The part's extent along the axis, in voxels.
         let coord = |i: usize| [i % nx, (i / nx) % ny, i / (nx * ny)][axis];
-        let (mut lo, mut hi) = (usize::MAX, 0usize);
-        for (i, &p) in part.iter().enumerate() {
-            if p {
-                lo = lo.min(coord(i));
-                hi = hi.max(coord(i));
-            }
-        }
+        // In parallel by chunks of voxels (counts, minima and maxima: the same on any thread
+        // count).
+        const CHUNK: usize = 1 << 16;
+        let (lo, hi) = part
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, ps)| {
+                let (mut lo, mut hi) = (usize::MAX, 0usize);
+                for (j, &p) in ps.iter().enumerate() {
+                    if p {
+                        let x = coord(c * CHUNK + j);
+                        lo = lo.min(x);
+                        hi = hi.max(x);
+                    }
+                }
+                (lo, hi)
+            })
+            .reduce(|| (usize::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         if lo > hi || slabs == 0 {
             return Profile::default();
         }
         let span = (hi - lo + 1) as f64;
-        let mut counts = vec![(0usize, 0usize); slabs];
-        for (i, (&p, &s)) in part.iter().zip(solid).enumerate() {
-            if p {
-                let k = (((coord(i) - lo) as f64 / span * slabs as f64) as usize).min(slabs - 1);
-                counts[k].0 += 1;
-                counts[k].1 += usize::from(s);
-            }
-        }
+        let counts = part
+            .par_chunks(CHUNK)
+            .zip(solid.par_chunks(CHUNK))
+            .enumerate()
+            .map(|(c, (ps, ss))| {
+                let mut counts = vec![(0usize, 0usize); slabs];
+                for (j, (&p, &s)) in ps.iter().zip(ss).enumerate() {
+                    if p {
+                        let x = coord(c * CHUNK + j);
+                        let k = (((x - lo) as f64 / span * slabs as f64) as usize).min(slabs - 1);
+                        counts[k].0 += 1;
+                        counts[k].1 += usize::from(s);
+                    }
+                }
+                counts
+            })
+            .reduce(
+                || vec![(0usize, 0usize); slabs],
+                |mut a, b| {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        x.0 += y.0;
+                        x.1 += y.1;
+                    }
+                    a
+                },
+            );
         let h = grid.spacing;
         let origin = grid.origin[axis] + lo as f64 * h;
         let width = span * h / slabs as f64;
@@ -597,6 +665,42 @@ mod test {
         let inside = voxelize(&m, &grid);
         let n = inside.iter().filter(|&&x| x).count();
         assert_eq!(n, 40 * 20 * 10);
+    }
+
+    #[test]
+    fn voxels_and_profile_are_the_same_on_any_thread_count() {
+        // Two boxes (the second above the first, over part of its columns), on a grid with
+        // more columns than ranges and on one with fewer from 3 threads on (12 columns): the hits go into their
+        // columns by ranges of 4 per thread.
+        let mut m = box_mesh(DVec3::ZERO, DVec3::new(2.0, 1.0, 0.5));
+        let b = box_mesh(DVec3::new(0.3, 0.2, 0.7), DVec3::new(1.1, 0.9, 1.4));
+        let base = m.positions.len() as u32;
+        m.positions.extend(b.positions);
+        m.triangles
+            .extend(b.triangles.iter().map(|t| t.map(|v| v + base)));
+        let grid = VoxelGrid::around(DVec3::ZERO, DVec3::new(2.0, 1.0, 1.4), 0.05);
+        let thin = VoxelGrid::around(DVec3::ZERO, DVec3::new(2.0, 0.04, 0.09), 0.05);
+        assert_eq!(thin.dims[1] * thin.dims[2], 12);
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let (a, b) = (voxelize(&m, &grid), voxelize(&m, &thin));
+                let all = vec![true; grid.len()];
+                let profile = Profile::of(&a, &all, &grid, 7);
+                (a, b, profile.axis, profile.slabs)
+            })
+        };
+        let one = on(1);
+        let count = |v: &[bool]| v.iter().filter(|&&x| x).count();
+        assert_eq!(count(&one.0), 40 * 20 * 10 + 16 * 14 * 14);
+        assert!(count(&one.1) > 0);
+        assert_eq!(one.3.len(), 7);
+        for threads in [2, 3, 7] {
+            assert!(on(threads) == one, "{threads} threads");
+        }
     }
 
     #[test]
