@@ -670,8 +670,8 @@ mod test {
     #[test]
     fn voxels_and_profile_are_the_same_on_any_thread_count() {
         // Two boxes (the second above the first, over part of its columns), on a grid with
-        // more columns than ranges and on one with fewer from 3 threads on (12 columns): the hits go into their
-        // columns by ranges of 4 per thread.
+        // more columns than ranges and on one with fewer from 3 threads on (12 columns): the
+        // hits go into their columns by ranges of 4 per thread.
         let mut m = box_mesh(DVec3::ZERO, DVec3::new(2.0, 1.0, 0.5));
         let b = box_mesh(DVec3::new(0.3, 0.2, 0.7), DVec3::new(1.1, 0.9, 1.4));
         let base = m.positions.len() as u32;
