@@ -1175,7 +1175,8 @@ pub fn generate_beside<T: Send, U>(
     };
     let map = t.elapsed().as_secs_f64();
     let volume = mesh.signed_volume();
-    let bbox = mesh_bbox(&mesh);
+    let bounds = mesh.bounding_box();
+    let bbox = [bounds.0.to_array(), bounds.1.to_array()];
     let measured = |check, check_seconds| Measured {
         bbox,
         vertices: mesh.positions.len(),
@@ -1197,7 +1198,7 @@ pub fn generate_beside<T: Send, U>(
         let beside = scope.spawn(|| beside(&mesh, param_mesh.as_ref(), &unchecked));
         progress.update(Stage::Check, 0, 1);
         let t = Instant::now();
-        let check = mesh.check_knowing(Some(volume));
+        let check = mesh.check_knowing(Some((volume, bounds)));
         let check_seconds = t.elapsed().as_secs_f64();
         progress.update(Stage::Check, 1, 1);
         let mut report = report(design, options, &prepared, measured(check, check_seconds));

@@ -269,7 +269,6 @@ pub fn extract_batches_of<E: From<ExtractError>>(
             .for_each(|(part, &off)| part.finish_ids(off));
         let new: Vec<&[DVec3]> = parts.iter().map(|p| p.positions()).collect();
         append_parts(&mut window, &new);
-        drop(new);
         drop(parts);
         if offset > u32::MAX as u64 {
             return Err(ExtractError::TooLarge.into());
@@ -293,7 +292,6 @@ pub fn extract_batches_of<E: From<ExtractError>>(
         triangles.clear();
         let new: Vec<&[[u32; 3]]> = tris.iter().map(Vec::as_slice).collect();
         append_parts(&mut triangles, &new);
-        drop(new);
         drop(tris);
         sink(Batch {
             base: base as u32,

@@ -266,12 +266,17 @@ impl Mesh {
         self.check_knowing(None)
     }
 
-    /// [`Mesh::check`], given the mesh's [`Mesh::signed_volume`] when it is known already.
-    pub(crate) fn check_knowing(&self, volume: Option<f64>) -> MeshCheck {
+    /// [`Mesh::check`], given the mesh's [`Mesh::signed_volume`] and
+    /// [`Mesh::bounding_box`] when they are known already.
+    pub(crate) fn check_knowing(
+        &self,
+        known: Option<(f64, (glam::DVec3, glam::DVec3))>,
+    ) -> MeshCheck {
         let n = self.positions.len();
         let p = &self.positions;
+        let volume = known.map(|(v, _)| v);
         let scale = {
-            let (lo, hi) = self.bounding_box();
+            let (lo, hi) = known.map_or_else(|| self.bounding_box(), |(_, b)| b);
             (hi - lo).length_squared().max(f64::MIN_POSITIVE)
         };
         let degenerate = || {
