@@ -240,39 +240,52 @@ impl KnotVector {
     /// `ders[d][r]` is the `d`-th derivative of `N_{span-p+r, p}` at `u`, for `d <= n`.
     /// Derivatives above the degree are zero.
     pub fn ders_basis_funs(&self, span: usize, u: f64, n: usize) -> Vec<Vec<f64>> {
+        let w = self.degree + 1;
+        let mut flat = vec![0.0; (n + 1) * w];
+        self.ders_basis_funs_into(span, u, n, &mut flat);
+        flat.chunks(w).map(<[f64]>::to_vec).collect()
+    }
+
+    /// [`KnotVector::ders_basis_funs`] into `out`, row after row: `out[d * (p + 1) + r]`
+    /// (`out` holds at least `(n + 1) * (p + 1)` values). Its tables are on the stack (the
+    /// degree is at most [`MAX_DEGREE`]), so that evaluating at a point allocates nothing.
+    pub fn ders_basis_funs_into(&self, span: usize, u: f64, n: usize, out: &mut [f64]) {
+        const W: usize = MAX_DEGREE + 1;
         let p = self.degree;
+        let w = p + 1;
         let k = &self.knots;
-        let mut ndu = vec![vec![0.0; p + 1]; p + 1];
-        let mut left = vec![0.0; p + 1];
-        let mut right = vec![0.0; p + 1];
-        ndu[0][0] = 1.0;
+        let mut ndu = [0.0; W * W];
+        let mut a = [0.0; 2 * W];
+        let (mut left, mut right) = ([0.0; W], [0.0; W]);
+        let ndu_at = |j: usize, r: usize| j * w + r;
+        ndu[0] = 1.0;
         for j in 1..=p {
             left[j] = u - k[span + 1 - j];
             right[j] = k[span + j] - u;
             let mut saved = 0.0;
             for r in 0..j {
-                ndu[j][r] = right[r + 1] + left[j - r];
-                let temp = ndu[r][j - 1] / ndu[j][r];
-                ndu[r][j] = saved + right[r + 1] * temp;
+                ndu[ndu_at(j, r)] = right[r + 1] + left[j - r];
+                let temp = ndu[ndu_at(r, j - 1)] / ndu[ndu_at(j, r)];
+                ndu[ndu_at(r, j)] = saved + right[r + 1] * temp;
                 saved = left[j - r] * temp;
             }
-            ndu[j][j] = saved;
+            ndu[ndu_at(j, j)] = saved;
         }
-        let mut ders = vec![vec![0.0; p + 1]; n + 1];
+        let out = &mut out[..(n + 1) * w];
+        out.fill(0.0);
         for j in 0..=p {
-            ders[0][j] = ndu[j][p];
+            out[j] = ndu[ndu_at(j, p)];
         }
-        let mut a = vec![vec![0.0; p + 1]; 2];
         for r in 0..=p {
-            let (mut s1, mut s2) = (0usize, 1usize);
-            a[0][0] = 1.0;
+            let (mut s1, mut s2) = (0usize, w);
+            a[0] = 1.0;
             for kk in 1..=n.min(p) {
                 let mut d = 0.0;
                 let rk = r as isize - kk as isize;
                 let pk = p - kk;
                 if r >= kk {
-                    a[s2][0] = a[s1][0] / ndu[pk + 1][rk as usize];
-                    d = a[s2][0] * ndu[rk as usize][pk];
+                    a[s2] = a[s1] / ndu[ndu_at(pk + 1, rk as usize)];
+                    d = a[s2] * ndu[ndu_at(rk as usize, pk)];
                 }
                 let j1 = if rk >= -1 { 1 } else { (-rk) as usize };
                 let j2 = if r as isize - 1 <= pk as isize {
@@ -282,25 +295,24 @@ impl KnotVector {
                 };
                 for j in j1..=j2 {
                     let idx = (rk + j as isize) as usize;
-                    a[s2][j] = (a[s1][j] - a[s1][j - 1]) / ndu[pk + 1][idx];
-                    d += a[s2][j] * ndu[idx][pk];
+                    a[s2 + j] = (a[s1 + j] - a[s1 + j - 1]) / ndu[ndu_at(pk + 1, idx)];
+                    d += a[s2 + j] * ndu[ndu_at(idx, pk)];
                 }
                 if r <= pk {
-                    a[s2][kk] = -a[s1][kk - 1] / ndu[pk + 1][r];
-                    d += a[s2][kk] * ndu[r][pk];
+                    a[s2 + kk] = -a[s1 + kk - 1] / ndu[ndu_at(pk + 1, r)];
+                    d += a[s2 + kk] * ndu[ndu_at(r, pk)];
                 }
-                ders[kk][r] = d;
+                out[kk * w + r] = d;
                 std::mem::swap(&mut s1, &mut s2);
             }
         }
         let mut factor = p as f64;
-        for (kk, row) in ders.iter_mut().enumerate().take(n.min(p) + 1).skip(1) {
+        for (kk, row) in out.chunks_mut(w).enumerate().take(n.min(p) + 1).skip(1) {
             for v in row.iter_mut() {
                 *v *= factor;
             }
             factor *= (p - kk) as f64;
         }
-        ders
     }
 
     /// Precomputed spans and basis values (and derivatives up to `order`) at many parameters:
@@ -310,14 +322,15 @@ impl KnotVector {
         let w = p + 1;
         let mut spans = Vec::with_capacity(params.len());
         let mut values = vec![0.0; params.len() * w * (order + 1)];
+        let mut d = vec![0.0; (order + 1) * w];
         for (i, &u) in params.iter().enumerate() {
             let span = self.find_span(u);
             spans.push(span - p);
             if order == 0 {
                 self.basis_funs(span, u, &mut values[i * w..(i + 1) * w]);
             } else {
-                let d = self.ders_basis_funs(span, u, order);
-                for (o, row) in d.iter().enumerate() {
+                self.ders_basis_funs_into(span, u, order, &mut d);
+                for (o, row) in d.chunks(w).enumerate() {
                     let base = (o * params.len() + i) * w;
                     values[base..base + w].copy_from_slice(row);
                 }

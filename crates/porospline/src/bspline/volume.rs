@@ -227,9 +227,12 @@ impl<T: ControlValue> BSplineVolume<T> {
         let (p, q, r) = (bu.degree(), bv.degree(), bw.degree());
         let (u, v, w) = (clamp(u, bu), clamp(v, bv), clamp(w, bw));
         let (su, sv, sw) = (bu.find_span(u), bv.find_span(v), bw.find_span(w));
-        let du = bu.ders_basis_funs(su, u, order);
-        let dv = bv.ders_basis_funs(sv, v, order);
-        let dw = bw.ders_basis_funs(sw, w, order);
+        // Row `o` of each axis's table: the `o`-th derivatives, from `o * (degree + 1)`.
+        const W: usize = MAX_DEGREE + 1;
+        let (mut du, mut dv, mut dw) = ([0.0; 3 * W], [0.0; 3 * W], [0.0; 3 * W]);
+        bu.ders_basis_funs_into(su, u, order, &mut du);
+        bv.ders_basis_funs_into(sv, v, order, &mut dv);
+        bw.ders_basis_funs_into(sw, w, order, &mut dw);
         let nv = bv.n_basis();
         let nw = bw.n_basis();
         let (iu, iv, iw) = (su - p, sv - q, sw - r);
@@ -244,11 +247,11 @@ impl<T: ControlValue> BSplineVolume<T> {
                             let base = ((iu + x) * nv + iv + y) * nw + iw;
                             let mut acc_w = T::default();
                             for z in 0..=r {
-                                acc_w += self.control[base + z] * dw[c][z];
+                                acc_w += self.control[base + z] * dw[c * (r + 1) + z];
                             }
-                            acc_v += acc_w * dv[b][y];
+                            acc_v += acc_w * dv[b * (q + 1) + y];
                         }
-                        acc += acc_v * du[a][x];
+                        acc += acc_v * du[a * (p + 1) + x];
                     }
                     *out = acc;
                 }

@@ -143,9 +143,8 @@ fn region_porosity_mc(
             for j in 0..n {
                 for k in 0..n {
                     let p = [i, j, k].map(|a| (a as f64 + rng.next_f64()) / n as f64);
-                    let r = (0..3)
-                        .map(|a| ((p[a] * regions[a] as f64) as usize).min(regions[a] - 1))
-                        .collect::<Vec<_>>();
+                    let r = [0, 1, 2]
+                        .map(|a| ((p[a] * regions[a] as f64) as usize).min(regions[a] - 1));
                     let at = (r[0] * regions[1] + r[1]) * regions[2] + r[2];
                     let w = d.tbss.det_j(p[0], p[1], p[2]).abs();
                     let pore = if solid_at(d, p) { 0.0 } else { w };
