@@ -163,6 +163,90 @@ mod test {
         }
     }
 
+    /// A mesh past the writers' chunks (16 Ki elements per task): vertices of many
+    /// magnitudes, triangles over all of them.
+    fn large() -> Mesh {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let positions: Vec<DVec3> = (0..50_001)
+            .map(|_| {
+                let f = |r: u64| (r % 2_000_001) as f64 * 1e-3 - 1000.0 + (r % 7) as f64 * 1e-9;
+                DVec3::new(f(next()), f(next()), f(next()))
+            })
+            .collect();
+        let n = positions.len() as u64;
+        let triangles = (0..80_003)
+            .map(|_| [next() % n, next() % n, next() % n].map(|i| i as u32))
+            .collect();
+        Mesh {
+            positions,
+            triangles,
+        }
+    }
+
+    #[test]
+    fn every_format_writes_the_same_bytes_on_any_thread_count() {
+        // The writers encode chunks on the pool and write them in order: one thread, three and
+        // eight give the same bytes, and those of a plain loop for OBJ and PLY.
+        let mesh = large();
+        let mut obj = super::super::obj::OBJ_HEAD.as_bytes().to_vec();
+        for p in &mesh.positions {
+            writeln!(obj, "v {} {} {}", p.x, p.y, p.z).unwrap();
+        }
+        for t in &mesh.triangles {
+            writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+        }
+        let mut ply = Vec::new();
+        super::super::ply::ply_header(mesh.positions.len(), mesh.triangles.len(), &mut ply)
+            .unwrap();
+        for p in &mesh.positions {
+            for c in [p.x, p.y, p.z] {
+                ply.extend_from_slice(&(c as f32).to_le_bytes());
+            }
+        }
+        for t in &mesh.triangles {
+            ply.push(3);
+            for i in t {
+                ply.extend_from_slice(&i.to_le_bytes());
+            }
+        }
+        let formats = [
+            MeshFormat::StlBinary,
+            MeshFormat::Ply,
+            MeshFormat::Obj,
+            MeshFormat::ThreeMf,
+        ];
+        let encode = |threads: usize, format: MeshFormat| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut out = Vec::new();
+            pool.install(|| encode_mesh(&mesh, format, &mut out))
+                .unwrap();
+            out
+        };
+        for format in formats {
+            let one = encode(1, format);
+            for threads in [3, 8] {
+                assert!(
+                    encode(threads, format) == one,
+                    "{format:?} on {threads} threads"
+                );
+            }
+            match format {
+                MeshFormat::Obj => assert!(one == obj, "OBJ against a plain loop"),
+                MeshFormat::Ply => assert!(one == ply, "PLY against a plain loop"),
+                _ => {}
+            }
+        }
+    }
+
     #[test]
     fn every_format_round_trips() {
         let dir = tempfile::tempdir().unwrap();

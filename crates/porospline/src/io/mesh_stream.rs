@@ -125,12 +125,8 @@ impl MeshWriter {
             Kind::ThreeMf {
                 vertices, faces, ..
             } => {
-                let mut xml = String::new();
-                threemf::vertex_xml(b.positions(), &mut xml);
-                vertices.write_all(xml.as_bytes()).map_err(io)?;
-                xml.clear();
-                threemf::triangle_xml(b.triangles, &mut xml);
-                faces.write_all(xml.as_bytes()).map_err(io)?;
+                threemf::vertex_xml(b.positions(), vertices).map_err(io)?;
+                threemf::triangle_xml(b.triangles, faces).map_err(io)?;
             }
         }
         Ok(())

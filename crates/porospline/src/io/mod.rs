@@ -12,6 +12,7 @@ pub mod limits;
 pub mod mesh_format;
 pub mod mesh_stream;
 mod obj;
+mod ordered;
 mod ply;
 pub mod png;
 pub mod points;

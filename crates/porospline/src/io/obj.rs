@@ -15,20 +15,28 @@ pub(super) fn write_obj(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
     obj_faces(&mesh.triangles, w)
 }
 
-/// `v` lines.
+/// Lines per task of the parallel encoder (about 1 MB of `v` lines).
+const CHUNK: usize = 16 * 1024;
+
+/// `v` lines, encoded in parallel and written in order.
 pub(super) fn obj_vertices(positions: &[glam::DVec3], w: &mut dyn Write) -> std::io::Result<()> {
-    for p in positions {
-        writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
-    }
-    Ok(())
+    let encode = |c: &[glam::DVec3], b: &mut Vec<u8>| {
+        for p in c {
+            // Writing to a Vec cannot fail.
+            let _ = writeln!(b, "v {} {} {}", p.x, p.y, p.z);
+        }
+    };
+    super::ordered::encode_in_order(positions, CHUNK, &encode, w)
 }
 
-/// `f` lines (1-based).
+/// `f` lines (1-based), encoded in parallel and written in order.
 pub(super) fn obj_faces(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io::Result<()> {
-    for t in triangles {
-        writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
-    }
-    Ok(())
+    let encode = |c: &[[u32; 3]], b: &mut Vec<u8>| {
+        for t in c {
+            let _ = writeln!(b, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+    };
+    super::ordered::encode_in_order(triangles, CHUNK, &encode, w)
 }
 
 pub(super) fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {

@@ -26,27 +26,33 @@ pub(super) fn ply_header(vertices: usize, faces: usize, w: &mut dyn Write) -> st
     )
 }
 
-/// The vertex records of `positions`, into `buf` (cleared first).
+/// The vertex records of `positions`, into `buf` (cleared first), encoded in parallel.
 pub(super) fn ply_vertices(positions: &[glam::DVec3], buf: &mut Vec<u8>) {
-    buf.clear();
-    buf.reserve(positions.len() * 12);
-    for p in positions {
-        for c in [p.x, p.y, p.z] {
-            buf.extend_from_slice(&(c as f32).to_le_bytes());
-        }
-    }
+    super::ordered::fixed_records(
+        positions,
+        12,
+        |p, r| {
+            for (k, c) in [p.x, p.y, p.z].into_iter().enumerate() {
+                r[4 * k..4 * k + 4].copy_from_slice(&(c as f32).to_le_bytes());
+            }
+        },
+        buf,
+    );
 }
 
-/// The face records of `triangles`, into `buf` (cleared first).
+/// The face records of `triangles`, into `buf` (cleared first), encoded in parallel.
 pub(super) fn ply_faces(triangles: &[[u32; 3]], buf: &mut Vec<u8>) {
-    buf.clear();
-    buf.reserve(triangles.len() * 13);
-    for t in triangles {
-        buf.push(3u8);
-        for &i in t {
-            buf.extend_from_slice(&i.to_le_bytes());
-        }
-    }
+    super::ordered::fixed_records(
+        triangles,
+        13,
+        |t, r| {
+            r[0] = 3;
+            for (k, &i) in t.iter().enumerate() {
+                r[1 + 4 * k..5 + 4 * k].copy_from_slice(&i.to_le_bytes());
+            }
+        },
+        buf,
+    );
 }
 
 pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {

@@ -66,39 +66,7 @@ pub(super) fn stl_binary_records(
     triangles: &[[u32; 3]],
     w: &mut dyn Write,
 ) -> std::io::Result<()> {
-    use rayon::prelude::*;
-    let batch = 4 * rayon::current_num_threads().max(1);
-    let encode = |group: &[[u32; 3]], buffers: &mut Vec<Vec<u8>>| {
-        let chunks: Vec<&[[u32; 3]]> = group.chunks(CHUNK).collect();
-        buffers.resize_with(chunks.len(), Vec::new);
-        buffers
-            .par_iter_mut()
-            .zip(chunks.par_iter())
-            .for_each(|(b, c)| encode_records(p, c, b));
-    };
-    // Two sets of buffers: the pool encodes the next group while this thread writes the
-    // current one, so that the copy into the file overlaps the encoding.
-    let mut groups = triangles.chunks(CHUNK * batch);
-    let (mut current, mut next) = (Vec::new(), Vec::new());
-    if let Some(g) = groups.next() {
-        encode(g, &mut current);
-    }
-    while !current.is_empty() {
-        let group = groups.next();
-        if group.is_none() {
-            next.clear();
-        }
-        let written = rayon::in_place_scope(|s| {
-            if let Some(g) = group {
-                let next = &mut next;
-                s.spawn(move |_| encode(g, next));
-            }
-            current.iter().try_for_each(|b| w.write_all(b))
-        });
-        written?;
-        std::mem::swap(&mut current, &mut next);
-    }
-    Ok(())
+    super::ordered::encode_in_order(triangles, CHUNK, &|c, b| encode_records(p, c, b), w)
 }
 
 pub(super) const STL_ASCII_HEAD: &str = "solid porospline\n";

@@ -17,14 +17,16 @@ fn escape(s: &str) -> String {
 }
 
 pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std::io::Result<()> {
-    let mut model = String::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
-    model_head(meta, &mut model);
-    vertex_xml(&mesh.positions, &mut model);
-    model.push_str(MODEL_MIDDLE);
-    triangle_xml(&mesh.triangles, &mut model);
-    model.push_str(MODEL_TAIL);
+    let mut head = String::new();
+    model_head(meta, &mut head);
+    let mut model = Vec::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
+    model.extend_from_slice(head.as_bytes());
+    vertex_xml(&mesh.positions, &mut model)?;
+    model.extend_from_slice(MODEL_MIDDLE.as_bytes());
+    triangle_xml(&mesh.triangles, &mut model)?;
+    model.extend_from_slice(MODEL_TAIL.as_bytes());
     let mut zip = open_package(std::io::Cursor::new(Vec::new()))?;
-    zip.write_all(model.as_bytes())?;
+    zip.write_all(&model)?;
     let cursor = zip.finish().map_err(to_io)?;
     w.write_all(cursor.get_ref())
 }
@@ -83,28 +85,36 @@ pub(super) const MODEL_MIDDLE: &str = "    </vertices>\n    <triangles>\n";
 /// After the triangles.
 pub(super) const MODEL_TAIL: &str = "    </triangles>\n   </mesh>\n  </object>\n </resources>\n <build>\n  <item objectid=\"1\"/>\n </build>\n</model>\n";
 
-/// `<vertex>` elements.
-pub(super) fn vertex_xml(positions: &[DVec3], model: &mut String) {
-    use std::fmt::Write as _;
-    for p in positions {
-        let _ = writeln!(
-            model,
-            "     <vertex x=\"{}\" y=\"{}\" z=\"{}\"/>",
-            p.x as f32, p.y as f32, p.z as f32
-        );
-    }
+/// Elements per task of the parallel encoder (about 1 MB of XML).
+const CHUNK: usize = 16 * 1024;
+
+/// `<vertex>` elements, encoded in parallel and written in order.
+pub(super) fn vertex_xml(positions: &[DVec3], w: &mut dyn Write) -> std::io::Result<()> {
+    let encode = |c: &[DVec3], b: &mut Vec<u8>| {
+        for p in c {
+            // Writing to a Vec cannot fail.
+            let _ = writeln!(
+                b,
+                "     <vertex x=\"{}\" y=\"{}\" z=\"{}\"/>",
+                p.x as f32, p.y as f32, p.z as f32
+            );
+        }
+    };
+    super::ordered::encode_in_order(positions, CHUNK, &encode, w)
 }
 
-/// `<triangle>` elements.
-pub(super) fn triangle_xml(triangles: &[[u32; 3]], model: &mut String) {
-    use std::fmt::Write as _;
-    for t in triangles {
-        let _ = writeln!(
-            model,
-            "     <triangle v1=\"{}\" v2=\"{}\" v3=\"{}\"/>",
-            t[0], t[1], t[2]
-        );
-    }
+/// `<triangle>` elements, encoded in parallel and written in order.
+pub(super) fn triangle_xml(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io::Result<()> {
+    let encode = |c: &[[u32; 3]], b: &mut Vec<u8>| {
+        for t in c {
+            let _ = writeln!(
+                b,
+                "     <triangle v1=\"{}\" v2=\"{}\" v3=\"{}\"/>",
+                t[0], t[1], t[2]
+            );
+        }
+    };
+    super::ordered::encode_in_order(triangles, CHUNK, &encode, w)
 }
 
 /// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
