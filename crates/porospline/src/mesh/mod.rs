@@ -27,6 +27,17 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// The smallest and largest coordinates of `points`, in parallel (infinite, min above max,
+/// when there are none). Minima and maxima are exact, so the box is the same on any thread
+/// count.
+pub(crate) fn bounds(points: &[DVec3]) -> (DVec3, DVec3) {
+    let empty = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    points
+        .par_chunks(1 << 16)
+        .map(|c| c.iter().fold(empty, |(lo, hi), &p| (lo.min(p), hi.max(p))))
+        .reduce(|| empty, |(a, b), (c, d)| (a.min(c), b.max(d)))
+}
+
 impl Mesh {
     /// The signed volume enclosed (divergence theorem), positive when normals point outward.
     pub fn signed_volume(&self) -> f64 {
@@ -68,11 +79,7 @@ impl Mesh {
         if self.positions.is_empty() {
             return (DVec3::ZERO, DVec3::ZERO);
         }
-        let empty = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        self.positions
-            .par_chunks(1 << 16)
-            .map(|c| c.iter().fold(empty, |(lo, hi), &p| (lo.min(p), hi.max(p))))
-            .reduce(|| empty, |(a, b), (c, d)| (a.min(c), b.max(d)))
+        bounds(&self.positions)
     }
 
     /// Maps a mesh of the parameter cube through the TBSS: same vertices in the same order and

@@ -170,10 +170,9 @@ impl CheckStream {
             self.base as usize + self.used.len(),
             "batches must come in id order"
         );
-        for &p in b.positions() {
-            self.lo = self.lo.min(p);
-            self.hi = self.hi.max(p);
-        }
+        let (lo, hi) = super::bounds(b.positions());
+        self.lo = self.lo.min(lo);
+        self.hi = self.hi.max(hi);
         let old = self.used.len() as u32;
         self.used.resize(b.window.len(), false);
         self.parent.extend(old..self.used.len() as u32);
@@ -198,12 +197,13 @@ impl CheckStream {
                 (p.dot(q.cross(r)), 0.5 * cross.length(), small, repeated)
             })
             .collect();
-        let v: Vec<f64> = terms.iter().map(|t| t.0).collect();
+        let v: Vec<f64> = terms.par_iter().map(|t| t.0).collect();
         self.volume.extend(&v);
-        let a: Vec<f64> = terms.iter().map(|t| t.1).collect();
+        let a: Vec<f64> = terms.par_iter().map(|t| t.1).collect();
         self.area.extend(&a);
-        self.small.extend(terms.iter().filter_map(|t| t.2));
-        self.repeated += terms.iter().filter(|t| t.3).count();
+        let small: Vec<f64> = terms.par_iter().filter_map(|t| t.2).collect();
+        self.small.extend(small);
+        self.repeated += terms.par_iter().filter(|t| t.3).count();
     }
 
     fn find(&mut self, mut x: u32) -> u32 {
@@ -259,7 +259,18 @@ impl CheckStream {
     fn retire(&mut self, window: &[DVec3], keep_from: u32, next: Option<u32>) {
         let k0 = (keep_from - self.base) as usize;
         let len = self.used.len();
-        let roots: Vec<u32> = (0..len as u32).map(|v| self.find(v)).collect();
+        // Each vertex's root, read-only and so in parallel (the paths are short: `find`
+        // halves them as it goes).
+        let parent = &self.parent;
+        let roots: Vec<u32> = (0..len as u32)
+            .into_par_iter()
+            .map(|mut x| {
+                while parent[x as usize] != x {
+                    x = parent[x as usize];
+                }
+                x
+            })
+            .collect();
         let mut live_root = vec![false; len];
         for &r in &roots[k0..] {
             live_root[r as usize] = true;
@@ -273,13 +284,15 @@ impl CheckStream {
             }
         }
         // Duplicates among the retiring vertices and the ones retired before.
+        let used = &self.used;
         let mut keys: Vec<[u64; 3]> = (0..k0)
-            .filter(|&v| self.used[v])
+            .into_par_iter()
+            .filter(|&v| used[v])
             .map(|v| position_key(window[v]))
             .collect();
         self.vertices += keys.len();
         keys.par_sort_unstable();
-        let dups = |k: &[[u64; 3]]| k.windows(2).filter(|w| w[0] == w[1]).count();
+        let dups = |k: &[[u64; 3]]| k.par_windows(2).filter(|w| w[0] == w[1]).count();
         let own = dups(&keys);
         let both = merged(&self.last_keys, &keys);
         self.duplicates += dups(&both) - self.last_duplicates;
