@@ -4,6 +4,9 @@ manifold3d, scipy): closed, winding-consistent, outward, manifold, the volume ch
 distance both ways (sampled points of each surface to the other).
 
 usage: scripts/check_simplify.py WHOLE.stl SIMPLIFIED.stl TOL_MM [SAMPLES]
+
+needs: pip install numpy trimesh manifold3d scipy rtree (trimesh's closest points use scipy
+and rtree, and fail without them).
 """
 import sys
 
