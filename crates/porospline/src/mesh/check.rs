@@ -220,47 +220,103 @@ impl Mesh {
         adjacency.classify(|_, _| false).0
     }
 
-    /// The connected component (through shared vertices) of every triangle, numbered from 0,
-    /// and the number of triangles in each component.
+    /// The connected component (through shared vertices) of every triangle, numbered from 0
+    /// in the order of each component's first triangle, and the number of triangles in each.
+    ///
+    /// In parallel: a union-find whose links go from a root to a smaller root (by compare and
+    /// swap), so that every component's root is its smallest vertex whatever the threads'
+    /// order; then each root's first triangle (an atomic minimum) gives the numbering. The
+    /// result is the same on any thread count.
     pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
+        use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering::Relaxed};
+        const NONE: u32 = u32::MAX;
         let n = self.positions.len();
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(parent: &mut [u32], mut x: u32) -> u32 {
-            while parent[x as usize] != x {
-                parent[x as usize] = parent[parent[x as usize] as usize];
-                x = parent[x as usize];
+        // Links only ever point to a smaller vertex of the same component, so a stale read
+        // still leads to an ancestor, and the paths halved on the way stay valid.
+        let parent: Vec<AtomicU32> = (0..n as u32).into_par_iter().map(AtomicU32::new).collect();
+        let find = |mut x: u32| -> u32 {
+            loop {
+                let up = parent[x as usize].load(Relaxed);
+                if up == x {
+                    return x;
+                }
+                let grand = parent[up as usize].load(Relaxed);
+                if grand != up {
+                    let _ = parent[x as usize].compare_exchange(up, grand, Relaxed, Relaxed);
+                }
+                x = grand;
             }
-            x
-        }
-        for t in &self.triangles {
-            let a = find(&mut parent, t[0]);
-            for &v in &t[1..] {
-                let b = find(&mut parent, v);
-                if a != b {
-                    parent[b as usize] = a;
+        };
+        let union = |a: u32, b: u32| {
+            let (mut a, mut b) = (a, b);
+            loop {
+                a = find(a);
+                b = find(b);
+                if a == b {
+                    return;
+                }
+                let (high, low) = if a > b { (a, b) } else { (b, a) };
+                // Linked only while still a root; else another thread linked it: again.
+                if parent[high as usize]
+                    .compare_exchange(high, low, Relaxed, Relaxed)
+                    .is_ok()
+                {
+                    return;
                 }
             }
-        }
-        let mut label = vec![u32::MAX; n];
-        let mut sizes = Vec::new();
-        let labels = self
-            .triangles
-            .iter()
-            .map(|t| {
-                let r = find(&mut parent, t[0]) as usize;
-                if label[r] == u32::MAX {
-                    label[r] = sizes.len() as u32;
-                    sizes.push(0);
-                }
-                sizes[label[r] as usize] += 1;
-                label[r]
+        };
+        self.triangles.par_chunks(1 << 12).for_each(|c| {
+            for t in c {
+                union(t[0], t[1]);
+                union(t[0], t[2]);
+            }
+        });
+        // Each triangle's root, then each root's first triangle.
+        let mut labels: Vec<u32> = self.triangles.par_iter().map(|t| find(t[0])).collect();
+        let first = parent;
+        first.par_iter().for_each(|f| f.store(NONE, Relaxed));
+        labels.par_iter().enumerate().for_each(|(i, &r)| {
+            first[r as usize].fetch_min(i as u32, Relaxed);
+        });
+        let mut order: Vec<(u32, u32)> = first
+            .par_iter()
+            .enumerate()
+            .filter_map(|(r, f)| {
+                let f = f.load(Relaxed);
+                (f != NONE).then_some((f, r as u32))
             })
             .collect();
-        (labels, sizes)
+        order.par_sort_unstable();
+        // The roots' numbers in place of their first triangles, then every triangle's.
+        order
+            .par_iter()
+            .enumerate()
+            .for_each(|(k, &(_, r))| first[r as usize].store(k as u32, Relaxed));
+        labels
+            .par_iter_mut()
+            .for_each(|l| *l = first[*l as usize].load(Relaxed));
+        // Sizes by runs of one label (a component's triangles mostly come together).
+        let sizes: Vec<AtomicUsize> = (0..order.len()).map(|_| AtomicUsize::new(0)).collect();
+        labels.par_chunks(1 << 14).for_each(|c| {
+            let mut run = (c[0], 0);
+            for &l in c {
+                if l == run.0 {
+                    run.1 += 1;
+                } else {
+                    sizes[run.0 as usize].fetch_add(run.1, Relaxed);
+                    run = (l, 1);
+                }
+            }
+            sizes[run.0 as usize].fetch_add(run.1, Relaxed);
+        });
+        (
+            labels,
+            sizes.into_iter().map(AtomicUsize::into_inner).collect(),
+        )
     }
 
     /// Checks that the mesh is a closed, consistently oriented 2-manifold and measures it.
-    /// The edge counts, the components (a serial union-find), the duplicate positions and the
+    /// The edge counts, the components (a parallel union-find), the duplicate positions and the
     /// sums run side by side, each parallel inside where it can be.
     pub fn check(&self) -> MeshCheck {
         self.check_knowing(None)
@@ -438,6 +494,83 @@ mod test {
             (4, 6, 4, 2, 1)
         );
         assert!((c.volume - 1.0 / 6.0).abs() < 1e-15);
+    }
+
+    /// The components by a serial union-find, numbered in the order of each one's first
+    /// triangle (the reference for the parallel one).
+    fn serial_components(m: &Mesh) -> (Vec<u32>, Vec<usize>) {
+        let mut parent: Vec<usize> = (0..m.positions.len()).collect();
+        fn root(parent: &mut [usize], mut x: usize) -> usize {
+            while parent[x] != x {
+                parent[x] = parent[parent[x]];
+                x = parent[x];
+            }
+            x
+        }
+        for t in &m.triangles {
+            let a = root(&mut parent, t[0] as usize);
+            for &v in &t[1..] {
+                let b = root(&mut parent, v as usize);
+                parent[b] = a;
+            }
+        }
+        let mut number = vec![u32::MAX; parent.len()];
+        let mut sizes = Vec::new();
+        let labels = m
+            .triangles
+            .iter()
+            .map(|t| {
+                let r = root(&mut parent, t[0] as usize);
+                if number[r] == u32::MAX {
+                    number[r] = sizes.len() as u32;
+                    sizes.push(0);
+                }
+                sizes[number[r] as usize] += 1;
+                number[r]
+            })
+            .collect();
+        (labels, sizes)
+    }
+
+    #[test]
+    fn components_match_a_serial_union_find_on_any_thread_count() {
+        // Random triangles over part of the vertices: from thousands of small components to
+        // one that takes nearly all, and vertices no triangle uses.
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move |n: u64| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % n) as u32
+        };
+        for (vertices, used, triangles) in [
+            (30_000, 20_000, 6_000),
+            (30_000, 20_000, 40_000),
+            (9, 9, 2),
+            (4, 4, 0),
+        ] {
+            let m = Mesh {
+                positions: vec![DVec3::ZERO; vertices],
+                triangles: (0..triangles)
+                    .map(|_| [next(used), next(used), next(used)])
+                    .collect(),
+            };
+            let want = serial_components(&m);
+            for threads in [1, 2, 3, 7] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let got = pool.install(|| m.triangle_components());
+                assert!(
+                    got == want,
+                    "{triangles} triangles, {threads} threads: {} components against {}",
+                    got.1.len(),
+                    want.1.len()
+                );
+            }
+            eprintln!("{triangles} triangles: {} components", want.1.len());
+        }
     }
 
     #[test]
