@@ -67,3 +67,13 @@ pub mod tbss;
 pub mod tdf;
 pub mod tpms;
 pub mod voxel;
+
+/// Runs `f` on a pool of `threads` threads (the tests that compare thread counts).
+#[cfg(test)]
+pub(crate) fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool")
+        .install(f)
+}

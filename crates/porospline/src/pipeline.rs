@@ -692,7 +692,7 @@ impl Scaffold {
         r.porosity = 1.0 - check.volume / r.volume_tbss;
         r.porosity_parametric = 1.0 - param_mesh.signed_volume();
         r.bytes.stl_equivalent = 84 + 50 * r.triangles as u64;
-        r.bbox_mm = mesh_bbox(&self.mesh);
+        r.bbox_mm = box_arrays(self.mesh.bounding_box());
         r.specific_surface_per_mm = check.area / check.volume;
         r.check = check;
         Ok(removed)
@@ -810,8 +810,8 @@ pub fn check_grid(periods: PeriodCoefficients, resolution: [usize; 3]) -> Result
     Ok(())
 }
 
-fn mesh_bbox(mesh: &Mesh) -> [[f64; 3]; 2] {
-    let (lo, hi) = mesh.bounding_box();
+/// A box (min, max) as the report keeps it.
+fn box_arrays((lo, hi): (glam::DVec3, glam::DVec3)) -> [[f64; 3]; 2] {
     [lo.to_array(), hi.to_array()]
 }
 
@@ -1176,7 +1176,7 @@ pub fn generate_beside<T: Send, U>(
     let map = t.elapsed().as_secs_f64();
     let volume = mesh.signed_volume();
     let bounds = mesh.bounding_box();
-    let bbox = [bounds.0.to_array(), bounds.1.to_array()];
+    let bbox = box_arrays(bounds);
     let measured = |check, check_seconds| Measured {
         bbox,
         vertices: mesh.positions.len(),

@@ -389,11 +389,7 @@ mod test {
                 - 0.3
         };
         let on = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let m = pool.install(|| solid(cells, &[(1.0, 0.0)], f));
+            let m = crate::on_threads(threads, || solid(cells, &[(1.0, 0.0)], f));
             let bits: Vec<[u64; 3]> = m
                 .positions
                 .iter()

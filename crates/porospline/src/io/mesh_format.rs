@@ -222,13 +222,8 @@ mod test {
             MeshFormat::ThreeMf,
         ];
         let encode = |threads: usize, format: MeshFormat| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
             let mut out = Vec::new();
-            pool.install(|| encode_mesh(&mesh, format, &mut out))
-                .unwrap();
+            crate::on_threads(threads, || encode_mesh(&mesh, format, &mut out)).unwrap();
             out
         };
         for format in formats {

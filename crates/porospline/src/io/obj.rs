@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use super::mesh_format::parse_point;
+use super::ordered::TEXT_CHUNK;
 use super::{IoError, Result};
 use crate::mesh::Mesh;
 
@@ -15,9 +16,6 @@ pub(super) fn write_obj(mesh: &Mesh, w: &mut dyn Write) -> std::io::Result<()> {
     obj_faces(&mesh.triangles, w)
 }
 
-/// Lines per task of the parallel encoder (about 1 MB of `v` lines).
-const CHUNK: usize = 16 * 1024;
-
 /// `v` lines, encoded in parallel and written in order.
 pub(super) fn obj_vertices(positions: &[glam::DVec3], w: &mut dyn Write) -> std::io::Result<()> {
     let encode = |c: &[glam::DVec3], b: &mut Vec<u8>| {
@@ -26,7 +24,7 @@ pub(super) fn obj_vertices(positions: &[glam::DVec3], w: &mut dyn Write) -> std:
             let _ = writeln!(b, "v {} {} {}", p.x, p.y, p.z);
         }
     };
-    super::ordered::encode_in_order(positions, CHUNK, &encode, w)
+    super::ordered::encode_in_order(positions, TEXT_CHUNK, &encode, w)
 }
 
 /// `f` lines (1-based), encoded in parallel and written in order.
@@ -36,7 +34,7 @@ pub(super) fn obj_faces(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io::R
             let _ = writeln!(b, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
         }
     };
-    super::ordered::encode_in_order(triangles, CHUNK, &encode, w)
+    super::ordered::encode_in_order(triangles, TEXT_CHUNK, &encode, w)
 }
 
 pub(super) fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {

@@ -5,6 +5,9 @@ use std::io::Write;
 
 use rayon::prelude::*;
 
+/// Lines per task for the text formats (OBJ lines, 3MF elements): about 1 MB each.
+pub(super) const TEXT_CHUNK: usize = 16 * 1024;
+
 /// Encodes `items` on the pool, `chunk` items per task, and writes the chunks to `w` in
 /// order. A batch of chunks (4 per thread) is in flight at a time whatever the number of
 /// items: the pool encodes the next batch while this thread writes the last, so that the copy
@@ -77,15 +80,6 @@ pub(super) fn fixed_records<T: Sync>(
 mod test {
     use super::*;
 
-    /// Runs `f` on a pool of `threads` threads.
-    fn on<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(f)
-    }
-
     #[test]
     fn chunks_are_written_in_order_on_any_thread_count() {
         // Variable-length records, chunks far smaller than the items and a count that no
@@ -103,7 +97,7 @@ mod test {
         for threads in [1, 2, 3, 7] {
             for chunk in [1, 7, 1000, 200_000] {
                 let mut out = Vec::new();
-                on(threads, || {
+                crate::on_threads(threads, || {
                     encode_in_order(&items, chunk, &encode, &mut out)
                 })
                 .unwrap();
@@ -126,7 +120,7 @@ mod test {
             |x: &u32, r: &mut [u8]| r.copy_from_slice(&[(x % 251) as u8, (x * 7 % 253) as u8, 9]);
         for threads in [1, 2, 5] {
             let mut buf = vec![1, 2, 3];
-            on(threads, || fixed_records(&items, 3, encode, &mut buf));
+            crate::on_threads(threads, || fixed_records(&items, 3, encode, &mut buf));
             assert!(buf == one_pass, "{threads} threads");
         }
     }

@@ -6,6 +6,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use super::mesh_format::MeshMeta;
+use super::ordered::TEXT_CHUNK;
 use super::{IoError, Result, MAX_MESH_BYTES};
 use crate::mesh::Mesh;
 
@@ -17,16 +18,16 @@ fn escape(s: &str) -> String {
 }
 
 pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std::io::Result<()> {
+    // The XML goes straight into the zip entry: this thread deflates a batch while the
+    // pool encodes the next, and the uncompressed model is never held whole.
     let mut head = String::new();
     model_head(meta, &mut head);
-    let mut model = Vec::with_capacity(64 * (mesh.positions.len() + mesh.triangles.len()) + 512);
-    model.extend_from_slice(head.as_bytes());
-    vertex_xml(&mesh.positions, &mut model)?;
-    model.extend_from_slice(MODEL_MIDDLE.as_bytes());
-    triangle_xml(&mesh.triangles, &mut model)?;
-    model.extend_from_slice(MODEL_TAIL.as_bytes());
     let mut zip = open_package(std::io::Cursor::new(Vec::new()))?;
-    zip.write_all(&model)?;
+    zip.write_all(head.as_bytes())?;
+    vertex_xml(&mesh.positions, &mut zip)?;
+    zip.write_all(MODEL_MIDDLE.as_bytes())?;
+    triangle_xml(&mesh.triangles, &mut zip)?;
+    zip.write_all(MODEL_TAIL.as_bytes())?;
     let cursor = zip.finish().map_err(to_io)?;
     w.write_all(cursor.get_ref())
 }
@@ -85,9 +86,6 @@ pub(super) const MODEL_MIDDLE: &str = "    </vertices>\n    <triangles>\n";
 /// After the triangles.
 pub(super) const MODEL_TAIL: &str = "    </triangles>\n   </mesh>\n  </object>\n </resources>\n <build>\n  <item objectid=\"1\"/>\n </build>\n</model>\n";
 
-/// Elements per task of the parallel encoder (about 1 MB of XML).
-const CHUNK: usize = 16 * 1024;
-
 /// `<vertex>` elements, encoded in parallel and written in order.
 pub(super) fn vertex_xml(positions: &[DVec3], w: &mut dyn Write) -> std::io::Result<()> {
     let encode = |c: &[DVec3], b: &mut Vec<u8>| {
@@ -100,7 +98,7 @@ pub(super) fn vertex_xml(positions: &[DVec3], w: &mut dyn Write) -> std::io::Res
             );
         }
     };
-    super::ordered::encode_in_order(positions, CHUNK, &encode, w)
+    super::ordered::encode_in_order(positions, TEXT_CHUNK, &encode, w)
 }
 
 /// `<triangle>` elements, encoded in parallel and written in order.
@@ -114,7 +112,7 @@ pub(super) fn triangle_xml(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io
             );
         }
     };
-    super::ordered::encode_in_order(triangles, CHUNK, &encode, w)
+    super::ordered::encode_in_order(triangles, TEXT_CHUNK, &encode, w)
 }
 
 /// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,

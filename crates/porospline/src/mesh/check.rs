@@ -220,16 +220,10 @@ impl Mesh {
         adjacency.classify(|_, _| false).0
     }
 
-    /// The connected component (through shared vertices) of every triangle, numbered from 0
-    /// in the order of each component's first triangle, and the number of triangles in each.
-    ///
-    /// In parallel: a union-find whose links go from a root to a smaller root (by compare and
-    /// swap), so that every component's root is its smallest vertex whatever the threads'
-    /// order; then each root's first triangle (an atomic minimum) gives the numbering. The
-    /// result is the same on any thread count.
-    pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
-        use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering::Relaxed};
-        const NONE: u32 = u32::MAX;
+    /// The union-find of [`Mesh::triangle_components`]: the forest (its links reused as
+    /// scratch by the caller) and every triangle's root.
+    fn triangle_roots(&self) -> (Vec<std::sync::atomic::AtomicU32>, Vec<u32>) {
+        use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
         let n = self.positions.len();
         // Links only ever point to a smaller vertex of the same component, so a stale read
         // still leads to an ancestor, and the paths halved on the way stay valid.
@@ -271,9 +265,37 @@ impl Mesh {
                 union(t[0], t[2]);
             }
         });
-        // Each triangle's root, then each root's first triangle.
-        let mut labels: Vec<u32> = self.triangles.par_iter().map(|t| find(t[0])).collect();
-        let first = parent;
+        let roots = self.triangles.par_iter().map(|t| find(t[0])).collect();
+        (parent, roots)
+    }
+
+    /// The number of connected components, without numbering them: the distinct roots of
+    /// the triangles, each counted by the first thread to mark it in the forest.
+    fn component_count(&self) -> usize {
+        use std::sync::atomic::Ordering::Relaxed;
+        let (marks, roots) = self.triangle_roots();
+        roots
+            .par_iter()
+            .filter(|&&r| {
+                // Read first: most triangles find their root marked, and a read shares the line.
+                let m = &marks[r as usize];
+                m.load(Relaxed) != u32::MAX && m.swap(u32::MAX, Relaxed) != u32::MAX
+            })
+            .count()
+    }
+
+    /// The connected component (through shared vertices) of every triangle, numbered from 0
+    /// in the order of each component's first triangle, and the number of triangles in each.
+    ///
+    /// In parallel: a union-find whose links go from a root to a smaller root (by compare and
+    /// swap), so that every component's root is its smallest vertex whatever the threads'
+    /// order; then each root's first triangle (an atomic minimum) gives the numbering. The
+    /// result is the same on any thread count.
+    pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
+        use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
+        const NONE: u32 = u32::MAX;
+        let (first, mut labels) = self.triangle_roots();
+        // Each root's first triangle.
         first.par_iter().for_each(|f| f.store(NONE, Relaxed));
         labels.par_iter().enumerate().for_each(|(i, &r)| {
             first[r as usize].fetch_min(i as u32, Relaxed);
@@ -372,7 +394,7 @@ impl Mesh {
             ),
             ((vertices, duplicates), (degenerate, (volume, area))),
         ) = rayon::join(
-            || rayon::join(|| self.edge_stats(), || self.triangle_components().1.len()),
+            || rayon::join(|| self.edge_stats(), || self.component_count()),
             || {
                 rayon::join(used_and_duplicates, || {
                     rayon::join(degenerate, || {
@@ -557,11 +579,11 @@ mod test {
             };
             let want = serial_components(&m);
             for threads in [1, 2, 3, 7] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let got = pool.install(|| m.triangle_components());
+                let got = crate::on_threads(threads, || m.triangle_components());
+                assert_eq!(
+                    crate::on_threads(threads, || m.component_count()),
+                    want.1.len()
+                );
                 assert!(
                     got == want,
                     "{triangles} triangles, {threads} threads: {} components against {}",
@@ -736,11 +758,7 @@ mod test {
             let mut want: Vec<(u32, u32)> = edges.iter().copied().filter(|e| e.0 != e.1).collect();
             want.sort_unstable();
             for threads in [1, 2, 3, 7] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let a = pool.install(|| Adjacency::new(n, || edges.iter().copied()));
+                let a = crate::on_threads(threads, || Adjacency::new(n, || edges.iter().copied()));
                 let got: Vec<(u32, u32)> = (0..n)
                     .flat_map(|v| a.out(v).iter().map(move |&y| (v as u32, y)))
                     .collect();

@@ -197,9 +197,8 @@ impl CheckStream {
                 (p.dot(q.cross(r)), 0.5 * cross.length(), small, repeated)
             })
             .collect();
-        let v: Vec<f64> = terms.par_iter().map(|t| t.0).collect();
+        let (v, a): (Vec<f64>, Vec<f64>) = terms.par_iter().map(|t| (t.0, t.1)).unzip();
         self.volume.extend(&v);
-        let a: Vec<f64> = terms.par_iter().map(|t| t.1).collect();
         self.area.extend(&a);
         let small: Vec<f64> = terms.par_iter().filter_map(|t| t.2).collect();
         self.small.extend(small);

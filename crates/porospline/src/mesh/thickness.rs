@@ -682,11 +682,7 @@ mod test {
         let thin = VoxelGrid::around(DVec3::ZERO, DVec3::new(2.0, 0.04, 0.09), 0.05);
         assert_eq!(thin.dims[1] * thin.dims[2], 12);
         let on = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            crate::on_threads(threads, || {
                 let (a, b) = (voxelize(&m, &grid), voxelize(&m, &thin));
                 let all = vec![true; grid.len()];
                 let profile = Profile::of(&a, &all, &grid, 7);

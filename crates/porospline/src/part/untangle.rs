@@ -439,11 +439,7 @@ mod test {
         // The same bits on one thread as on three.
         let on = |threads: usize| {
             let mut y = x.clone();
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| untangle(&mut y, n));
+            crate::on_threads(threads, || untangle(&mut y, n));
             y
         };
         assert_eq!(on(1), on(3));
