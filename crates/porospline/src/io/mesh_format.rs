@@ -59,8 +59,7 @@ impl MeshFormat {
             MeshFormat::StlAscii => 260,
             MeshFormat::Ply => 20,
             MeshFormat::Obj => 45,
-            // Compressed on disk; the model XML (about 70 bytes per triangle) is built in
-            // memory first.
+            // Compressed on disk, as it is written.
             MeshFormat::ThreeMf => 25,
         }
     }
@@ -152,7 +151,6 @@ pub(super) fn parse_point(path: &Path, line: usize, field: &str, toks: &[&str]) 
 
 #[cfg(test)]
 mod test {
-    use std::io::Read;
 
     use super::*;
 
@@ -262,13 +260,8 @@ mod test {
         }
         let p = dir.path().join("e.3mf");
         write_mesh(&m, &p, false).unwrap();
-        let f = std::fs::File::open(&p).unwrap();
-        let mut z = zip::ZipArchive::new(f).unwrap();
-        let mut model = String::new();
-        z.by_name("3D/3dmodel.model")
-            .unwrap()
-            .read_to_string(&mut model)
-            .unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let model = super::super::threemf::model_text(&bytes).unwrap();
         assert!(
             model.contains("unit=\"millimeter\"")
                 && model.contains("<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>")

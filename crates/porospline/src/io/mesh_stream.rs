@@ -14,6 +14,7 @@ use std::io::{Seek, SeekFrom, Write};
 use std::path::Path;
 
 use super::atomic::{Staged, StagedFile};
+use super::deflate::DeflateSegment;
 use super::mesh_format::{MeshFormat, MeshMeta};
 use super::{obj, ply, stl, threemf, IoError, Result};
 use crate::extract::Batch;
@@ -43,10 +44,11 @@ enum Kind {
         vertices: StagedFile,
         faces: StagedFile,
     },
+    /// The vertices and the rest of the model, compressed as they come.
     ThreeMf {
         file: StagedFile,
-        vertices: StagedFile,
-        faces: StagedFile,
+        vertices: DeflateSegment<StagedFile>,
+        faces: DeflateSegment<StagedFile>,
     },
 }
 
@@ -76,11 +78,17 @@ impl MeshWriter {
                 vertices: StagedFile::spool_beside(path)?,
                 faces: StagedFile::spool_beside(path)?,
             },
-            MeshFormat::ThreeMf => Kind::ThreeMf {
-                file,
-                vertices: StagedFile::spool_beside(path)?,
-                faces: StagedFile::spool_beside(path)?,
-            },
+            MeshFormat::ThreeMf => {
+                let mut faces = DeflateSegment::new(StagedFile::spool_beside(path)?);
+                faces
+                    .write_all(threemf::MODEL_MIDDLE.as_bytes())
+                    .map_err(io)?;
+                Kind::ThreeMf {
+                    file,
+                    vertices: DeflateSegment::new(StagedFile::spool_beside(path)?),
+                    faces,
+                }
+            }
         };
         Ok(MeshWriter {
             path: path.to_path_buf(),
@@ -167,18 +175,22 @@ impl MeshWriter {
             Kind::ThreeMf {
                 file,
                 vertices,
-                faces,
+                mut faces,
             } => {
-                let mut zip = threemf::open_package(file).map_err(io)?;
+                faces
+                    .write_all(threemf::MODEL_TAIL.as_bytes())
+                    .map_err(io)?;
+                let (vertices, v) = vertices.finish().map_err(io)?;
+                let (faces, t) = faces.finish().map_err(io)?;
                 let mut head = String::new();
                 threemf::model_head(meta, &mut head);
-                zip.write_all(head.as_bytes()).map_err(io)?;
-                vertices.copy_into(&mut zip)?;
-                zip.write_all(threemf::MODEL_MIDDLE.as_bytes())
-                    .map_err(io)?;
-                faces.copy_into(&mut zip)?;
-                zip.write_all(threemf::MODEL_TAIL.as_bytes()).map_err(io)?;
-                zip.finish().map_err(|e| io(threemf::to_io(e)))?
+                let mut package = threemf::open_package(file).map_err(io)?;
+                let (mut entry, _) = threemf::start_model(&mut package).map_err(io)?;
+                let h = threemf::segment(&mut entry, head.as_bytes()).map_err(io)?;
+                vertices.copy_into(&mut entry)?;
+                faces.copy_into(&mut entry)?;
+                threemf::end_entry(entry, &h.then(&v).then(&t)).map_err(io)?;
+                package.finish().map_err(|e| io(threemf::to_io(e)))?
             }
         };
         file.finish()

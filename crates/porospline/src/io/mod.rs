@@ -6,6 +6,7 @@
 //! below [`crate::job`].
 
 pub mod atomic;
+mod deflate;
 pub mod design_file;
 pub mod gismo;
 pub mod limits;

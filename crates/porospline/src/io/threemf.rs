@@ -5,6 +5,7 @@ use std::path::Path;
 
 use glam::DVec3;
 
+use super::deflate::{DeflateSegment, Summary, END};
 use super::mesh_format::MeshMeta;
 use super::ordered::TEXT_CHUNK;
 use super::{IoError, Result, MAX_MESH_BYTES};
@@ -18,43 +19,83 @@ fn escape(s: &str) -> String {
 }
 
 pub(super) fn write_3mf(mesh: &Mesh, meta: &MeshMeta, w: &mut dyn Write) -> std::io::Result<()> {
-    // The XML goes straight into the zip entry: this thread deflates a batch while the
-    // pool encodes the next, and the uncompressed model is never held whole.
+    // The XML goes straight into the deflater and the package straight onto `w`: the pool
+    // encodes and compresses while this thread writes, and neither the model nor the package
+    // is ever held whole.
     let mut head = String::new();
     model_head(meta, &mut head);
-    let mut zip = open_package(std::io::Cursor::new(Vec::new()))?;
-    zip.write_all(head.as_bytes())?;
-    vertex_xml(&mesh.positions, &mut zip)?;
-    zip.write_all(MODEL_MIDDLE.as_bytes())?;
-    triangle_xml(&mesh.triangles, &mut zip)?;
-    zip.write_all(MODEL_TAIL.as_bytes())?;
-    let cursor = zip.finish().map_err(to_io)?;
-    w.write_all(cursor.get_ref())
+    let mut package = open_package(w)?;
+    let (mut entry, _) = start_model(&mut package)?;
+    let h = segment(&mut entry, head.as_bytes())?;
+    let mut vertices = DeflateSegment::new(&mut entry);
+    vertex_xml(&mesh.positions, &mut vertices)?;
+    let (_, v) = vertices.finish()?;
+    let mut triangles = DeflateSegment::new(&mut entry);
+    triangles.write_all(MODEL_MIDDLE.as_bytes())?;
+    triangle_xml(&mesh.triangles, &mut triangles)?;
+    triangles.write_all(MODEL_TAIL.as_bytes())?;
+    let (_, t) = triangles.finish()?;
+    end_entry(entry, &h.then(&v).then(&t))?;
+    package.finish().map_err(to_io)?;
+    Ok(())
 }
 
-pub(super) fn to_io(e: zip::result::ZipError) -> std::io::Error {
+pub(super) fn to_io(e: rawzip::Error) -> std::io::Error {
     std::io::Error::other(e)
 }
 
-/// Starts a 3MF package on `w`: the content types and relationships, then the model part,
-/// open for its XML.
-pub(super) fn open_package<W: Write + std::io::Seek>(w: W) -> std::io::Result<zip::ZipWriter<W>> {
+/// Starts a 3MF package on `w` with its content types and relationships. The entries are
+/// written as a stream (sizes and checksums in data descriptors), so `w` needs no seeking.
+pub(super) fn open_package<W: Write>(w: W) -> std::io::Result<rawzip::ZipArchiveWriter<W>> {
     let content_types = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\"><Default Extension=\"rels\" ContentType=\"application/vnd.openxmlformats-package.relationships+xml\"/><Default Extension=\"model\" ContentType=\"application/vnd.ms-package.3dmanufacturing-3dmodel+xml\"/></Types>\n";
     let rels = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\"><Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>\n";
-    let mut zip = zip::ZipWriter::new(w);
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        // Level 3: measured on the default scaffold (470k triangles), the write takes 0.29 s
-        // against level 6's 0.72 s, for a file 6.6 % larger (5.47 MB against 5.13 MB).
-        .compression_level(Some(3))
-        // Models past 4 GiB (streamed, fine grids) need the zip64 extension.
-        .large_file(true);
-    zip.start_file("[Content_Types].xml", opts).map_err(to_io)?;
-    zip.write_all(content_types.as_bytes())?;
-    zip.start_file("_rels/.rels", opts).map_err(to_io)?;
-    zip.write_all(rels.as_bytes())?;
-    zip.start_file("3D/3dmodel.model", opts).map_err(to_io)?;
-    Ok(zip)
+    let mut package = rawzip::ZipArchiveWriter::new(w);
+    for (name, text) in [
+        ("[Content_Types].xml", content_types),
+        ("_rels/.rels", rels),
+    ] {
+        let (mut entry, _) = deflated_entry(&mut package, name)?;
+        let s = segment(&mut entry, text.as_bytes())?;
+        end_entry(entry, &s)?;
+    }
+    Ok(package)
+}
+
+fn deflated_entry<'a, W: Write>(
+    package: &'a mut rawzip::ZipArchiveWriter<W>,
+    name: &str,
+) -> std::io::Result<(rawzip::ZipEntryWriter<'a, W>, rawzip::ZipDataWriterConfig)> {
+    package
+        .new_file(name)
+        .compression_method(rawzip::CompressionMethod::DEFLATE)
+        .start()
+        .map_err(to_io)
+}
+
+/// Starts the model part; its segments follow, then [`end_entry`].
+pub(super) fn start_model<W: Write>(
+    package: &mut rawzip::ZipArchiveWriter<W>,
+) -> std::io::Result<(rawzip::ZipEntryWriter<'_, W>, rawzip::ZipDataWriterConfig)> {
+    deflated_entry(package, "3D/3dmodel.model")
+}
+
+/// `text` compressed onto `out` as one segment.
+pub(super) fn segment(out: &mut dyn Write, text: &[u8]) -> std::io::Result<Summary> {
+    let mut segment = DeflateSegment::new(out);
+    segment.write_all(text)?;
+    Ok(segment.finish()?.1)
+}
+
+/// Closes an entry's deflate stream, whose segments compressed `all`.
+pub(super) fn end_entry<W: Write>(
+    mut entry: rawzip::ZipEntryWriter<'_, W>,
+    all: &Summary,
+) -> std::io::Result<()> {
+    entry.write_all(&END)?;
+    entry
+        .finish(rawzip::DataDescriptorOutput::new(all.crc(), all.len()))
+        .map_err(to_io)?;
+    Ok(())
 }
 
 /// The model XML up to its first vertex.
@@ -115,28 +156,55 @@ pub(super) fn triangle_xml(triangles: &[[u32; 3]], w: &mut dyn Write) -> std::io
     super::ordered::encode_in_order(triangles, TEXT_CHUNK, &encode, w)
 }
 
+/// The text of the package's first `.model` part (at most [`MAX_MESH_BYTES`] + 1 bytes),
+/// stored or deflated, its checksum verified; or the field and message of what is wrong.
+pub(super) fn model_text(bytes: &[u8]) -> std::result::Result<String, (String, String)> {
+    use std::io::Read;
+    let not_zip = |e: rawzip::Error| ("3MF".to_string(), format!("not a 3MF (zip) package: {e}"));
+    let zip = rawzip::ZipArchive::from_slice(bytes).map_err(not_zip)?;
+    let mut entries = zip.entries();
+    let (name, method, wayfinder) = loop {
+        let Some(e) = entries.next_entry().map_err(not_zip)? else {
+            return Err(("3MF".into(), "no 3D/*.model part in the package".into()));
+        };
+        let name = String::from_utf8_lossy(e.file_path().as_bytes()).into_owned();
+        if name.to_ascii_lowercase().ends_with(".model") {
+            break (name, e.compression_method(), e.wayfinder());
+        }
+    };
+    let part = zip
+        .get_entry(wayfinder)
+        .map_err(|e| (name.clone(), e.to_string()))?;
+    let limit = MAX_MESH_BYTES + 1;
+    let mut raw = Vec::new();
+    let read = match method {
+        rawzip::CompressionMethod::STORE => part
+            .verifying_reader(part.data())
+            .take(limit)
+            .read_to_end(&mut raw),
+        rawzip::CompressionMethod::DEFLATE => part
+            .verifying_reader(flate2::bufread::DeflateDecoder::new(part.data()))
+            .take(limit)
+            .read_to_end(&mut raw),
+        m => return Err((
+            name,
+            format!(
+                "compressed by method {} ({}), which porospline does not read: store or deflate it",
+                m.as_u16(),
+                m.name().unwrap_or("unknown")
+            ),
+        )),
+    };
+    read.map_err(|e| (name.clone(), format!("cannot be read: {e}")))?;
+    String::from_utf8(raw).map_err(|e| (name, format!("not UTF-8 XML: {e}")))
+}
+
 /// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
 /// with the item's transform applied (all objects when there is no build section). Components
 /// (objects made of other objects) are refused.
 pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
-    use std::io::Read;
     let bad = |field: &str, m: String| IoError::parse(path, 0, field, m);
-    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes))
-        .map_err(|e| bad("3MF", format!("not a 3MF (zip) package: {e}")))?;
-    let name = (0..zip.len())
-        .filter_map(|i| {
-            zip.name_for_index(i)
-                .and_then(|n| n.ok())
-                .map(|n| n.to_string())
-        })
-        .find(|n| n.to_ascii_lowercase().ends_with(".model"))
-        .ok_or_else(|| bad("3MF", "no 3D/*.model part in the package".into()))?;
-    let mut text = String::new();
-    zip.by_name(&name)
-        .map_err(|e| bad("3MF", e.to_string()))?
-        .take(MAX_MESH_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(|e| bad(&name, format!("not UTF-8 XML: {e}")))?;
+    let text = model_text(bytes).map_err(|(field, m)| bad(&field, m))?;
     if text.len() as u64 > MAX_MESH_BYTES {
         return Err(IoError::Refused {
             file: path.to_path_buf(),
@@ -263,4 +331,97 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    /// A package with one model part of `text`, by `method`.
+    fn package(text: &[u8], method: rawzip::CompressionMethod) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut zip = rawzip::ZipArchiveWriter::new(&mut out);
+        let (mut entry, config) = zip
+            .new_file("3D/3dmodel.model")
+            .compression_method(method)
+            .start()
+            .unwrap();
+        let mut writer = config.wrap(&mut entry);
+        writer.write_all(text).unwrap();
+        let (_, descriptor) = writer.finish().unwrap();
+        entry.finish(descriptor).unwrap();
+        zip.finish().unwrap();
+        out
+    }
+
+    #[test]
+    fn stored_parts_are_read_and_bad_ones_named() {
+        let text = b"<model>stored</model>";
+        let stored = package(text, rawzip::CompressionMethod::STORE);
+        assert_eq!(model_text(&stored).unwrap().as_bytes(), text);
+        // A flipped byte fails the checksum.
+        let at = stored.windows(text.len()).position(|w| w == text).unwrap();
+        let mut bad = stored.clone();
+        bad[at + 3] ^= 1;
+        let (field, m) = model_text(&bad).unwrap_err();
+        assert!(
+            field == "3D/3dmodel.model" && m.contains("cannot be read"),
+            "{m}"
+        );
+        // Another method is named.
+        let bzip = package(text, rawzip::CompressionMethod::new(12));
+        let (_, m) = model_text(&bzip).unwrap_err();
+        assert!(
+            m.contains("method 12") && m.contains("store or deflate"),
+            "{m}"
+        );
+        let (field, _) = model_text(b"PK not a zip").unwrap_err();
+        assert_eq!(field, "3MF");
+    }
+
+    #[test]
+    fn written_packages_inflate_with_their_checksums() {
+        let mesh = Mesh {
+            positions: (0..40_000)
+                .map(|i| DVec3::new(i as f64 * 0.25, (i % 7) as f64, -(i as f64)))
+                .collect(),
+            triangles: (0..70_000u32)
+                .map(|i| [i % 40_000, (i * 7 + 1) % 40_000, (i * 13 + 2) % 40_000])
+                .collect(),
+        };
+        let meta = MeshMeta {
+            name: "a & b".into(),
+            description: "d".into(),
+        };
+        let mut bytes = Vec::new();
+        write_3mf(&mesh, &meta, &mut bytes).unwrap();
+        // The whole model, as one pass writes it.
+        let mut want = String::new();
+        model_head(&meta, &mut want);
+        let mut body = Vec::new();
+        vertex_xml(&mesh.positions, &mut body).unwrap();
+        body.extend_from_slice(MODEL_MIDDLE.as_bytes());
+        triangle_xml(&mesh.triangles, &mut body).unwrap();
+        body.extend_from_slice(MODEL_TAIL.as_bytes());
+        want.push_str(std::str::from_utf8(&body).unwrap());
+        assert!(model_text(&bytes).unwrap() == want);
+        // Every part: its name, and its data against the size and CRC-32 in the directory.
+        let zip = rawzip::ZipArchive::from_slice(&bytes).unwrap();
+        let mut entries = zip.entries();
+        let mut names = Vec::new();
+        while let Some(e) = entries.next_entry().unwrap() {
+            names.push(String::from_utf8_lossy(e.file_path().as_bytes()).into_owned());
+            let part = zip.get_entry(e.wayfinder()).unwrap();
+            let mut out = Vec::new();
+            std::io::Read::read_to_end(
+                &mut part.verifying_reader(flate2::bufread::DeflateDecoder::new(part.data())),
+                &mut out,
+            )
+            .unwrap();
+        }
+        assert_eq!(
+            names,
+            ["[Content_Types].xml", "_rels/.rels", "3D/3dmodel.model"]
+        );
+    }
 }
