@@ -186,14 +186,16 @@ pub(super) fn model_text(bytes: &[u8]) -> std::result::Result<String, (String, S
             .verifying_reader(flate2::bufread::DeflateDecoder::new(part.data()))
             .take(limit)
             .read_to_end(&mut raw),
-        m => return Err((
-            name,
-            format!(
+        m => {
+            return Err((
+                name,
+                format!(
                 "compressed by method {} ({}), which porospline does not read: store or deflate it",
                 m.as_u16(),
                 m.name().unwrap_or("unknown")
             ),
-        )),
+            ))
+        }
     };
     read.map_err(|e| (name.clone(), format!("cannot be read: {e}")))?;
     String::from_utf8(raw).map_err(|e| (name, format!("not UTF-8 XML: {e}")))

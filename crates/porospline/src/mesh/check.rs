@@ -4,6 +4,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::forest::Forest;
 use super::Mesh;
 use crate::extract::split_lengths;
 
@@ -222,58 +223,23 @@ impl Mesh {
 
     /// The union-find of [`Mesh::triangle_components`]: the forest (its links reused as
     /// scratch by the caller) and every triangle's root.
-    fn triangle_roots(&self) -> (Vec<std::sync::atomic::AtomicU32>, Vec<u32>) {
-        use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
-        let n = self.positions.len();
-        // Links only ever point to a smaller vertex of the same component, so a stale read
-        // still leads to an ancestor, and the paths halved on the way stay valid.
-        let parent: Vec<AtomicU32> = (0..n as u32).into_par_iter().map(AtomicU32::new).collect();
-        let find = |mut x: u32| -> u32 {
-            loop {
-                let up = parent[x as usize].load(Relaxed);
-                if up == x {
-                    return x;
-                }
-                let grand = parent[up as usize].load(Relaxed);
-                if grand != up {
-                    let _ = parent[x as usize].compare_exchange(up, grand, Relaxed, Relaxed);
-                }
-                x = grand;
-            }
-        };
-        let union = |a: u32, b: u32| {
-            let (mut a, mut b) = (a, b);
-            loop {
-                a = find(a);
-                b = find(b);
-                if a == b {
-                    return;
-                }
-                let (high, low) = if a > b { (a, b) } else { (b, a) };
-                // Linked only while still a root; else another thread linked it: again.
-                if parent[high as usize]
-                    .compare_exchange(high, low, Relaxed, Relaxed)
-                    .is_ok()
-                {
-                    return;
-                }
-            }
-        };
-        self.triangles.par_chunks(1 << 12).for_each(|c| {
-            for t in c {
-                union(t[0], t[1]);
-                union(t[0], t[2]);
-            }
-        });
-        let roots = self.triangles.par_iter().map(|t| find(t[0])).collect();
-        (parent, roots)
+    fn triangle_roots(&self) -> (Forest, Vec<u32>) {
+        let forest = Forest::new(self.positions.len());
+        forest.union_triangles(&self.triangles, 0);
+        let roots = self
+            .triangles
+            .par_iter()
+            .map(|t| forest.find(t[0]))
+            .collect();
+        (forest, roots)
     }
 
     /// The number of connected components, without numbering them: the distinct roots of
     /// the triangles, each counted by the first thread to mark it in the forest.
     fn component_count(&self) -> usize {
         use std::sync::atomic::Ordering::Relaxed;
-        let (marks, roots) = self.triangle_roots();
+        let (forest, roots) = self.triangle_roots();
+        let marks = forest.links();
         roots
             .par_iter()
             .filter(|&&r| {
@@ -294,7 +260,8 @@ impl Mesh {
     pub fn triangle_components(&self) -> (Vec<u32>, Vec<usize>) {
         use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
         const NONE: u32 = u32::MAX;
-        let (first, mut labels) = self.triangle_roots();
+        let (forest, mut labels) = self.triangle_roots();
+        let first = forest.links();
         // Each root's first triangle.
         first.par_iter().for_each(|f| f.store(NONE, Relaxed));
         labels.par_iter().enumerate().for_each(|(i, &r)| {

@@ -5,6 +5,7 @@
 //! [`crate::tbss`] (mapping).
 
 mod check;
+mod forest;
 pub mod render;
 pub mod simplify;
 mod stream_check;

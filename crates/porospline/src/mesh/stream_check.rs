@@ -20,7 +20,10 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering::Relaxed};
+
 use super::check::{Adjacency, EdgeStats};
+use super::forest::Forest;
 use super::{position_key, MeshCheck};
 use crate::extract::Batch;
 
@@ -72,24 +75,6 @@ impl ChunkedSum {
     }
 }
 
-/// The sorted union (with repeats) of two sorted lists.
-fn merged(a: &[[u64; 3]], b: &[[u64; 3]]) -> Vec<[u64; 3]> {
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if a[i] <= b[j] {
-            out.push(a[i]);
-            i += 1;
-        } else {
-            out.push(b[j]);
-            j += 1;
-        }
-    }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
-}
-
 /// What `sum::<f64>()` of nothing is (the start of every chunk's sum).
 fn empty_sum() -> f64 {
     std::iter::empty::<f64>().sum()
@@ -97,21 +82,20 @@ fn empty_sum() -> f64 {
 
 /// The mesh check accumulated batch by batch ([`CheckStream::push`], then
 /// [`CheckStream::finish`]).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct CheckStream {
     scale_bound: f64,
     /// The id of the window's first vertex, and which of the window's vertices triangles use.
     base: u32,
-    used: Vec<bool>,
+    used: Vec<AtomicBool>,
     /// Union-find over the window, by local index.
-    parent: Vec<u32>,
+    parent: Forest,
     /// The positions of the vertices later batches use (the last batch's from `keep_from`).
     carried: Vec<DVec3>,
     /// Directed edges (global ids) between vertices later batches use, waiting for them.
     waiting: Vec<[u32; 2]>,
-    /// The sorted keys of the vertices retired last, and their duplicates.
+    /// The sorted keys of the vertices retired last.
     last_keys: Vec<[u64; 3]>,
-    last_duplicates: usize,
     volume: ChunkedSum,
     area: ChunkedSum,
     /// Squared doubled areas of triangles that may be degenerate.
@@ -134,11 +118,10 @@ impl CheckStream {
             scale_bound: (diagonal_bound * diagonal_bound).max(f64::MIN_POSITIVE),
             base: 0,
             used: Vec::new(),
-            parent: Vec::new(),
+            parent: Forest::default(),
             carried: Vec::new(),
             waiting: Vec::new(),
             last_keys: Vec::new(),
-            last_duplicates: 0,
             volume: ChunkedSum::default(),
             area: ChunkedSum::default(),
             small: Vec::new(),
@@ -173,9 +156,9 @@ impl CheckStream {
         let (lo, hi) = super::bounds(b.positions());
         self.lo = self.lo.min(lo);
         self.hi = self.hi.max(hi);
-        let old = self.used.len() as u32;
-        self.used.resize(b.window.len(), false);
-        self.parent.extend(old..self.used.len() as u32);
+        self.used
+            .resize_with(b.window.len(), || AtomicBool::new(false));
+        self.parent.grow(b.window.len());
         self.measure(b);
         self.topology(b);
         self.retire(b.window, b.keep_from, Some(b.keep_from));
@@ -205,31 +188,17 @@ impl CheckStream {
         self.repeated += terms.par_iter().filter(|t| t.3).count();
     }
 
-    fn find(&mut self, mut x: u32) -> u32 {
-        while self.parent[x as usize] != x {
-            let g = self.parent[self.parent[x as usize] as usize];
-            self.parent[x as usize] = g;
-            x = g;
-        }
-        x
-    }
-
-    /// Edges and components.
+    /// Edges and components (the union-find on the pool, as [`Mesh::check`]'s).
+    ///
+    /// [`Mesh::check`]: super::Mesh::check
     fn topology(&mut self, b: &Batch<'_>) {
-        let base = self.base;
-        for t in b.triangles {
-            let l = t.map(|v| v - base);
-            for &v in &l {
-                self.used[v as usize] = true;
+        let (base, used) = (self.base, &self.used);
+        b.triangles.par_iter().for_each(|t| {
+            for &v in t {
+                used[(v - base) as usize].store(true, Relaxed);
             }
-            let r = self.find(l[0]);
-            for &v in &l[1..] {
-                let s = self.find(v);
-                if s != r {
-                    self.parent[s as usize] = r;
-                }
-            }
-        }
+        });
+        self.parent.union_triangles(b.triangles, base);
         self.classify(b.triangles, Some(b.keep_from));
     }
 
@@ -258,61 +227,74 @@ impl CheckStream {
     fn retire(&mut self, window: &[DVec3], keep_from: u32, next: Option<u32>) {
         let k0 = (keep_from - self.base) as usize;
         let len = self.used.len();
-        // Each vertex's root, read-only and so in parallel (the paths are short: `find`
-        // halves them as it goes).
-        let parent = &self.parent;
-        let roots: Vec<u32> = (0..len as u32)
-            .into_par_iter()
-            .map(|mut x| {
-                while parent[x as usize] != x {
-                    x = parent[x as usize];
-                }
-                x
-            })
-            .collect();
-        let mut live_root = vec![false; len];
-        for &r in &roots[k0..] {
-            live_root[r as usize] = true;
-        }
-        let mut counted = vec![false; len];
-        for v in 0..k0 {
-            let r = roots[v] as usize;
-            if self.used[v] && !live_root[r] && !counted[r] {
-                counted[r] = true;
-                self.components += 1;
-            }
-        }
-        // Duplicates among the retiring vertices and the ones retired before.
         let used = &self.used;
+        // Each vertex's root (the smallest vertex of its component in the window); a
+        // component is finished when none of its vertices stays, and each finished one is
+        // counted by the first thread to mark its root.
+        let roots = self.parent.roots(0..len as u32);
+        let flags = || -> Vec<AtomicBool> {
+            (0..len)
+                .into_par_iter()
+                .map(|_| AtomicBool::new(false))
+                .collect()
+        };
+        let (live, counted) = (flags(), flags());
+        roots[k0..]
+            .par_iter()
+            .for_each(|&r| live[r as usize].store(true, Relaxed));
+        self.components += (0..k0)
+            .into_par_iter()
+            .filter(|&v| {
+                let r = roots[v] as usize;
+                used[v].load(Relaxed)
+                    && !live[r].load(Relaxed)
+                    && !counted[r].load(Relaxed)
+                    && !counted[r].swap(true, Relaxed)
+            })
+            .count();
+        // Duplicates among the retiring vertices and the ones retired before.
         let mut keys: Vec<[u64; 3]> = (0..k0)
             .into_par_iter()
-            .filter(|&v| used[v])
+            .filter(|&v| used[v].load(Relaxed))
             .map(|v| position_key(window[v]))
             .collect();
         self.vertices += keys.len();
         keys.par_sort_unstable();
-        let dups = |k: &[[u64; 3]]| k.par_windows(2).filter(|w| w[0] == w[1]).count();
-        let own = dups(&keys);
-        let both = merged(&self.last_keys, &keys);
-        self.duplicates += dups(&both) - self.last_duplicates;
+        // In the sorted union of both lists, the repeats are this list's own plus one for
+        // each distinct key of this list that the last one holds.
+        let own = keys.par_windows(2).filter(|w| w[0] == w[1]).count();
+        let last = &self.last_keys;
+        let across = keys
+            .par_iter()
+            .enumerate()
+            .filter(|&(i, k)| (i == 0 || keys[i - 1] != *k) && last.binary_search(k).is_ok())
+            .count();
+        self.duplicates += own + across;
         self.last_keys = keys;
-        self.last_duplicates = own;
-        // The live forest, re-rooted inside the new window.
-        let mut rep = vec![u32::MAX; k0];
-        let mut parent = Vec::with_capacity(len - k0);
-        for v in k0..len {
-            let r = roots[v] as usize;
-            let local = (v - k0) as u32;
-            parent.push(if r >= k0 {
-                (r - k0) as u32
-            } else {
-                if rep[r] == u32::MAX {
-                    rep[r] = local;
-                }
-                rep[r]
-            });
-        }
-        self.parent = parent;
+        // The live forest, flattened and re-rooted inside the new window: a component whose
+        // root retires takes its smallest staying vertex as its root.
+        let rep: Vec<AtomicU32> = (0..k0)
+            .into_par_iter()
+            .map(|_| AtomicU32::new(u32::MAX))
+            .collect();
+        let stay = &roots[k0..];
+        stay.par_iter().enumerate().for_each(|(local, &r)| {
+            if (r as usize) < k0 {
+                rep[r as usize].fetch_min(local as u32, Relaxed);
+            }
+        });
+        let k = k0 as u32;
+        self.parent = Forest::from_links(
+            stay.par_iter()
+                .map(|&r| {
+                    if r >= k {
+                        r - k
+                    } else {
+                        rep[r as usize].load(Relaxed)
+                    }
+                })
+                .collect(),
+        );
         self.used.drain(..k0);
         if next.is_some() {
             self.carried = window[k0..].to_vec();
@@ -463,7 +445,11 @@ mod test {
         let (b, mesh) = batches([60, 20, 20], &[(1.0, 0.0)], balls, bent, |_, _| {});
         let whole = mesh.check();
         assert!(whole.ok && whole.components == 216, "{whole:?}");
-        assert_eq!(streamed(&b, 10.0), whole);
+        // The union-find, the counts and the re-rooting run on the pool: any thread count.
+        for threads in [1, 2, 3, 7] {
+            let s = crate::on_threads(threads, || streamed(&b, 10.0));
+            assert_eq!(s, whole, "{threads} threads");
+        }
     }
 
     #[test]
