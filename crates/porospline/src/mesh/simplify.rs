@@ -441,27 +441,32 @@ impl Simplifier {
                         .ok_or(!s.link_failed)
                 })
                 .collect();
-            let mut found = Vec::with_capacity(results.len());
-            for (r, &v) in results.into_iter().zip(&live) {
-                match r {
-                    Ok(f) => found.push(f),
-                    Err(own) => stuck[v as usize] = own,
-                }
-            }
-            // In order of cost (then vertex), sorting keys rather than plans.
-            let mut order: Vec<(u64, u32, u32)> = found
-                .iter()
-                .enumerate()
-                .map(|(i, f)| (f.0, f.1, i as u32))
+            // The vertices that found none, and in order of cost (then vertex) the ones that
+            // did, by keys, in parallel: the plans stay where they were made until used.
+            let failed: Vec<(u32, bool)> = results
+                .par_iter()
+                .zip(&live)
+                .filter_map(|(r, &v)| r.as_ref().err().map(|&own| (v, own)))
                 .collect();
-            order.sort_unstable();
+            for (v, own) in failed {
+                stuck[v as usize] = own;
+            }
+            let mut order: Vec<(u64, u32, u32, u32)> = results
+                .par_iter()
+                .enumerate()
+                .filter_map(|(i, r)| r.as_ref().ok().map(|f| (f.0, f.1, f.2, i as u32)))
+                .collect();
+            order.par_sort_unstable();
             let mut applied = 0;
-            for &(_, _, i) in &order {
-                let (_, v, w, mut plan) = found[i as usize];
+            for &(_, v, w, i) in &order {
                 if touched.contains(v) || touched.contains(w) {
                     dirty.mark(v);
                     continue;
                 }
+                // Only found collapses are ordered.
+                let Ok((_, _, _, mut plan)) = results[i as usize] else {
+                    continue;
+                };
                 // A collapse of the pass changed only the triangles around its v, and the
                 // triangle lists of those vertices: a plan that reads none of them holds.
                 if plan.opposite.iter().any(|&x| touched.contains(x)) {
