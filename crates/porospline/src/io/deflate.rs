@@ -50,8 +50,8 @@ impl Summary {
 }
 
 /// A segment of a deflate stream: what is written to it is compressed, in parallel, onto `out`.
-/// Nothing is lost if [`DeflateSegment::finish`] is not called, but the last chunk is not
-/// written.
+/// Until [`DeflateSegment::finish`], the chunk being filled is held back, so a segment dropped
+/// without it leaves an incomplete stream (the callers then drop the staged file too).
 pub(super) struct DeflateSegment<W: Write> {
     out: W,
     /// The input not yet compressed, after `primed` bytes already compressed (the dictionary
