@@ -402,32 +402,34 @@ impl Simplifier {
         }
     }
 
-    /// Marks every vertex of a triangle of `x`.
-    fn mark_around(&self, x: u32, dirty: &mut VertexSet) {
-        for &t in &self.verts[x as usize].tris {
-            for &y in &self.tris[t as usize].v {
-                dirty.mark(y);
-            }
-        }
-    }
-
     /// Collapses in passes until none is left to make.
     fn collapse_all(&mut self) {
+        use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
         let n = self.verts.len();
-        let mut dirty = VertexSet::new(n);
-        for v in 0..n as u32 {
-            if self.verts[v as usize].free() {
-                dirty.mark(v);
-            }
-        }
+        // The vertices to look at again, marked on the pool; a pass takes them in order of
+        // id (the order does not matter: collapses are ordered by cost, then vertex).
+        let dirty: Vec<AtomicBool> = self
+            .verts
+            .par_iter()
+            .map(|a| AtomicBool::new(a.free()))
+            .collect();
+        let mut retry = Vec::new();
         let mut touched = VertexSet::new(n);
         // Vertices whose every collapse failed on their own triangles (their bounds, turns,
         // faces, volume): tested again only when those triangles change.
         let mut stuck = vec![false; n];
         let mut s = Scratch::default();
         loop {
-            let mut live = dirty.take();
-            live.retain(|&v| self.verts[v as usize].free() && !stuck[v as usize]);
+            let live: Vec<u32> = (0..n as u32)
+                .into_par_iter()
+                .filter(|&v| {
+                    let d = &dirty[v as usize];
+                    d.load(Relaxed) && {
+                        d.store(false, Relaxed);
+                        self.verts[v as usize].free() && !stuck[v as usize]
+                    }
+                })
+                .collect();
             if live.is_empty() {
                 break;
             }
@@ -460,7 +462,7 @@ impl Simplifier {
             let mut applied = 0;
             for &(_, v, w, i) in &order {
                 if touched.contains(v) || touched.contains(w) {
-                    dirty.mark(v);
+                    retry.push(v);
                     continue;
                 }
                 // Only found collapses are ordered.
@@ -471,7 +473,7 @@ impl Simplifier {
                 // triangle lists of those vertices: a plan that reads none of them holds.
                 if plan.opposite.iter().any(|&x| touched.contains(x)) {
                     if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
-                        dirty.mark(v);
+                        retry.push(v);
                         continue;
                     }
                     plan = s.plan;
@@ -484,12 +486,21 @@ impl Simplifier {
                 }
                 self.apply(v, w, &plan);
                 applied += 1;
-                // What the tests read may have changed up to two steps from v.
-                for &x in &s.nv {
-                    self.mark_around(x, &mut dirty);
-                }
             }
-            touched.take();
+            // What the tests read may have changed up to two steps from a collapse: every
+            // vertex of the triangles of the vertices whose triangles changed (a removed
+            // vertex has none). Marked after the pass, on the pool: the same set.
+            let (verts, tris) = (&self.verts, &self.tris);
+            touched.take().par_iter().for_each(|&x| {
+                for &t in &verts[x as usize].tris {
+                    for &y in &tris[t as usize].v {
+                        dirty[y as usize].store(true, Relaxed);
+                    }
+                }
+            });
+            for v in retry.drain(..) {
+                dirty[v as usize].store(true, Relaxed);
+            }
             if applied == 0 {
                 break;
             }
