@@ -324,31 +324,33 @@ impl Simplifier {
         assert_eq!(phys.base, self.in_base, "batches in order");
         let end = phys.base + phys.window.len() as u32;
         let first_local = self.verts.len() as u32;
-        for id in phys.first_id..end {
-            let u = param.position(id);
-            let mut faces = 0u8;
-            for a in 0..3 {
-                if u[a] <= FACE_EPS {
-                    faces |= 1 << (2 * a);
+        self.verts
+            .par_extend((phys.first_id..end).into_par_iter().map(|id| {
+                let u = param.position(id);
+                let mut faces = 0u8;
+                for a in 0..3 {
+                    if u[a] <= FACE_EPS {
+                        faces |= 1 << (2 * a);
+                    }
+                    if u[a] >= 1.0 - FACE_EPS {
+                        faces |= 1 << (2 * a + 1);
+                    }
                 }
-                if u[a] >= 1.0 - FACE_EPS {
-                    faces |= 1 << (2 * a + 1);
+                Vert {
+                    input: id,
+                    phys: phys.position(id),
+                    param: u,
+                    q: Quadric::default(),
+                    faces,
+                    out: NONE,
+                    future: false,
+                    removed: false,
+                    tris: Vec::new(),
                 }
-            }
-            self.verts.push(Vert {
-                input: id,
-                phys: phys.position(id),
-                param: u,
-                q: Quadric::default(),
-                faces,
-                out: NONE,
-                future: false,
-                removed: false,
-                tris: Vec::new(),
-            });
-        }
+            }));
         self.stats.vertices_before += (end - phys.first_id) as usize;
-        let local = |carried: &[u32], id: u32| -> u32 {
+        let carried = &self.carried;
+        let local = |id: u32| -> u32 {
             if id < phys.first_id {
                 carried[(id - phys.base) as usize]
             } else {
@@ -356,32 +358,52 @@ impl Simplifier {
             }
         };
         for id in phys.base..end {
-            let l = local(&self.carried, id) as usize;
+            let l = local(id) as usize;
             self.verts[l].future = !last && id >= phys.keep_from;
         }
-        let mut volume = 0.0;
-        for t in phys.triangles {
-            let v = t.map(|id| local(&self.carried, id));
-            let ti = self.tris.len() as u32;
-            self.tris.push(Tri {
-                v,
-                alive: true,
-                err: 0.0,
-            });
-            let [a, b, c] = v.map(|i| self.verts[i as usize].phys);
-            volume += a.dot(b.cross(c));
-            let n = (b - a).cross(c - a);
-            let area2 = n.length();
-            if area2 > 0.0 {
-                let q = Quadric::plane(n / area2, a, 0.5 * area2);
-                for &i in &v {
-                    self.verts[i as usize].q.add(&q);
+        // The triangles, their volume terms and plane quadrics on the pool; each vertex then
+        // takes its triangles' quadrics and ids in the triangles' order (the same sums, in
+        // the same order, as adding them triangle by triangle).
+        let t0 = self.tris.len() as u32;
+        let verts = &self.verts;
+        let terms: Vec<([u32; 3], f64, Option<Quadric>)> = phys
+            .triangles
+            .par_iter()
+            .map(|t| {
+                let v = t.map(local);
+                let [a, b, c] = v.map(|i| verts[i as usize].phys);
+                let n = (b - a).cross(c - a);
+                let area2 = n.length();
+                let q = (area2 > 0.0).then(|| Quadric::plane(n / area2, a, 0.5 * area2));
+                (v, a.dot(b.cross(c)), q)
+            })
+            .collect();
+        let volume = terms.iter().fold(0.0, |s, t| s + t.1);
+        let mut incidence: Vec<(u32, u32)> = terms
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(k, t)| t.0.map(|i| (i, t0 + k as u32)))
+            .collect();
+        incidence.par_sort_unstable();
+        self.tris.par_extend(terms.par_iter().map(|t| Tri {
+            v: t.0,
+            alive: true,
+            err: 0.0,
+        }));
+        let from = incidence.first().map_or(0, |p| p.0 as usize);
+        self.verts[from..]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(k, vert)| {
+                let i = (from + k) as u32;
+                let start = incidence.partition_point(|p| p.0 < i);
+                for &(_, ti) in incidence[start..].iter().take_while(|p| p.0 == i) {
+                    if let Some(q) = &terms[(ti - t0) as usize].2 {
+                        vert.q.add(q);
+                    }
+                    vert.tris.push(ti);
                 }
-            }
-            for &i in &v {
-                self.verts[i as usize].tris.push(ti);
-            }
-        }
+            });
         self.stats.volume_before += volume / 6.0;
         self.stats.triangles_before += phys.triangles.len();
         self.collapse_all();
