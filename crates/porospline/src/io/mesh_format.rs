@@ -151,7 +151,6 @@ pub(super) fn parse_point(path: &Path, line: usize, field: &str, toks: &[&str]) 
 
 #[cfg(test)]
 mod test {
-
     use super::*;
 
     fn tetra() -> Mesh {

@@ -435,7 +435,6 @@ impl Simplifier {
             .par_iter()
             .map(|a| AtomicBool::new(a.free()))
             .collect();
-        let mut retry = Vec::new();
         let mut touched = VertexSet::new(n);
         // Vertices whose every collapse failed on their own triangles (their bounds, turns,
         // faces, volume): tested again only when those triangles change.
@@ -484,7 +483,7 @@ impl Simplifier {
             let mut applied = 0;
             for &(_, v, w, i) in &order {
                 if touched.contains(v) || touched.contains(w) {
-                    retry.push(v);
+                    dirty[v as usize].store(true, Relaxed);
                     continue;
                 }
                 // Only found collapses are ordered.
@@ -495,7 +494,7 @@ impl Simplifier {
                 // triangle lists of those vertices: a plan that reads none of them holds.
                 if plan.opposite.iter().any(|&x| touched.contains(x)) {
                     if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
-                        retry.push(v);
+                        dirty[v as usize].store(true, Relaxed);
                         continue;
                     }
                     plan = s.plan;
@@ -520,9 +519,6 @@ impl Simplifier {
                     }
                 }
             });
-            for v in retry.drain(..) {
-                dirty[v as usize].store(true, Relaxed);
-            }
             if applied == 0 {
                 break;
             }

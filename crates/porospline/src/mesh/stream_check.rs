@@ -228,28 +228,27 @@ impl CheckStream {
         let k0 = (keep_from - self.base) as usize;
         let len = self.used.len();
         let used = &self.used;
-        // Each vertex's root (the smallest vertex of its component in the window); a
-        // component is finished when none of its vertices stays, and each finished one is
-        // counted by the first thread to mark its root.
+        // Each vertex's root: the smallest vertex of its component in the window, so a
+        // component with a retiring vertex has a retiring root. For each retiring root, its
+        // smallest staying vertex (none: the component is finished), the live forest's new
+        // root below.
         let roots = self.parent.roots(0..len as u32);
-        let flags = || -> Vec<AtomicBool> {
-            (0..len)
-                .into_par_iter()
-                .map(|_| AtomicBool::new(false))
-                .collect()
-        };
-        let (live, counted) = (flags(), flags());
-        roots[k0..]
-            .par_iter()
-            .for_each(|&r| live[r as usize].store(true, Relaxed));
+        let rep: Vec<AtomicU32> = (0..k0)
+            .into_par_iter()
+            .map(|_| AtomicU32::new(u32::MAX))
+            .collect();
+        let stay = &roots[k0..];
+        stay.par_iter().enumerate().for_each(|(local, &r)| {
+            if (r as usize) < k0 {
+                rep[r as usize].fetch_min(local as u32, Relaxed);
+            }
+        });
+        // The finished components: retiring roots that triangles use (a used vertex's whole
+        // component is) and no staying vertex reaches.
         self.components += (0..k0)
             .into_par_iter()
-            .filter(|&v| {
-                let r = roots[v] as usize;
-                used[v].load(Relaxed)
-                    && !live[r].load(Relaxed)
-                    && !counted[r].load(Relaxed)
-                    && !counted[r].swap(true, Relaxed)
+            .filter(|&r| {
+                roots[r] as usize == r && used[r].load(Relaxed) && rep[r].load(Relaxed) == u32::MAX
             })
             .count();
         // Duplicates among the retiring vertices and the ones retired before.
@@ -273,16 +272,6 @@ impl CheckStream {
         self.last_keys = keys;
         // The live forest, flattened and re-rooted inside the new window: a component whose
         // root retires takes its smallest staying vertex as its root.
-        let rep: Vec<AtomicU32> = (0..k0)
-            .into_par_iter()
-            .map(|_| AtomicU32::new(u32::MAX))
-            .collect();
-        let stay = &roots[k0..];
-        stay.par_iter().enumerate().for_each(|(local, &r)| {
-            if (r as usize) < k0 {
-                rep[r as usize].fetch_min(local as u32, Relaxed);
-            }
-        });
         let k = k0 as u32;
         self.parent = Forest::from_links(
             stay.par_iter()
@@ -480,6 +469,16 @@ mod test {
                 && whole.degenerate_triangles > 0,
             "{whole:?}"
         );
+        assert_eq!(streamed(&b, 10.0), whole);
+        // A vertex no triangle uses (its triangles taken out of a middle batch): no component.
+        let (b, mesh) = batches(cells, &[(1.0, 0.0)], gyroid, bent, |k, t| {
+            if k == 1 {
+                let x = t[t.len() / 2][0];
+                t.retain(|t| !t.contains(&x));
+            }
+        });
+        let whole = mesh.check();
+        assert!(whole.vertices < mesh.positions.len(), "{whole:?}");
         assert_eq!(streamed(&b, 10.0), whole);
         // Duplicates: a map that flattens part of the solid onto a plane.
         let flat = |p: DVec3| DVec3::new(p.x.max(0.4), p.y, p.z);
