@@ -23,18 +23,17 @@ const LEVEL: u32 = 3;
 /// The deflate stream's last block: final, fixed codes, empty.
 pub(super) const END: [u8; 2] = [0x03, 0x00];
 
-/// The checksum and length of what a segment (or several, joined) compressed.
+/// The checksum and length of what a segment (or several, joined) compressed: the CRC-32
+/// hasher, which counts the bytes too.
 #[derive(Clone, Default)]
 pub(super) struct Summary {
     crc: crc32fast::Hasher,
-    len: u64,
 }
 
 impl Summary {
     /// `next`'s input, after this one's.
     pub(super) fn then(mut self, next: &Summary) -> Summary {
         self.crc.combine(&next.crc);
-        self.len += next.len;
         self
     }
 
@@ -45,7 +44,7 @@ impl Summary {
 
     /// The input's length in bytes.
     pub(super) fn len(&self) -> u64 {
-        self.len
+        self.crc.total_len()
     }
 }
 
@@ -102,7 +101,6 @@ impl<W: Write> DeflateSegment<W> {
             self.out.write_all(out)?;
             self.summary.crc.combine(crc);
         }
-        self.summary.len += n as u64;
         let end = primed + n;
         let keep = end.saturating_sub(WINDOW);
         self.pending.drain(..keep);
