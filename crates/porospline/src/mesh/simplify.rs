@@ -28,7 +28,10 @@
 //! collapse (in parallel, reading only); in order of cost, each is made when no collapse of
 //! the same pass has touched its vertices (tested again when one touched the edge's opposite
 //! corners). A vertex is looked at again when something within two steps of it changed; one
-//! whose every collapse failed on its own triangles, only when those change.
+//! whose every collapse failed on its own triangles, only when those change. Which are made
+//! is decided on the pool, in rounds that give the same choice as taking them one by one in
+//! order ([`Simplifier::choose`]), and they are then made together, on the pool
+//! ([`Simplifier::apply_all`]): the result is the same on any number of threads.
 //!
 //! Streaming: each batch is simplified with the triangles the previous batch held back. The
 //! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
@@ -40,6 +43,7 @@
 
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU8, Ordering::Relaxed};
 
 use crate::extract::Batch;
 
@@ -56,6 +60,10 @@ const MIN_NORMAL_COS: f64 = 0.5;
 const MIN_AREA_SHARE: f64 = 1e-4;
 /// The mean displacement a collapse may make over its fan, as a share of the tolerance.
 const VOLUME_SHARE: f64 = 0.1;
+/// A collapse's state while a pass chooses ([`Simplifier::choose`]).
+const WAIT: u8 = 0;
+const MADE: u8 = 1;
+const REFUSED: u8 = 2;
 /// A coordinate this close to 0 or 1 lies on the cube's face.
 const FACE_EPS: f64 = 1e-9;
 
@@ -214,40 +222,107 @@ impl Changed {
     }
 }
 
-/// A set of vertices that lists its members, so that it empties in time proportional to
-/// them: the vertices to look at again in the next pass, and those a pass's collapses touched.
+/// Per-vertex marks for choosing a pass's collapses ([`Simplifier::choose`]), made once for
+/// a batch and reset where set.
 #[derive(Debug)]
-struct VertexSet {
-    on: Vec<bool>,
-    list: Vec<u32>,
+struct Marks {
+    /// The index in [`Chosen`] of the vertex's collapse.
+    cand: Vec<AtomicU32>,
+    /// The lowest rank of a made collapse that touches the vertex.
+    touched: Vec<AtomicU32>,
+    /// The lowest rank of an undecided collapse that touches the vertex, in a round.
+    reserved: Vec<AtomicU32>,
 }
 
-impl VertexSet {
-    fn new(n: usize) -> VertexSet {
-        VertexSet {
-            on: vec![false; n],
-            list: Vec::new(),
+impl Marks {
+    fn new(n: usize) -> Marks {
+        let none = || {
+            (0..n)
+                .into_par_iter()
+                .map(|_| AtomicU32::new(NONE))
+                .collect()
+        };
+        Marks {
+            cand: none(),
+            touched: none(),
+            reserved: none(),
         }
     }
+}
 
-    fn mark(&mut self, v: u32) {
-        if !self.on[v as usize] {
-            self.on[v as usize] = true;
-            self.list.push(v);
+/// A pass's collapses while [`Simplifier::choose`] decides them, in order of vertex.
+struct Chosen<'a> {
+    /// (cost, v, w, plan).
+    found: &'a [(u64, u32, u32, &'a Plan)],
+    /// The rank of each in order of cost, then vertex.
+    rank: Vec<u32>,
+    /// Each one's verdict: [`WAIT`], [`MADE`] or [`REFUSED`].
+    status: Vec<AtomicU8>,
+    /// The vertices each touches: `fans[fan_at[i]..fan_at[i + 1]]`.
+    fans: Vec<u32>,
+    fan_at: Vec<u32>,
+}
+
+impl<'a> Chosen<'a> {
+    fn fan(&self, i: u32) -> &[u32] {
+        &self.fans[self.fan_at[i as usize] as usize..self.fan_at[i as usize + 1] as usize]
+    }
+
+    fn new(s: &Simplifier, found: &'a [(u64, u32, u32, &'a Plan)], marks: &Marks) -> Chosen<'a> {
+        let mut keys: Vec<(u64, u32, u32)> = found
+            .par_iter()
+            .enumerate()
+            .map(|(i, f)| (f.0, f.1, i as u32))
+            .collect();
+        keys.par_sort_unstable();
+        let rank: Vec<AtomicU32> = found.par_iter().map(|_| AtomicU32::new(0)).collect();
+        keys.par_iter()
+            .enumerate()
+            .for_each(|(r, k)| rank[k.2 as usize].store(r as u32, Relaxed));
+        found
+            .par_iter()
+            .enumerate()
+            .for_each(|(i, f)| marks.cand[f.1 as usize].store(i as u32, Relaxed));
+        // The fans, each vertex once, gathered in runs in order and joined.
+        let runs: Vec<(Vec<u32>, Vec<u32>, Vec<u32>)> = found
+            .par_iter()
+            .with_min_len(1024)
+            .fold(
+                || (Vec::new(), Vec::new(), Vec::new()),
+                |(mut fans, mut lens, mut nb), f| {
+                    s.neighbours(f.1, &mut nb);
+                    fans.push(f.1);
+                    fans.extend_from_slice(&nb);
+                    lens.push(nb.len() as u32 + 1);
+                    (fans, lens, nb)
+                },
+            )
+            .collect();
+        let mut fan_at: Vec<u32> = Vec::with_capacity(found.len() + 1);
+        fan_at.push(0);
+        let mut end = 0;
+        for (_, lens, _) in &runs {
+            fan_at.extend(lens.iter().map(|l| {
+                end += l;
+                end
+            }));
+        }
+        let fans = runs.into_par_iter().flat_map_iter(|r| r.0).collect();
+        Chosen {
+            found,
+            fans,
+            fan_at,
+            rank: rank.into_par_iter().map(AtomicU32::into_inner).collect(),
+            status: found.par_iter().map(|_| AtomicU8::new(WAIT)).collect(),
         }
     }
+}
 
-    fn contains(&self, v: u32) -> bool {
-        self.on[v as usize]
-    }
-
-    /// Empties the set, handing on its members in the order they came.
-    fn take(&mut self) -> Vec<u32> {
-        for &v in &self.list {
-            self.on[v as usize] = false;
-        }
-        std::mem::take(&mut self.list)
-    }
+/// The ops of a chunk of `len` items from `lo`, in ops sorted by item.
+fn in_chunk<T>(ops: &[T], item: impl Fn(&T) -> u32, lo: u32, len: usize) -> &[T] {
+    let a = ops.partition_point(|o| item(o) < lo);
+    let b = ops.partition_point(|o| item(o) < lo + len as u32);
+    &ops[a..b]
 }
 
 /// What a thread needs to test collapses.
@@ -258,7 +333,6 @@ struct Scratch {
     link_failed: bool,
     nb: Vec<u32>,
     costs: Vec<(u64, u32)>,
-    nv: Vec<u32>,
     nw: Vec<u32>,
     plan: Plan,
 }
@@ -266,6 +340,7 @@ struct Scratch {
 /// Simplifies a mesh that comes in [`Batch`]es (parameter and physical, the same ids) and hands
 /// the simplified mesh on in batches with the same contract.
 #[derive(Debug)]
+#[cfg_attr(test, derive(Clone))]
 pub struct Simplifier {
     tol: f64,
     param_reversed: bool,
@@ -320,6 +395,15 @@ impl Simplifier {
         emit: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> Result<(), E>,
     ) -> Result<(), E> {
         let t = std::time::Instant::now();
+        let (end, last) = self.load(param, phys);
+        self.collapse_all();
+        self.stats.seconds += t.elapsed().as_secs_f64();
+        self.emit_and_compact(phys.keep_from, end, last, phys.slabs, emit)
+    }
+
+    /// Takes a batch in: its vertices, its triangles and their quadrics. Gives the end of
+    /// its ids, and whether it is the last.
+    fn load(&mut self, param: &Batch<'_>, phys: &Batch<'_>) -> (u32, bool) {
         let last = phys.slabs.0 >= phys.slabs.1;
         assert_eq!(phys.base, self.in_base, "batches in order");
         let end = phys.base + phys.window.len() as u32;
@@ -406,9 +490,7 @@ impl Simplifier {
             });
         self.stats.volume_before += volume / 6.0;
         self.stats.triangles_before += phys.triangles.len();
-        self.collapse_all();
-        self.stats.seconds += t.elapsed().as_secs_f64();
-        self.emit_and_compact(phys.keep_from, end, last, phys.slabs, emit)
+        (end, last)
     }
 
     /// The vertices sharing a triangle with v, each once (a short list: a linear search
@@ -426,7 +508,6 @@ impl Simplifier {
 
     /// Collapses in passes until none is left to make.
     fn collapse_all(&mut self) {
-        use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
         let n = self.verts.len();
         // The vertices to look at again, marked on the pool; a pass takes them in order of
         // id (the order does not matter: collapses are ordered by cost, then vertex).
@@ -435,11 +516,10 @@ impl Simplifier {
             .par_iter()
             .map(|a| AtomicBool::new(a.free()))
             .collect();
-        let mut touched = VertexSet::new(n);
         // Vertices whose every collapse failed on their own triangles (their bounds, turns,
         // faces, volume): tested again only when those triangles change.
-        let mut stuck = vec![false; n];
-        let mut s = Scratch::default();
+        let stuck: Vec<AtomicBool> = (0..n).into_par_iter().map(|_| false.into()).collect();
+        let marks = Marks::new(n);
         loop {
             let live: Vec<u32> = (0..n as u32)
                 .into_par_iter()
@@ -447,7 +527,7 @@ impl Simplifier {
                     let d = &dirty[v as usize];
                     d.load(Relaxed) && {
                         d.store(false, Relaxed);
-                        self.verts[v as usize].free() && !stuck[v as usize]
+                        self.verts[v as usize].free() && !stuck[v as usize].load(Relaxed)
                     }
                 })
                 .collect();
@@ -466,63 +546,144 @@ impl Simplifier {
                 .collect();
             // The vertices that found none, and in order of cost (then vertex) the ones that
             // did, by keys, in parallel: the plans stay where they were made until used.
-            let failed: Vec<(u32, bool)> = results
+            results.par_iter().zip(&live).for_each(|(r, &v)| {
+                if let Err(own) = r {
+                    stuck[v as usize].store(*own, Relaxed);
+                }
+            });
+            let found: Vec<(u64, u32, u32, &Plan)> = results
                 .par_iter()
-                .zip(&live)
-                .filter_map(|(r, &v)| r.as_ref().err().map(|&own| (v, own)))
+                .filter_map(|r| r.as_ref().ok().map(|f| (f.0, f.1, f.2, &f.3)))
                 .collect();
-            for (v, own) in failed {
-                stuck[v as usize] = own;
-            }
-            let mut order: Vec<(u64, u32, u32, u32)> = results
+            let chosen = Chosen::new(self, &found, &marks);
+            self.choose(&chosen, &marks);
+            let made: Vec<u32> = (0..found.len() as u32)
+                .into_par_iter()
+                .filter(|&i| chosen.status[i as usize].load(Relaxed) == MADE)
+                .collect();
+            // Refused collapses are tried again in the next pass; the fans of the made ones
+            // change.
+            found.par_iter().zip(&chosen.status).for_each(|(f, st)| {
+                marks.cand[f.1 as usize].store(NONE, Relaxed);
+                if st.load(Relaxed) != MADE {
+                    dirty[f.1 as usize].store(true, Relaxed);
+                }
+            });
+            let touched: Vec<u32> = made
                 .par_iter()
-                .enumerate()
-                .filter_map(|(i, r)| r.as_ref().ok().map(|f| (f.0, f.1, f.2, i as u32)))
+                .flat_map_iter(|&i| chosen.fan(i).iter().copied())
                 .collect();
-            order.par_sort_unstable();
-            let mut applied = 0;
-            for &(_, v, w, i) in &order {
-                if touched.contains(v) || touched.contains(w) {
-                    dirty[v as usize].store(true, Relaxed);
-                    continue;
-                }
-                // Only found collapses are ordered.
-                let Ok((_, _, _, mut plan)) = results[i as usize] else {
-                    continue;
-                };
-                // A collapse of the pass changed only the triangles around its v, and the
-                // triangle lists of those vertices: a plan that reads none of them holds.
-                if plan.opposite.iter().any(|&x| touched.contains(x)) {
-                    if !self.verts[v as usize].free() || !self.plan(v, w, &mut s) {
-                        dirty[v as usize].store(true, Relaxed);
-                        continue;
-                    }
-                    plan = s.plan;
-                }
-                self.neighbours(v, &mut s.nv);
-                for &x in s.nv.iter().chain([v].iter()) {
-                    // Its triangles change.
-                    stuck[x as usize] = false;
-                    touched.mark(x);
-                }
-                self.apply(v, w, &plan);
-                applied += 1;
-            }
+            touched.par_iter().for_each(|&x| {
+                stuck[x as usize].store(false, Relaxed);
+                marks.touched[x as usize].store(NONE, Relaxed);
+            });
+            let made: Vec<(u32, u32, &Plan)> = made
+                .par_iter()
+                .map(|&i| {
+                    let f = found[i as usize];
+                    (f.1, f.2, f.3)
+                })
+                .collect();
+            self.apply_all(&made);
             // What the tests read may have changed up to two steps from a collapse: every
             // vertex of the triangles of the vertices whose triangles changed (a removed
-            // vertex has none). Marked after the pass, on the pool: the same set.
+            // vertex has none).
             let (verts, tris) = (&self.verts, &self.tris);
-            touched.take().par_iter().for_each(|&x| {
+            touched.par_iter().for_each(|&x| {
                 for &t in &verts[x as usize].tris {
                     for &y in &tris[t as usize].v {
                         dirty[y as usize].store(true, Relaxed);
                     }
                 }
             });
-            if applied == 0 {
+            if made.is_empty() {
                 break;
             }
         }
+    }
+
+    /// Which of a pass's collapses are made: the same ones as taking them in order of cost
+    /// (then vertex) and making each whose vertices no collapse made before it touched (one
+    /// that touched only the edge's opposite corners may have left one of them with three
+    /// triangles), decided in rounds on the pool. A collapse is decided once every collapse
+    /// before it that touches its vertices or opposite corners is: refused when a made one
+    /// touched v or w, made otherwise unless an opposite corner has three triangles left. No
+    /// collapse is made until all are decided, so the mesh stays as the pass found it. The
+    /// collapses are taken in order of vertex, for locality; the verdicts go to `c.status`.
+    fn choose(&self, c: &Chosen<'_>, marks: &Marks) {
+        let mut pending: Vec<u32> = (0..c.found.len() as u32).collect();
+        while !pending.is_empty() {
+            pending.par_iter().for_each(|&i| {
+                let r = c.rank[i as usize];
+                for &x in c.fan(i) {
+                    let m = &marks.reserved[x as usize];
+                    if m.load(Relaxed) > r {
+                        m.fetch_min(r, Relaxed);
+                    }
+                }
+            });
+            let verdicts: Vec<u8> = pending
+                .par_iter()
+                .map_init(Vec::new, |nb, &i| {
+                    let (_, v, w, plan) = c.found[i as usize];
+                    let r = c.rank[i as usize];
+                    let before = |m: &[AtomicU32], x: u32| m[x as usize].load(Relaxed) < r;
+                    let [o0, o1] = plan.opposite;
+                    if before(&marks.touched, v) || before(&marks.touched, w) {
+                        REFUSED
+                    } else if [v, w, o0, o1].iter().any(|&x| before(&marks.reserved, x)) {
+                        WAIT
+                    } else if plan.opposite.iter().any(|&o| {
+                        before(&marks.touched, o) && self.tris_left(o, r, c, marks, nb) <= 3
+                    }) {
+                        REFUSED
+                    } else {
+                        MADE
+                    }
+                })
+                .collect();
+            pending.par_iter().zip(&verdicts).for_each(|(&i, &d)| {
+                let r = c.rank[i as usize];
+                for &x in c.fan(i) {
+                    marks.reserved[x as usize].store(NONE, Relaxed);
+                    if d == MADE {
+                        marks.touched[x as usize].fetch_min(r, Relaxed);
+                    }
+                }
+                c.status[i as usize].store(d, Relaxed);
+            });
+            pending = pending
+                .par_iter()
+                .zip(&verdicts)
+                .filter(|(_, &d)| d == WAIT)
+                .map(|(&i, _)| i)
+                .collect();
+        }
+    }
+
+    /// How many triangles o has when the collapse of rank `r` comes: those it has, less
+    /// those that the collapses made before it deleted, plus those they moved onto o. Every
+    /// collapse before r that touches o is decided.
+    fn tris_left(&self, o: u32, r: u32, c: &Chosen<'_>, marks: &Marks, nb: &mut Vec<u32>) -> isize {
+        // A collapse changes o's triangles only if o is in its fan: its v is a neighbour.
+        self.neighbours(o, nb);
+        let mut left = self.verts[o as usize].tris.len() as isize;
+        for &y in nb.iter() {
+            let a = marks.cand[y as usize].load(Relaxed);
+            if a == NONE || c.rank[a as usize] >= r || c.status[a as usize].load(Relaxed) != MADE {
+                continue;
+            }
+            let (_, _, w, plan) = c.found[a as usize];
+            left -= plan
+                .deleted
+                .iter()
+                .filter(|&&t| self.tris[t as usize].v.contains(&o))
+                .count() as isize;
+            if w == o {
+                left += plan.changed.len as isize;
+            }
+        }
+        left
     }
 
     /// The cheapest valid collapse of v, (cost, w), its plan in `s.plan`.
@@ -555,17 +716,8 @@ impl Simplifier {
         found
     }
 
-    /// Tests the collapse of v onto w; when it passes, `s.plan` holds it.
-    fn plan(&self, v: u32, w: u32, s: &mut Scratch) -> bool {
-        let mut nv = std::mem::take(&mut s.nv);
-        self.neighbours(v, &mut nv);
-        let ok = self.plan_with(v, w, &nv, s);
-        s.nv = nv;
-        ok
-    }
-
-    /// [`Self::plan`] with v's neighbours `nv` given. The cheap tests come first, the
-    /// link condition (w's neighbours) last.
+    /// Tests the collapse of v onto w, v's neighbours `nv` given; when it passes, `s.plan`
+    /// holds it. The cheap tests come first, the link condition (w's neighbours) last.
     fn plan_with(&self, v: u32, w: u32, nv: &[u32], s: &mut Scratch) -> bool {
         let Scratch {
             nw,
@@ -701,29 +853,99 @@ impl Simplifier {
         true
     }
 
-    fn apply(&mut self, v: u32, w: u32, plan: &Plan) {
-        let _ = std::mem::take(&mut self.verts[v as usize].tris);
-        for &t in &plan.deleted {
-            self.tris[t as usize].alive = false;
-            for x in self.tris[t as usize].v {
-                if x != v {
-                    self.verts[x as usize].tris.retain(|&s| s != t);
+    /// Makes a pass's collapses, on the pool. No two of them change the same triangle, remove
+    /// or move onto the same vertex, so each triangle and each vertex is changed by one task
+    /// (its chunk's); only the lists of the edges' corners lose triangles of several, and
+    /// those are filtered after every triangle is marked. The result is the same as making
+    /// them one by one in order.
+    fn apply_all(&mut self, made: &[(u32, u32, &Plan)]) {
+        const CHUNK: usize = 4096;
+        const DEAD: u32 = 1 << 31;
+        // The triangles' changes: deleted, or v moved onto w with a new bound.
+        let mut tri_ops: Vec<(u32, u32)> = made
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(m, (_, _, p))| {
+                let m = m as u32;
+                let deleted = p.deleted.iter().map(move |&t| (t, m | DEAD));
+                deleted.chain(p.changed.iter().map(move |&(t, _)| (t, m)))
+            })
+            .collect();
+        tri_ops.par_sort_unstable();
+        assert!(
+            tri_ops.par_windows(2).all(|p| p[0].0 != p[1].0),
+            "two collapses of a pass change one triangle"
+        );
+        self.tris
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(k, chunk)| {
+                let lo = (k * CHUNK) as u32;
+                for &(t, m) in in_chunk(&tri_ops, |o| o.0, lo, chunk.len()) {
+                    let tri = &mut chunk[(t - lo) as usize];
+                    if m & DEAD != 0 {
+                        tri.alive = false;
+                        continue;
+                    }
+                    let (v, w, p) = &made[m as usize];
+                    for x in tri.v.iter_mut() {
+                        if *x == *v {
+                            *x = *w;
+                        }
+                    }
+                    tri.err = p.changed.iter().find(|c| c.0 == t).map_or(tri.err, |c| c.1);
                 }
-            }
-        }
-        for &(t, err) in plan.changed.iter() {
-            let tri = &mut self.tris[t as usize];
-            for x in tri.v.iter_mut() {
-                if *x == v {
-                    *x = w;
+            });
+        // The vertices' changes, in this order for a vertex: removed (0) or taking the
+        // changed triangles and the quadric of v (1), then losing the deleted triangles (2).
+        let qs: Vec<Quadric> = made
+            .par_iter()
+            .map(|m| self.verts[m.0 as usize].q)
+            .collect();
+        let tris = &self.tris;
+        let mut vert_ops: Vec<(u32, u8, u32)> = made
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(m, &(v, w, p))| {
+                let m = m as u32;
+                let corners = p
+                    .deleted
+                    .into_iter()
+                    .flat_map(move |t| tris[t as usize].v)
+                    .filter(move |&x| x != v)
+                    .map(move |x| (x, 2, m));
+                [(v, 0, m), (w, 1, m)].into_iter().chain(corners)
+            })
+            .collect();
+        vert_ops.par_sort_unstable();
+        vert_ops.dedup();
+        assert!(
+            vert_ops
+                .par_windows(2)
+                .all(|p| p[0].0 != p[1].0 || p[1].1 == 2),
+            "two collapses of a pass remove or move onto one vertex"
+        );
+        self.verts
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(k, chunk)| {
+                let lo = (k * CHUNK) as u32;
+                for &(x, op, m) in in_chunk(&vert_ops, |o| o.0, lo, chunk.len()) {
+                    let vert = &mut chunk[(x - lo) as usize];
+                    match op {
+                        0 => {
+                            vert.tris = Vec::new();
+                            vert.removed = true;
+                        }
+                        1 => {
+                            vert.q.add(&qs[m as usize]);
+                            let changed = made[m as usize].2.changed;
+                            vert.tris.extend(changed.iter().map(|c| c.0));
+                        }
+                        _ => vert.tris.retain(|&t| tris[t as usize].alive),
+                    }
                 }
-            }
-            tri.err = err;
-            self.verts[w as usize].tris.push(t);
-        }
-        let qv = self.verts[v as usize].q;
-        self.verts[w as usize].q.add(&qv);
-        self.verts[v as usize].removed = true;
+            });
     }
 
     /// Hands on every triangle that uses no vertex later batches use, and keeps the rest
@@ -965,6 +1187,152 @@ mod test {
             10.0 * p.y + 2.0 * (p.x - 0.5).powi(2),
             10.0 * p.z,
         )
+    }
+
+    type State = (Vec<([u32; 3], bool, u64)>, Vec<(bool, Vec<u32>, Vec<u64>)>);
+
+    /// The collapses as they were made before they were chosen in rounds: in order of cost,
+    /// one by one, each when no collapse of the pass touched its vertices (planned again
+    /// when one touched the edge's opposite corners). The reference for [`Simplifier::choose`]
+    /// and [`Simplifier::apply_all`].
+    impl Simplifier {
+        fn collapse_all_in_order(&mut self) {
+            let n = self.verts.len();
+            let mut dirty: Vec<bool> = self.verts.iter().map(|a| a.free()).collect();
+            let mut stuck = vec![false; n];
+            let mut s = Scratch::default();
+            let mut nv = Vec::new();
+            loop {
+                let live: Vec<u32> = (0..n as u32)
+                    .filter(|&v| std::mem::take(&mut dirty[v as usize]))
+                    .filter(|&v| self.verts[v as usize].free() && !stuck[v as usize])
+                    .collect();
+                if live.is_empty() {
+                    break;
+                }
+                let mut order = Vec::new();
+                for &v in &live {
+                    match self.best_collapse(v, &mut s) {
+                        Some((c, w)) => order.push((c, v, w, s.plan)),
+                        None => stuck[v as usize] = !s.link_failed,
+                    }
+                }
+                order.sort_unstable_by_key(|o| (o.0, o.1));
+                let mut touched = vec![false; n];
+                let mut applied = 0;
+                for (_, v, w, mut plan) in order {
+                    if touched[v as usize] || touched[w as usize] {
+                        dirty[v as usize] = true;
+                        continue;
+                    }
+                    if plan.opposite.iter().any(|&x| touched[x as usize]) {
+                        self.neighbours(v, &mut nv);
+                        if !self.plan_with(v, w, &nv, &mut s) {
+                            dirty[v as usize] = true;
+                            continue;
+                        }
+                        plan = s.plan;
+                    }
+                    self.neighbours(v, &mut nv);
+                    for &x in nv.iter().chain([v].iter()) {
+                        stuck[x as usize] = false;
+                        touched[x as usize] = true;
+                    }
+                    self.apply_one(v, w, &plan);
+                    applied += 1;
+                }
+                for x in 0..n {
+                    if touched[x] {
+                        for &t in &self.verts[x].tris {
+                            for &y in &self.tris[t as usize].v {
+                                dirty[y as usize] = true;
+                            }
+                        }
+                    }
+                }
+                if applied == 0 {
+                    break;
+                }
+            }
+        }
+
+        fn apply_one(&mut self, v: u32, w: u32, plan: &Plan) {
+            self.verts[v as usize].tris.clear();
+            for &t in &plan.deleted {
+                self.tris[t as usize].alive = false;
+                for x in self.tris[t as usize].v {
+                    if x != v {
+                        self.verts[x as usize].tris.retain(|&s| s != t);
+                    }
+                }
+            }
+            for &(t, err) in plan.changed.iter() {
+                let tri = &mut self.tris[t as usize];
+                for x in tri.v.iter_mut() {
+                    if *x == v {
+                        *x = w;
+                    }
+                }
+                tri.err = err;
+                self.verts[w as usize].tris.push(t);
+            }
+            let qv = self.verts[v as usize].q;
+            self.verts[w as usize].q.add(&qv);
+            self.verts[v as usize].removed = true;
+        }
+
+        /// Everything the collapses change, bit for bit: per triangle its corners, whether
+        /// alive, its bound; per vertex whether removed, its triangles, its quadric.
+        fn state(&self) -> State {
+            let tris = self.tris.iter().map(|t| (t.v, t.alive, t.err.to_bits()));
+            let verts = self.verts.iter().map(|v| {
+                let q = v.q.0.iter().map(|x| x.to_bits()).collect();
+                (v.removed, v.tris.clone(), q)
+            });
+            (tris.collect(), verts.collect())
+        }
+    }
+
+    #[test]
+    fn rounds_choose_and_make_the_collapses_made_in_order() {
+        // Batches, whose seams hold vertices that stay (where a collapse made before may leave
+        // an opposite corner with three triangles); coarse and fine grids, tight and loose
+        // tolerances; a mirrored map, for the parameter winding.
+        for (n, tol, reversed) in [(24, 0.2, false), (40, 0.125, true), (40, 0.5, false)] {
+            let cells = [n; 3];
+            let mut s = Simplifier::new(tol, reversed);
+            let mut window: Vec<DVec3> = Vec::new();
+            let mut batches = 0;
+            extract_batches(
+                &FnField { cells, f: field },
+                cells,
+                &[(1.0, 0.0)],
+                &mut |b: Batch<'_>| -> Result<(), crate::extract::ExtractError> {
+                    batches += 1;
+                    window.clear();
+                    window.extend(b.window.iter().map(|&x| map(x)));
+                    let mb = b.with(&window, b.triangles);
+                    let (end, last) = s.load(&b, &mb);
+                    let loaded = s.state();
+                    let mut reference = s.clone();
+                    reference.collapse_all_in_order();
+                    let want = reference.state();
+                    assert_ne!(want, loaded);
+                    for threads in [1, 2, 3, 7] {
+                        let mut t = s.clone();
+                        crate::on_threads(threads, || t.collapse_all());
+                        let got = t.state();
+                        assert!(got == want, "grid {n}, batch {batches}, {threads} threads");
+                    }
+                    s = reference;
+                    s.emit_and_compact(mb.keep_from, end, last, mb.slabs, &mut |_, _| Ok(()))
+                },
+            )
+            .unwrap();
+            assert!(batches > 2, "{batches}");
+            let st = s.stats();
+            assert!(st.triangles_after < st.triangles_before / 2, "{st:?}");
+        }
     }
 
     fn solid(n: usize) -> (Mesh, Mesh) {
