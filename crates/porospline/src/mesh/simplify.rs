@@ -30,8 +30,8 @@
 //! corners). A vertex is looked at again when something within two steps of it changed; one
 //! whose every collapse failed on its own triangles, only when those change. Which are made
 //! is decided on the pool, in rounds that give the same choice as taking them one by one in
-//! order ([`Simplifier::choose`]), and they are then made together, on the pool
-//! ([`Simplifier::apply_all`]): the result is the same on any number of threads.
+//! order (`Simplifier::choose`), and they are then made together, on the pool
+//! (`Simplifier::apply_all`): the result is the same on any number of threads.
 //!
 //! Streaming: each batch is simplified with the triangles the previous batch held back. The
 //! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
