@@ -250,15 +250,27 @@ impl Marks {
     }
 }
 
+/// A run of a pass's search for collapses, in order of vertex.
+#[derive(Debug, Default)]
+struct Run {
+    /// The vertices that found no collapse, and whether on their own triangles.
+    failed: Vec<(u32, bool)>,
+    /// (cost, v, w, plan) of those that found one.
+    found: Vec<(u64, u32, u32, Plan)>,
+    /// Their fans (v, then its neighbours), one after another, and the fans' lengths.
+    fans: Vec<u32>,
+    lens: Vec<u32>,
+}
+
 /// A pass's collapses while [`Simplifier::choose`] decides them, in order of vertex.
 struct Chosen<'a> {
     /// (cost, v, w, plan).
-    found: &'a [(u64, u32, u32, &'a Plan)],
+    found: Vec<(u64, u32, u32, &'a Plan)>,
     /// The rank of each in order of cost, then vertex.
     rank: Vec<u32>,
     /// Each one's verdict: [`WAIT`], [`MADE`] or [`REFUSED`].
     status: Vec<AtomicU8>,
-    /// The vertices each touches: `fans[fan_at[i]..fan_at[i + 1]]`.
+    /// The vertices each touches, each once: `fans[fan_at[i]..fan_at[i + 1]]`.
     fans: Vec<u32>,
     fan_at: Vec<u32>,
 }
@@ -268,7 +280,12 @@ impl<'a> Chosen<'a> {
         &self.fans[self.fan_at[i as usize] as usize..self.fan_at[i as usize + 1] as usize]
     }
 
-    fn new(s: &Simplifier, found: &'a [(u64, u32, u32, &'a Plan)], marks: &Marks) -> Chosen<'a> {
+    /// The runs' collapses joined; each vertex's mark in `marks.cand` points to its own.
+    fn new(runs: &'a [Run], marks: &Marks) -> Chosen<'a> {
+        let found: Vec<(u64, u32, u32, &Plan)> = runs
+            .par_iter()
+            .flat_map_iter(|r| r.found.iter().map(|f| (f.0, f.1, f.2, &f.3)))
+            .collect();
         let mut keys: Vec<(u64, u32, u32)> = found
             .par_iter()
             .enumerate()
@@ -283,37 +300,22 @@ impl<'a> Chosen<'a> {
             .par_iter()
             .enumerate()
             .for_each(|(i, f)| marks.cand[f.1 as usize].store(i as u32, Relaxed));
-        // The fans, each vertex once, gathered in runs in order and joined.
-        let runs: Vec<(Vec<u32>, Vec<u32>, Vec<u32>)> = found
-            .par_iter()
-            .with_min_len(1024)
-            .fold(
-                || (Vec::new(), Vec::new(), Vec::new()),
-                |(mut fans, mut lens, mut nb), f| {
-                    s.neighbours(f.1, &mut nb);
-                    fans.push(f.1);
-                    fans.extend_from_slice(&nb);
-                    lens.push(nb.len() as u32 + 1);
-                    (fans, lens, nb)
-                },
-            )
-            .collect();
         let mut fan_at: Vec<u32> = Vec::with_capacity(found.len() + 1);
         fan_at.push(0);
         let mut end = 0;
-        for (_, lens, _) in &runs {
-            fan_at.extend(lens.iter().map(|l| {
-                end += l;
-                end
-            }));
+        for l in runs.iter().flat_map(|r| &r.lens) {
+            end += l;
+            fan_at.push(end);
         }
-        let fans = runs.into_par_iter().flat_map_iter(|r| r.0).collect();
         Chosen {
-            found,
-            fans,
+            fans: runs
+                .par_iter()
+                .flat_map_iter(|r| r.fans.iter().copied())
+                .collect(),
             fan_at,
             rank: rank.into_par_iter().map(AtomicU32::into_inner).collect(),
             status: found.par_iter().map(|_| AtomicU8::new(WAIT)).collect(),
+            found,
         }
     }
 }
@@ -534,28 +536,35 @@ impl Simplifier {
             if live.is_empty() {
                 break;
             }
+            // Each vertex's cheapest collapse, gathered in runs in order of vertex: the
+            // vertices that found none, and those that did with their plans and fans.
             let this = &*self;
-            let results: Vec<Result<(u64, u32, u32, Plan), bool>> = live
+            let runs: Vec<Run> = live
                 .par_iter()
                 .with_min_len(256)
-                .map_init(Scratch::default, |s, &v| {
-                    this.best_collapse(v, s)
-                        .map(|(c, w)| (c, v, w, s.plan))
-                        .ok_or(!s.link_failed)
-                })
+                .fold(
+                    || (Run::default(), Scratch::default()),
+                    |(mut run, mut s), &v| {
+                        match this.best_collapse(v, &mut s) {
+                            Some((c, w)) => {
+                                run.found.push((c, v, w, s.plan));
+                                // The search left v's neighbours in `s.nb`.
+                                run.fans.push(v);
+                                run.fans.extend_from_slice(&s.nb);
+                                run.lens.push(s.nb.len() as u32 + 1);
+                            }
+                            None => run.failed.push((v, !s.link_failed)),
+                        }
+                        (run, s)
+                    },
+                )
+                .map(|(run, _)| run)
                 .collect();
-            // The vertices that found none, and in order of cost (then vertex) the ones that
-            // did, by keys, in parallel: the plans stay where they were made until used.
-            results.par_iter().zip(&live).for_each(|(r, &v)| {
-                if let Err(own) = r {
-                    stuck[v as usize].store(*own, Relaxed);
-                }
-            });
-            let found: Vec<(u64, u32, u32, &Plan)> = results
-                .par_iter()
-                .filter_map(|r| r.as_ref().ok().map(|f| (f.0, f.1, f.2, &f.3)))
-                .collect();
-            let chosen = Chosen::new(self, &found, &marks);
+            runs.par_iter()
+                .flat_map_iter(|r| &r.failed)
+                .for_each(|&(v, own)| stuck[v as usize].store(own, Relaxed));
+            let chosen = Chosen::new(&runs, &marks);
+            let found = chosen.found.as_slice();
             self.choose(&chosen, &marks);
             let made: Vec<u32> = (0..found.len() as u32)
                 .into_par_iter()
@@ -611,8 +620,7 @@ impl Simplifier {
     /// collapse is made until all are decided, so the mesh stays as the pass found it. The
     /// collapses are taken in order of vertex, for locality; the verdicts go to `c.status`.
     fn choose(&self, c: &Chosen<'_>, marks: &Marks) {
-        let mut pending: Vec<u32> = (0..c.found.len() as u32).collect();
-        while !pending.is_empty() {
+        let reserve = |pending: &[u32]| {
             pending.par_iter().for_each(|&i| {
                 let r = c.rank[i as usize];
                 for &x in c.fan(i) {
@@ -621,7 +629,11 @@ impl Simplifier {
                         m.fetch_min(r, Relaxed);
                     }
                 }
-            });
+            })
+        };
+        let mut pending: Vec<u32> = (0..c.found.len() as u32).collect();
+        reserve(&pending);
+        while !pending.is_empty() {
             let verdicts: Vec<u8> = pending
                 .par_iter()
                 .map_init(Vec::new, |nb, &i| {
@@ -642,7 +654,12 @@ impl Simplifier {
                     }
                 })
                 .collect();
+            // The decided ones free their vertices, and the undecided ones reserve theirs
+            // again (a vertex freed may have been theirs too).
             pending.par_iter().zip(&verdicts).for_each(|(&i, &d)| {
+                if d == WAIT {
+                    return;
+                }
                 let r = c.rank[i as usize];
                 for &x in c.fan(i) {
                     marks.reserved[x as usize].store(NONE, Relaxed);
@@ -658,6 +675,7 @@ impl Simplifier {
                 .filter(|(_, &d)| d == WAIT)
                 .map(|(&i, _)| i)
                 .collect();
+            reserve(&pending);
         }
     }
 
