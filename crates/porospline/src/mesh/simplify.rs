@@ -967,7 +967,8 @@ impl Simplifier {
     }
 
     /// Hands on every triangle that uses no vertex later batches use, and keeps the rest
-    /// (with the vertices they and later batches use) for the next batch.
+    /// (with the vertices they and later batches use) for the next batch. On the pool: the
+    /// same ids and order as handing the triangles on one by one.
     fn emit_and_compact<E>(
         &mut self,
         keep_from: u32,
@@ -977,59 +978,88 @@ impl Simplifier {
         emit: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> Result<(), E>,
     ) -> Result<(), E> {
         let t0 = std::time::Instant::now();
-        let mut held = vec![false; self.verts.len()];
-        let mut out_tris: Vec<u32> = Vec::new();
-        for (i, t) in self.tris.iter().enumerate() {
-            if !t.alive {
-                continue;
-            }
-            if t.v.iter().any(|&x| self.verts[x as usize].future) {
-                for &x in &t.v {
-                    held[x as usize] = true;
+        let n = self.verts.len();
+        let (verts, tris) = (&self.verts, &self.tris);
+        let held: Vec<AtomicBool> = (0..n).into_par_iter().map(|_| false.into()).collect();
+        let out_tris: Vec<u32> = (0..tris.len() as u32)
+            .into_par_iter()
+            .filter(|&i| {
+                let t = &tris[i as usize];
+                if !t.alive {
+                    return false;
                 }
-            } else {
-                out_tris.push(i as u32);
-                self.stats.max_deviation = self.stats.max_deviation.max(t.err);
-            }
-        }
-        // New ids: the vertices no held triangle uses first, the others last.
-        const SEEN: u32 = NONE - 1;
-        let (mut inner, mut rim) = (Vec::new(), Vec::new());
-        for &t in &out_tris {
-            for x in self.tris[t as usize].v {
-                let vx = &mut self.verts[x as usize];
-                if vx.out == NONE {
-                    vx.out = SEEN;
-                    if held[x as usize] {
-                        rim.push(x);
-                    } else {
-                        inner.push(x);
+                if t.v.iter().any(|&x| verts[x as usize].future) {
+                    for &x in &t.v {
+                        held[x as usize].store(true, Relaxed);
                     }
+                    return false;
+                }
+                true
+            })
+            .collect();
+        let held: Vec<bool> = held.into_par_iter().map(AtomicBool::into_inner).collect();
+        let deviation = out_tris
+            .par_iter()
+            .map(|&t| tris[t as usize].err)
+            .reduce(|| 0.0, f64::max);
+        self.stats.max_deviation = self.stats.max_deviation.max(deviation);
+        // New ids for the vertices not handed on yet, in order of their first corner among
+        // the triangles handed on: those no held triangle uses first, the others last.
+        let first: Vec<AtomicU32> = (0..n).into_par_iter().map(|_| NONE.into()).collect();
+        out_tris.par_iter().enumerate().for_each(|(k, &t)| {
+            for (j, &x) in tris[t as usize].v.iter().enumerate() {
+                if verts[x as usize].out == NONE {
+                    first[x as usize].fetch_min(3 * k as u32 + j as u32, Relaxed);
                 }
             }
-        }
+        });
+        let mut seen: Vec<(u32, u32)> = first
+            .par_iter()
+            .enumerate()
+            .filter_map(|(x, f)| {
+                let f = f.load(Relaxed);
+                (f != NONE).then_some((f, x as u32))
+            })
+            .collect();
+        seen.par_sort_unstable();
+        let (inner, rim): (Vec<u32>, Vec<u32>) = seen
+            .par_iter()
+            .map(|s| s.1)
+            .partition(|&x| !held[x as usize]);
         let first_new = self.next_out;
-        for x in inner.into_iter().chain(rim) {
-            let vx = &mut self.verts[x as usize];
-            vx.out = self.next_out;
-            self.next_out += 1;
-            self.out_phys.push(vx.phys);
-            self.out_param.push(vx.param);
-        }
-        let keep_out = self
-            .verts
-            .iter()
+        let new_ids: Vec<AtomicU32> = first;
+        new_ids.par_iter().for_each(|f| f.store(NONE, Relaxed));
+        inner
+            .par_iter()
+            .chain(rim.par_iter())
+            .enumerate()
+            .for_each(|(k, &x)| new_ids[x as usize].store(first_new + k as u32, Relaxed));
+        let order = || inner.par_iter().chain(rim.par_iter());
+        self.out_phys
+            .par_extend(order().map(|&x| verts[x as usize].phys));
+        self.out_param
+            .par_extend(order().map(|&x| verts[x as usize].param));
+        self.next_out += (inner.len() + rim.len()) as u32;
+        self.verts.par_iter_mut().zip(&new_ids).for_each(|(v, id)| {
+            let id = id.load(Relaxed);
+            if id != NONE {
+                v.out = id;
+            }
+        });
+        let (verts, tris) = (&self.verts, &self.tris);
+        let keep_out = verts
+            .par_iter()
             .zip(&held)
             .filter(|(v, &h)| h && v.out != NONE && !v.removed)
             .map(|(v, _)| v.out)
             .min()
             .unwrap_or(self.next_out);
         let phys_tris: Vec<[u32; 3]> = out_tris
-            .iter()
-            .map(|&t| self.tris[t as usize].v.map(|x| self.verts[x as usize].out))
+            .par_iter()
+            .map(|&t| tris[t as usize].v.map(|x| verts[x as usize].out))
             .collect();
         let param_tris: Vec<[u32; 3]> = if self.param_reversed {
-            phys_tris.iter().map(|t| [t[0], t[2], t[1]]).collect()
+            phys_tris.par_iter().map(|t| [t[0], t[2], t[1]]).collect()
         } else {
             phys_tris.clone()
         };
@@ -1050,46 +1080,81 @@ impl Simplifier {
         self.stats.seconds += t0.elapsed().as_secs_f64();
         emit(&pb, &mb)?;
         let t0 = std::time::Instant::now();
-        let drop = (keep_out - self.out_base) as usize;
-        self.out_phys.drain(..drop);
-        self.out_param.drain(..drop);
+        let handed = (keep_out - self.out_base) as usize;
+        self.out_phys.drain(..handed);
+        self.out_param.drain(..handed);
         self.out_base = keep_out;
-        // Keep the held triangles and the vertices they or later batches use.
-        let mut map = vec![NONE; self.verts.len()];
-        let mut verts = Vec::new();
-        for (i, v) in std::mem::take(&mut self.verts).into_iter().enumerate() {
-            if !v.removed && (v.future || held[i]) {
-                map[i] = verts.len() as u32;
-                verts.push(Vert {
+        // Keep the held triangles and the vertices they or later batches use, in order.
+        let kept: Vec<u32> = (0..n as u32)
+            .into_par_iter()
+            .filter(|&i| {
+                let v = &self.verts[i as usize];
+                !v.removed && (v.future || held[i as usize])
+            })
+            .collect();
+        let map: Vec<AtomicU32> = new_ids;
+        map.par_iter().for_each(|m| m.store(NONE, Relaxed));
+        kept.par_iter()
+            .enumerate()
+            .for_each(|(k, &i)| map[i as usize].store(k as u32, Relaxed));
+        let map: Vec<u32> = map.into_par_iter().map(AtomicU32::into_inner).collect();
+        let old = std::mem::take(&mut self.verts);
+        let mut verts: Vec<Vert> = kept
+            .par_iter()
+            .map(|&i| {
+                let v = &old[i as usize];
+                Vert {
                     tris: Vec::new(),
-                    ..v
-                });
-            }
-        }
-        let mut tris = Vec::new();
-        for t in std::mem::take(&mut self.tris) {
-            let kept = |x: u32| map[x as usize] != NONE && verts[map[x as usize] as usize].future;
-            if !t.alive || !t.v.iter().any(|&x| kept(x)) {
-                continue;
-            }
-            let ti = tris.len() as u32;
-            let v = t.v.map(|x| map[x as usize]);
-            for &x in &v {
-                verts[x as usize].tris.push(ti);
-            }
-            tris.push(Tri { v, ..t });
-        }
+                    ..*v
+                }
+            })
+            .collect();
+        drop(old);
+        let old = std::mem::take(&mut self.tris);
+        let tris: Vec<Tri> = old
+            .par_iter()
+            .filter(|t| {
+                let kept =
+                    |x: u32| map[x as usize] != NONE && verts[map[x as usize] as usize].future;
+                t.alive && t.v.iter().any(|&x| kept(x))
+            })
+            .map(|t| Tri {
+                v: t.v.map(|x| map[x as usize]),
+                ..*t
+            })
+            .collect();
+        // Each vertex's triangles in order, as adding them one by one.
+        let mut incidence: Vec<(u32, u32)> = tris
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(k, t)| t.v.map(|x| (x, k as u32)))
+            .collect();
+        incidence.par_sort_unstable();
+        verts.par_iter_mut().enumerate().for_each(|(i, v)| {
+            let i = i as u32;
+            let start = incidence.partition_point(|p| p.0 < i);
+            v.tris.extend(
+                incidence[start..]
+                    .iter()
+                    .take_while(|p| p.0 == i)
+                    .map(|p| p.1),
+            );
+        });
         self.verts = verts;
         self.tris = tris;
-        self.carried = vec![NONE; (end - keep_from) as usize];
+        let carried: Vec<AtomicU32> = (keep_from..end)
+            .into_par_iter()
+            .map(|_| NONE.into())
+            .collect();
         if !last {
-            for (i, v) in self.verts.iter().enumerate() {
+            self.verts.par_iter().enumerate().for_each(|(i, v)| {
                 if v.input >= keep_from && v.future {
-                    self.carried[(v.input - keep_from) as usize] = i as u32;
+                    carried[(v.input - keep_from) as usize].store(i as u32, Relaxed);
                 }
-            }
+            });
             self.in_base = keep_from;
         }
+        self.carried = carried.into_par_iter().map(AtomicU32::into_inner).collect();
         self.stats.seconds += t0.elapsed().as_secs_f64();
         Ok(())
     }
