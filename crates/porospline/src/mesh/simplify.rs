@@ -320,11 +320,25 @@ impl<'a> Chosen<'a> {
     }
 }
 
-/// The ops of a chunk of `len` items from `lo`, in ops sorted by item.
-fn in_chunk<T>(ops: &[T], item: impl Fn(&T) -> u32, lo: u32, len: usize) -> &[T] {
-    let a = ops.partition_point(|o| item(o) < lo);
-    let b = ops.partition_point(|o| item(o) < lo + len as u32);
-    &ops[a..b]
+/// Applies `ops`, sorted by the item each changes, to `items`, a chunk of items per task.
+fn by_chunk<T: Send, O: Sync>(
+    items: &mut [T],
+    ops: &[O],
+    item: impl Fn(&O) -> u32 + Sync,
+    apply: impl Fn(&mut T, &O) + Sync,
+) {
+    const CHUNK: usize = 4096;
+    items
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(k, chunk)| {
+            let lo = (k * CHUNK) as u32;
+            let a = ops.partition_point(|o| item(o) < lo);
+            let b = ops.partition_point(|o| item(o) < lo + chunk.len() as u32);
+            for o in &ops[a..b] {
+                apply(&mut chunk[(item(o) - lo) as usize], o);
+            }
+        });
 }
 
 /// What a thread needs to test collapses.
@@ -877,7 +891,6 @@ impl Simplifier {
     /// those are filtered after every triangle is marked. The result is the same as making
     /// them one by one in order.
     fn apply_all(&mut self, made: &[(u32, u32, &Plan)]) {
-        const CHUNK: usize = 4096;
         const DEAD: u32 = 1 << 31;
         // The triangles' changes: deleted, or v moved onto w with a new bound.
         let mut tri_ops: Vec<(u32, u32)> = made
@@ -894,26 +907,24 @@ impl Simplifier {
             tri_ops.par_windows(2).all(|p| p[0].0 != p[1].0),
             "two collapses of a pass change one triangle"
         );
-        self.tris
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let lo = (k * CHUNK) as u32;
-                for &(t, m) in in_chunk(&tri_ops, |o| o.0, lo, chunk.len()) {
-                    let tri = &mut chunk[(t - lo) as usize];
-                    if m & DEAD != 0 {
-                        tri.alive = false;
-                        continue;
-                    }
-                    let (v, w, p) = &made[m as usize];
-                    for x in tri.v.iter_mut() {
-                        if *x == *v {
-                            *x = *w;
-                        }
-                    }
-                    tri.err = p.changed.iter().find(|c| c.0 == t).map_or(tri.err, |c| c.1);
+        by_chunk(
+            &mut self.tris,
+            &tri_ops,
+            |o| o.0,
+            |tri, &(t, m)| {
+                if m & DEAD != 0 {
+                    tri.alive = false;
+                    return;
                 }
-            });
+                let (v, w, p) = &made[m as usize];
+                for x in tri.v.iter_mut() {
+                    if *x == *v {
+                        *x = *w;
+                    }
+                }
+                tri.err = p.changed.iter().find(|c| c.0 == t).map_or(tri.err, |c| c.1);
+            },
+        );
         // The vertices' changes, in this order for a vertex: removed (0) or taking the
         // changed triangles and the quadric of v (1), then losing the deleted triangles (2).
         let qs: Vec<Quadric> = made
@@ -943,27 +954,23 @@ impl Simplifier {
                 .all(|p| p[0].0 != p[1].0 || p[1].1 == 2),
             "two collapses of a pass remove or move onto one vertex"
         );
-        self.verts
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(k, chunk)| {
-                let lo = (k * CHUNK) as u32;
-                for &(x, op, m) in in_chunk(&vert_ops, |o| o.0, lo, chunk.len()) {
-                    let vert = &mut chunk[(x - lo) as usize];
-                    match op {
-                        0 => {
-                            vert.tris = Vec::new();
-                            vert.removed = true;
-                        }
-                        1 => {
-                            vert.q.add(&qs[m as usize]);
-                            let changed = made[m as usize].2.changed;
-                            vert.tris.extend(changed.iter().map(|c| c.0));
-                        }
-                        _ => vert.tris.retain(|&t| tris[t as usize].alive),
-                    }
+        by_chunk(
+            &mut self.verts,
+            &vert_ops,
+            |o| o.0,
+            |vert, &(_, op, m)| match op {
+                0 => {
+                    vert.tris = Vec::new();
+                    vert.removed = true;
                 }
-            });
+                1 => {
+                    vert.q.add(&qs[m as usize]);
+                    let changed = made[m as usize].2.changed;
+                    vert.tris.extend(changed.iter().map(|c| c.0));
+                }
+                _ => vert.tris.retain(|&t| tris[t as usize].alive),
+            },
+        );
     }
 
     /// Hands on every triangle that uses no vertex later batches use, and keeps the rest
@@ -1376,42 +1383,64 @@ mod test {
         }
     }
 
+    /// The solid's batches, each with its physical batch (the map, mirrored when asked: a
+    /// left-handed map, whose triangles are reversed in the part), handed to `f`; how many.
+    fn each_batch(
+        n: usize,
+        mirrored: bool,
+        f: &mut dyn FnMut(&Batch<'_>, &Batch<'_>) -> Result<(), crate::extract::ExtractError>,
+    ) -> usize {
+        let cells = [n; 3];
+        let mut batches = 0;
+        let (mut window, mut flipped) = (Vec::new(), Vec::new());
+        extract_batches(
+            &FnField { cells, f: field },
+            cells,
+            &[(1.0, 0.0)],
+            &mut |b: Batch<'_>| -> Result<(), crate::extract::ExtractError> {
+                batches += 1;
+                let z = if mirrored { -1.0 } else { 1.0 };
+                window.clear();
+                window.extend(b.window.iter().map(|&x| map(x) * DVec3::new(1.0, 1.0, z)));
+                flipped.clear();
+                flipped.extend(b.triangles.iter().map(|t| match mirrored {
+                    true => [t[0], t[2], t[1]],
+                    false => *t,
+                }));
+                f(&b, &b.with(&window, &flipped))
+            },
+        )
+        .unwrap();
+        batches
+    }
+
     #[test]
     fn rounds_choose_and_make_the_collapses_made_in_order() {
         // Batches, whose seams hold vertices that stay (where a collapse made before may leave
         // an opposite corner with three triangles); coarse and fine grids, tight and loose
         // tolerances; a mirrored map, for the parameter winding.
-        for (n, tol, reversed) in [(24, 0.2, false), (40, 0.125, true), (40, 0.5, false)] {
-            let cells = [n; 3];
-            let mut s = Simplifier::new(tol, reversed);
-            let mut window: Vec<DVec3> = Vec::new();
-            let mut batches = 0;
-            extract_batches(
-                &FnField { cells, f: field },
-                cells,
-                &[(1.0, 0.0)],
-                &mut |b: Batch<'_>| -> Result<(), crate::extract::ExtractError> {
-                    batches += 1;
-                    window.clear();
-                    window.extend(b.window.iter().map(|&x| map(x)));
-                    let mb = b.with(&window, b.triangles);
-                    let (end, last) = s.load(&b, &mb);
-                    let loaded = s.state();
-                    let mut reference = s.clone();
-                    reference.collapse_all_in_order();
-                    let want = reference.state();
-                    assert_ne!(want, loaded);
-                    for threads in [1, 2, 3, 7] {
-                        let mut t = s.clone();
-                        crate::on_threads(threads, || t.collapse_all());
-                        let got = t.state();
-                        assert!(got == want, "grid {n}, batch {batches}, {threads} threads");
-                    }
-                    s = reference;
-                    s.emit_and_compact(mb.keep_from, end, last, mb.slabs, &mut |_, _| Ok(()))
-                },
-            )
-            .unwrap();
+        for (n, tol, mirrored) in [(24, 0.2, false), (40, 0.125, true), (40, 0.5, false)] {
+            let mut s = Simplifier::new(tol, mirrored);
+            let mut batch = 0;
+            let batches = each_batch(n, mirrored, &mut |b, mb| {
+                batch += 1;
+                let (end, last) = s.load(b, mb);
+                let loaded = s.state();
+                let mut reference = s.clone();
+                reference.collapse_all_in_order();
+                let want = reference.state();
+                assert_ne!(want, loaded);
+                for threads in [1, 2, 3, 7] {
+                    let mut t = s.clone();
+                    crate::on_threads(threads, || t.collapse_all());
+                    assert!(
+                        t.state() == want,
+                        "grid {n}, batch {batch}, {threads} threads"
+                    );
+                }
+                s = reference;
+                s.emit_and_compact(mb.keep_from, end, last, mb.slabs, &mut |_, _| Ok(()))
+            });
             assert!(batches > 2, "{batches}");
             let st = s.stats();
             assert!(st.triangles_after < st.triangles_before / 2, "{st:?}");
@@ -1519,44 +1548,18 @@ mod test {
     #[test]
     fn batches_combine_with_streaming() {
         let n = 40;
-        let cells = [n; 3];
         let tol = 0.5 * 10.0 / n as f64;
         let mut s = Simplifier::new(tol, true);
         let mut check = CheckStream::new(100.0);
         let (mut p, mut m) = (Mesh::default(), Mesh::default());
-        let mut batches = 0;
-        let mut window: Vec<DVec3> = Vec::new();
-        let mut flipped: Vec<[u32; 3]> = Vec::new();
-        extract_batches(
-            &FnField { cells, f: field },
-            cells,
-            &[(1.0, 0.0)],
-            &mut |b: Batch<'_>| -> Result<(), crate::extract::ExtractError> {
-                batches += 1;
-                window.clear();
-                // Mirrored: a left-handed map, whose triangles are reversed in the part.
-                window.extend(
-                    b.window
-                        .iter()
-                        .map(|&x| map(x) * DVec3::new(1.0, 1.0, -1.0)),
-                );
-                flipped.clear();
-                flipped.extend(b.triangles.iter().map(|t| [t[0], t[2], t[1]]));
-                let mb = b.with(&window, &flipped);
-                s.push(&b, &mb, &mut |pb: &Batch<'_>,
-                                      qb: &Batch<'_>|
-                 -> Result<
-                    (),
-                    crate::extract::ExtractError,
-                > {
-                    check.push(qb);
-                    p.push_batch(pb);
-                    m.push_batch(qb);
-                    Ok(())
-                })
-            },
-        )
-        .unwrap();
+        let batches = each_batch(n, true, &mut |b, mb| {
+            s.push(b, mb, &mut |pb: &Batch<'_>, qb: &Batch<'_>| {
+                check.push(qb);
+                p.push_batch(pb);
+                m.push_batch(qb);
+                Ok(())
+            })
+        });
         assert!(batches > 2, "{batches}");
         let whole = m.check();
         assert!(whole.ok, "{whole:?}");
