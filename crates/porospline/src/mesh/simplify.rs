@@ -31,7 +31,8 @@
 //! whose every collapse failed on its own triangles, only when those change. Which are made
 //! is decided on the pool, in rounds that give the same choice as taking them one by one in
 //! order (`Simplifier::choose`), and they are then made together, on the pool
-//! (`Simplifier::apply_all`): the result is the same on any number of threads.
+//! (`Simplifier::apply_all`): the result is the same on any number of threads. On a pool of one
+//! thread, where rounds would only add work, they are made one by one in order.
 //!
 //! Streaming: each batch is simplified with the triangles the previous batch held back. The
 //! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
@@ -522,8 +523,18 @@ impl Simplifier {
         }
     }
 
-    /// Collapses in passes until none is left to make.
+    /// Collapses in passes until none is left to make: in rounds on the pool, or one by one
+    /// on a pool of one thread (the same collapses).
     fn collapse_all(&mut self) {
+        if rayon::current_num_threads() == 1 {
+            self.collapse_in_order();
+        } else {
+            self.collapse_in_rounds();
+        }
+    }
+
+    /// [`Self::collapse_all`] on the pool.
+    fn collapse_in_rounds(&mut self) {
         let n = self.verts.len();
         // The vertices to look at again, marked on the pool; a pass takes them in order of
         // id (the order does not matter: collapses are ordered by cost, then vertex).
@@ -883,6 +894,96 @@ impl Simplifier {
             c.1 = c.1.max(err);
         }
         true
+    }
+
+    /// [`Self::collapse_all`] on one thread: in order of cost, one by one, each collapse made
+    /// when no collapse of the pass touched its vertices (planned again when one touched the
+    /// edge's opposite corners). The rounds give the same collapses; this is the reference
+    /// they are tested against, and it does less work.
+    fn collapse_in_order(&mut self) {
+        let n = self.verts.len();
+        let mut dirty: Vec<bool> = self.verts.iter().map(|a| a.free()).collect();
+        let mut stuck = vec![false; n];
+        let mut s = Scratch::default();
+        let mut nv = Vec::new();
+        loop {
+            let live: Vec<u32> = (0..n as u32)
+                .filter(|&v| std::mem::take(&mut dirty[v as usize]))
+                .filter(|&v| self.verts[v as usize].free() && !stuck[v as usize])
+                .collect();
+            if live.is_empty() {
+                break;
+            }
+            let mut order = Vec::new();
+            for &v in &live {
+                match self.best_collapse(v, &mut s) {
+                    Some((c, w)) => order.push((c, v, w, s.plan)),
+                    None => stuck[v as usize] = !s.link_failed,
+                }
+            }
+            order.sort_unstable_by_key(|o| (o.0, o.1));
+            let mut touched = vec![false; n];
+            let mut applied = 0;
+            for (_, v, w, mut plan) in order {
+                if touched[v as usize] || touched[w as usize] {
+                    dirty[v as usize] = true;
+                    continue;
+                }
+                if plan.opposite.iter().any(|&x| touched[x as usize]) {
+                    self.neighbours(v, &mut nv);
+                    if !self.plan_with(v, w, &nv, &mut s) {
+                        dirty[v as usize] = true;
+                        continue;
+                    }
+                    plan = s.plan;
+                }
+                self.neighbours(v, &mut nv);
+                for &x in nv.iter().chain([v].iter()) {
+                    stuck[x as usize] = false;
+                    touched[x as usize] = true;
+                }
+                self.apply_one(v, w, &plan);
+                applied += 1;
+            }
+            for x in 0..n {
+                if touched[x] {
+                    for &t in &self.verts[x].tris {
+                        for &y in &self.tris[t as usize].v {
+                            dirty[y as usize] = true;
+                        }
+                    }
+                }
+            }
+            if applied == 0 {
+                break;
+            }
+        }
+    }
+
+    /// Makes one collapse.
+    fn apply_one(&mut self, v: u32, w: u32, plan: &Plan) {
+        self.verts[v as usize].tris.clear();
+        for &t in &plan.deleted {
+            self.tris[t as usize].alive = false;
+            for x in self.tris[t as usize].v {
+                if x != v {
+                    self.verts[x as usize].tris.retain(|&s| s != t);
+                }
+            }
+        }
+        for &(t, err) in plan.changed.iter() {
+            let tri = &mut self.tris[t as usize];
+            for x in tri.v.iter_mut() {
+                if *x == v {
+                    *x = w;
+                }
+            }
+            tri.err = err;
+            self.verts[w as usize].tris.push(t);
+        }
+        let qv = self.verts[v as usize].q;
+        self.verts[w as usize].q.add(&qv);
+        self.verts[v as usize].removed = true;
     }
 
     /// Makes a pass's collapses, on the pool. No two of them change the same triangle, remove
@@ -1281,96 +1382,7 @@ mod test {
 
     type State = (Vec<([u32; 3], bool, u64)>, Vec<(bool, Vec<u32>, Vec<u64>)>);
 
-    /// The collapses as they were made before they were chosen in rounds: in order of cost,
-    /// one by one, each when no collapse of the pass touched its vertices (planned again
-    /// when one touched the edge's opposite corners). The reference for [`Simplifier::choose`]
-    /// and [`Simplifier::apply_all`].
     impl Simplifier {
-        fn collapse_all_in_order(&mut self) {
-            let n = self.verts.len();
-            let mut dirty: Vec<bool> = self.verts.iter().map(|a| a.free()).collect();
-            let mut stuck = vec![false; n];
-            let mut s = Scratch::default();
-            let mut nv = Vec::new();
-            loop {
-                let live: Vec<u32> = (0..n as u32)
-                    .filter(|&v| std::mem::take(&mut dirty[v as usize]))
-                    .filter(|&v| self.verts[v as usize].free() && !stuck[v as usize])
-                    .collect();
-                if live.is_empty() {
-                    break;
-                }
-                let mut order = Vec::new();
-                for &v in &live {
-                    match self.best_collapse(v, &mut s) {
-                        Some((c, w)) => order.push((c, v, w, s.plan)),
-                        None => stuck[v as usize] = !s.link_failed,
-                    }
-                }
-                order.sort_unstable_by_key(|o| (o.0, o.1));
-                let mut touched = vec![false; n];
-                let mut applied = 0;
-                for (_, v, w, mut plan) in order {
-                    if touched[v as usize] || touched[w as usize] {
-                        dirty[v as usize] = true;
-                        continue;
-                    }
-                    if plan.opposite.iter().any(|&x| touched[x as usize]) {
-                        self.neighbours(v, &mut nv);
-                        if !self.plan_with(v, w, &nv, &mut s) {
-                            dirty[v as usize] = true;
-                            continue;
-                        }
-                        plan = s.plan;
-                    }
-                    self.neighbours(v, &mut nv);
-                    for &x in nv.iter().chain([v].iter()) {
-                        stuck[x as usize] = false;
-                        touched[x as usize] = true;
-                    }
-                    self.apply_one(v, w, &plan);
-                    applied += 1;
-                }
-                for x in 0..n {
-                    if touched[x] {
-                        for &t in &self.verts[x].tris {
-                            for &y in &self.tris[t as usize].v {
-                                dirty[y as usize] = true;
-                            }
-                        }
-                    }
-                }
-                if applied == 0 {
-                    break;
-                }
-            }
-        }
-
-        fn apply_one(&mut self, v: u32, w: u32, plan: &Plan) {
-            self.verts[v as usize].tris.clear();
-            for &t in &plan.deleted {
-                self.tris[t as usize].alive = false;
-                for x in self.tris[t as usize].v {
-                    if x != v {
-                        self.verts[x as usize].tris.retain(|&s| s != t);
-                    }
-                }
-            }
-            for &(t, err) in plan.changed.iter() {
-                let tri = &mut self.tris[t as usize];
-                for x in tri.v.iter_mut() {
-                    if *x == v {
-                        *x = w;
-                    }
-                }
-                tri.err = err;
-                self.verts[w as usize].tris.push(t);
-            }
-            let qv = self.verts[v as usize].q;
-            self.verts[w as usize].q.add(&qv);
-            self.verts[v as usize].removed = true;
-        }
-
         /// Everything the collapses change, bit for bit: per triangle its corners, whether
         /// alive, its bound; per vertex whether removed, its triangles, its quadric.
         fn state(&self) -> State {
@@ -1427,12 +1439,12 @@ mod test {
                 let (end, last) = s.load(b, mb);
                 let loaded = s.state();
                 let mut reference = s.clone();
-                reference.collapse_all_in_order();
+                reference.collapse_in_order();
                 let want = reference.state();
                 assert_ne!(want, loaded);
                 for threads in [1, 2, 3, 7] {
                     let mut t = s.clone();
-                    crate::on_threads(threads, || t.collapse_all());
+                    crate::on_threads(threads, || t.collapse_in_rounds());
                     assert!(
                         t.state() == want,
                         "grid {n}, batch {batch}, {threads} threads"
