@@ -444,7 +444,7 @@ impl Simplifier {
                     q: Quadric::default(),
                     faces,
                     out: NONE,
-                    future: false,
+                    future: !last && id >= phys.keep_from,
                     removed: false,
                     tris: Vec::new(),
                 }
@@ -458,7 +458,8 @@ impl Simplifier {
                 first_local + (id - phys.first_id)
             }
         };
-        for id in phys.base..end {
+        // The vertices carried from the last batch (one plane's) may be its last use.
+        for id in phys.base..phys.first_id {
             let l = local(id) as usize;
             self.verts[l].future = !last && id >= phys.keep_from;
         }
