@@ -1136,14 +1136,13 @@ impl Simplifier {
             .map(|s| s.1)
             .partition(|&x| !held[x as usize]);
         let first_new = self.next_out;
+        let order = || inner.par_iter().chain(rim.par_iter());
+        // The same array, now each vertex's new id.
         let new_ids: Vec<AtomicU32> = first;
         new_ids.par_iter().for_each(|f| f.store(NONE, Relaxed));
-        inner
-            .par_iter()
-            .chain(rim.par_iter())
+        order()
             .enumerate()
             .for_each(|(k, &x)| new_ids[x as usize].store(first_new + k as u32, Relaxed));
-        let order = || inner.par_iter().chain(rim.par_iter());
         self.out_phys
             .par_extend(order().map(|&x| verts[x as usize].phys));
         self.out_param
