@@ -11,8 +11,14 @@
 # beside the repository, on disk: tmpfs would hold the files in memory).
 #
 # Prints one line per run: grid, mode, threads, seconds, peak MiB, triangles, bytes, the ratio
-# to dd, and the seconds of sampling+extraction, mapping, the check and writing. Not part of
-# `cargo test`; the figures drift with the machine's load.
+# to dd, dd's seconds, and the seconds of sampling+extraction, mapping, the check and writing.
+# Not part of `cargo test`; the figures drift with the machine's load.
+#
+# Every run and every dd starts after a `sync`, so that none waits for the last one's dirty
+# pages or freed blocks (this disk is mounted with `discard`). dd runs DD_RUNS times (default
+# 3) after each run and the ratio is to its median: on one machine here the same dd (663 MB,
+# fsync) took 0.21-0.25 s or 1.1-1.9 s, by no pattern but the pause before it (after a `sync`
+# alone mostly the first, after a `sync` and a second's sleep mostly the second).
 set -eu
 here=$(cd "$(dirname "$0")/.." && pwd)
 bin="$here/target/release/porospline"
@@ -22,7 +28,7 @@ tdf="$here/../shared/data/balljoint.tdf"
 tmp=$(mktemp -d "${DIR:-$here/..}/bench_scale.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 sizes=${*:-100 200}
-printf '%-5s %-8s %-7s %8s %9s %10s %12s %6s  %s\n' grid mode threads seconds peak_MiB triangles bytes vs_dd 'extract map check write'
+printf '%-5s %-8s %-7s %8s %9s %10s %12s %6s %6s  %s\n' grid mode threads seconds peak_MiB triangles bytes vs_dd dd_s 'extract map check write'
 for n in $sizes; do
     for mode in ${MODES:-held streamed}; do
         budget=64T
@@ -30,6 +36,7 @@ for n in $sizes; do
         for threads in ${THREADS:-1 0}; do
             out="$tmp/b.stl"
             rm -f "$out"
+            sync
             env RAYON_NUM_THREADS=$threads /usr/bin/time -f '%e %M' -o "$tmp/time" \
                 "$bin" generate --from "$tdf" --resolution "$n" --voxel 0 -q -o "$out" \
                 --report "$tmp/r.json" --memory-budget "$budget"
@@ -40,14 +47,22 @@ for n in $sizes; do
             tris=$(( (bytes - 84) / 50 ))
             split=$(python3 -c "import json; s=json.load(open('$tmp/r.json'))['seconds']; print('%.2f %.2f %.2f %.2f' % (s['sample'] + s['extract'], s['map'], s['check'], s['write']))")
             rm -f "$out"
-            start=$(date +%s.%N)
-            dd if=/dev/zero of="$tmp/dd" bs=1M count=$(( bytes / 1048576 + 1 )) conv=fsync status=none
-            end=$(date +%s.%N)
-            rm -f "$tmp/dd"
-            ratio=$(echo "$secs / ($end - $start)" | bc -l)
+            dds=""
+            k=0
+            while [ $k -lt "${DD_RUNS:-3}" ]; do
+                k=$((k + 1))
+                sync
+                start=$(date +%s.%N)
+                dd if=/dev/zero of="$tmp/dd" bs=1M count=$(( bytes / 1048576 + 1 )) conv=fsync status=none
+                end=$(date +%s.%N)
+                rm -f "$tmp/dd"
+                dds="$dds $(echo "$end - $start" | bc -l)"
+            done
+            dd_s=$(python3 -c "import statistics, sys; print('%.3f' % statistics.median(map(float, sys.argv[1:])))" $dds)
+            ratio=$(echo "$secs / $dd_s" | bc -l)
             t=$threads
             [ "$t" = 0 ] && t=all
-            printf '%-5s %-8s %-7s %8s %9s %10s %12s %6.1f  %s\n' "$n" "$mode" "$t" "$secs" "$mib" "$tris" "$bytes" "$ratio" "$split"
+            printf '%-5s %-8s %-7s %8s %9s %10s %12s %6.1f %6s  %s\n' "$n" "$mode" "$t" "$secs" "$mib" "$tris" "$bytes" "$ratio" "$dd_s" "$split"
         done
     done
 done
