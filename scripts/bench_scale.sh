@@ -12,7 +12,8 @@
 #
 # Prints one line per run: grid, mode, threads, seconds, peak MiB, triangles, bytes, the ratio
 # to dd, dd's seconds, and the seconds of sampling+extraction, mapping, the check and writing.
-# Not part of `cargo test`; the figures drift with the machine's load.
+# Before and after, how fast the machine hands out fresh memory (scripts/fresh_memory.py, on
+# standard error). Not part of `cargo test`; the figures drift with the machine's load.
 #
 # Every run and every dd starts after a `sync`, so that none waits for the last one's dirty
 # pages or freed blocks (this disk is mounted with `discard`). dd runs DD_RUNS times (default
@@ -28,6 +29,7 @@ tdf="$here/../shared/data/balljoint.tdf"
 tmp=$(mktemp -d "${DIR:-$here/..}/bench_scale.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 sizes=${*:-100 200}
+python3 "$here/scripts/fresh_memory.py" >&2
 printf '%-5s %-8s %-7s %8s %9s %10s %12s %6s %6s  %s\n' grid mode threads seconds peak_MiB triangles bytes vs_dd dd_s 'extract map check write'
 for n in $sizes; do
     for mode in ${MODES:-held streamed}; do
@@ -66,3 +68,4 @@ for n in $sizes; do
         done
     done
 done
+python3 "$here/scripts/fresh_memory.py" >&2

@@ -13,7 +13,9 @@
 # OVERWRITE=1 to time the runs replacing their output instead.
 #
 # Prints one line per run (binary, threads, seconds, peak MiB, CPU %), then per binary the
-# medians and the sorted ratios of each pair. Needs ../shared/data/balljoint.tdf and python3.
+# medians and the sorted ratios of each pair; before and after, how fast the machine hands out
+# fresh memory (scripts/fresh_memory.py, on standard error). Needs ../shared/data/balljoint.tdf
+# and python3.
 # Not part of `cargo test`; the figures drift with the machine's load.
 set -eu
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -26,6 +28,7 @@ n=${2:-200}
 tmp=$(mktemp -d "${DIR:-$here/..}/bench_threads.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 log="$tmp/log"
+python3 "$here/scripts/fresh_memory.py" >&2
 i=0
 while [ $i -lt "$pairs" ]; do
     i=$((i + 1))
@@ -47,6 +50,7 @@ print('%d %d %.2f %d %d' % ($k, $threads, e, m / 1024, round((u + s) / e * 100))
         done
     done
 done
+python3 "$here/scripts/fresh_memory.py" >&2
 python3 - "$log" "$@" <<'EOF'
 import sys, statistics as st
 log, bins = sys.argv[1], sys.argv[2:]
