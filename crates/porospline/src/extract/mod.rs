@@ -233,30 +233,20 @@ pub fn extract_batches_of<E: From<ExtractError>>(
     let mut first = grid.plane(field, 0);
     offset += first.finish_ids(offset) as u64;
     window.append(&mut first.positions);
-    // Planes i0+1 ..= i1 and the crossing vertices of slabs i0 .. i1, in parallel, after the
-    // plane `before` (plane i0, its ids given).
-    let ahead = |i0: usize, before: &polygonize::Plane| {
-        let i1 = (i0 + batch).min(nx);
-        let planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
-            .into_par_iter()
-            .map(|i| grid.plane(field, i))
-            .collect();
-        let slabs: Vec<polygonize::Slab> = (i0..i1)
-            .into_par_iter()
-            .map(|i| {
-                let p0 = if i == i0 { before } else { &planes[i - i0 - 1] };
-                grid.slab_vertices(i, p0, &planes[i - i0])
-            })
-            .collect();
-        (planes, slabs)
-    };
-    let (mut next_planes, mut next_slabs) = ahead(0, &first);
     let mut i0 = 0;
     while i0 < nx {
         let i1 = (i0 + batch).min(nx);
-        let mut planes = std::mem::take(&mut next_planes);
+        // Planes i0+1 ..= i1, in parallel.
+        let mut planes: Vec<polygonize::Plane> = (i0 + 1..=i1)
+            .into_par_iter()
+            .map(|i| grid.plane(field, i))
+            .collect();
         planes.insert(0, first);
-        let mut slabs = std::mem::take(&mut next_slabs);
+        // Crossing vertices of slabs i0 .. i1, in parallel.
+        let mut slabs: Vec<polygonize::Slab> = (i0..i1)
+            .into_par_iter()
+            .map(|i| grid.slab_vertices(i, &planes[i - i0], &planes[i - i0 + 1]))
+            .collect();
         // Ids in the order of the grid: each slab's crossings, then the plane after it. The
         // order does not depend on where batches start (nor so on the thread count, which
         // sizes them), and the vertices later batches use, the last plane's, are the newest.
@@ -287,28 +277,18 @@ pub fn extract_batches_of<E: From<ExtractError>>(
             base: base as u32,
             positions: &window,
         };
-        // This batch's triangles, and beside them the next batch's planes and crossings:
-        // neither waits at the end of the other for its last slab.
-        let (tris, next): (Vec<Vec<[u32; 3]>>, _) = rayon::join(
-            || {
-                (i0..i1)
-                    .into_par_iter()
-                    .map(|i| {
-                        grid.slab_triangles(
-                            i,
-                            &planes[i - i0],
-                            &planes[i - i0 + 1],
-                            &slabs[i - i0],
-                            view,
-                        )
-                    })
-                    .collect()
-            },
-            || (i1 < nx).then(|| ahead(i1, planes.last().expect("the last plane"))),
-        );
-        if let Some((p, s)) = next {
-            (next_planes, next_slabs) = (p, s);
-        }
+        let tris: Vec<Vec<[u32; 3]>> = (i0..i1)
+            .into_par_iter()
+            .map(|i| {
+                grid.slab_triangles(
+                    i,
+                    &planes[i - i0],
+                    &planes[i - i0 + 1],
+                    &slabs[i - i0],
+                    view,
+                )
+            })
+            .collect();
         triangles.clear();
         let new: Vec<&[[u32; 3]]> = tris.iter().map(Vec::as_slice).collect();
         append_parts(&mut triangles, &new);
@@ -422,8 +402,8 @@ mod test {
         for threads in [2, 3, 5] {
             assert!(on(threads) == one, "{threads} threads");
         }
-        // Any batch, from one slab to more than the grid (each batch's next planes are made
-        // beside its triangles): the concatenated batches are the same mesh.
+        // Any batch, from one slab to more than the grid: the concatenated batches are the
+        // same mesh.
         for batch in [1, 2, 3, 7, 44, 45, 100] {
             for threads in [1, 2] {
                 let (mut bits, mut tris) = (Vec::new(), Vec::new());
