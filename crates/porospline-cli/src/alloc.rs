@@ -1,11 +1,13 @@
 //! The program's allocator: the system's, asking the kernel for transparent huge pages
 //! (`madvise(MADV_HUGEPAGE)`) on every block of [`HUGE`] bytes or more.
 //!
-//! A 200^3 run touches about 1.9 GB of fresh memory (meshes, the check's edge lists, the
-//! measure's voxels). In 4 KiB pages that is about 470 000 page faults and as many TLB entries;
-//! in 2 MiB pages, about 50 000 faults. Linux's default (`enabled` set to `madvise`) gives huge
+//! A held 200^3 run with the measure touches 0.76-0.8 GB of fresh memory in huge pages (the
+//! meshes, the check's edge lists, the measure's voxels: 380-400 huge-page faults by
+//! `/proc/vmstat`, 30 000-100 000 page faults in all); in 4 KiB pages each huge page would be
+//! 512 faults and as many TLB entries. Linux's default (`enabled` set to `madvise`) gives huge
 //! pages only where a program asks. Where huge pages are off or always on, the advice changes
-//! nothing; where the call fails, the block is used as it is.
+//! nothing; where the call fails, the block is used as it is. Keeping freed large blocks for
+//! reuse, instead of handing them back, was tried and left (README, the eleventh session).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
