@@ -17,9 +17,11 @@
 #
 # Every run and every dd starts after a `sync`, so that none waits for the last one's dirty
 # pages or freed blocks (this disk is mounted with `discard`). dd runs DD_RUNS times (default
-# 3) after each run and the ratio is to its median: on one machine here the same dd (663 MB,
-# fsync) took 0.21-0.25 s or 1.1-1.9 s, by no pattern but the pause before it (after a `sync`
-# alone mostly the first, after a `sync` and a second's sleep mostly the second).
+# 3) after each run and the ratio is to its median, printed as dd_s: on one machine here the
+# same dd (663 MB, fsync) took 0.21-0.25 s or 1.1-1.9 s. The median takes out a stray dd, not
+# that: the three after one run mostly agree while the next run's may have the other speed
+# (0.31 and 0.37 s beside the held rows of one block, 1.01 and 1.11 s beside the streamed),
+# so read vs_dd with dd_s beside it.
 set -eu
 here=$(cd "$(dirname "$0")/.." && pwd)
 bin="$here/target/release/porospline"

@@ -6,9 +6,10 @@ On a virtual machine whose balloon reports free pages to the host (Linux's page_
 as on the machines here), memory that has stayed free a second or two goes back to the host
 and a first touch faults it in from there. Here that ran at 0.26-1 GB/s, against 15-22 GB/s
 for memory the machine had just used, and two processes at once got no more than one. A
-200^3 run touches 0.6-0.8 GB of fresh memory, so at the low end that is 2 s or more of CPU on
-either thread count, which moves the two-against-one ratio: the benchmark scripts print this
-before and after their runs to tell such a stretch.
+held 200^3 run touches 0.76-0.8 GB of fresh memory (a streamed one about a third of that),
+so at the low end that is 2-3 s of CPU on either thread count, which moves the
+two-against-one ratio: the benchmark scripts print this before and after their runs to tell
+such a stretch.
 
     python3 scripts/fresh_memory.py [MIB]
 """

@@ -321,13 +321,31 @@ pub fn extract(
     progress: &(dyn Fn(usize, usize) + Sync),
     out: &mut ExtractBuffer,
 ) -> Result<()> {
+    extract_of(field, cells, levels, batch_slabs(), progress, out)
+}
+
+/// [`extract`] in batches of `batch` slabs (the result does not depend on it).
+fn extract_of(
+    field: &dyn FieldSource,
+    cells: [usize; 3],
+    levels: &[(f64, f64)],
+    batch: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    out: &mut ExtractBuffer,
+) -> Result<()> {
     out.reset();
-    extract_batches(field, cells, levels, &mut |b: Batch<'_>| -> Result<()> {
-        append_at_rate(&mut out.positions, b.positions(), b.slabs);
-        append_at_rate(&mut out.triangles, b.triangles, b.slabs);
-        progress(b.slabs.0, b.slabs.1);
-        Ok(())
-    })
+    extract_batches_of(
+        field,
+        cells,
+        levels,
+        batch,
+        &mut |b: Batch<'_>| -> Result<()> {
+            append_at_rate(&mut out.positions, b.positions(), b.slabs);
+            append_at_rate(&mut out.triangles, b.triangles, b.slabs);
+            progress(b.slabs.0, b.slabs.1);
+            Ok(())
+        },
+    )
 }
 
 /// Appends `add` to `v` in parallel, with `slabs` (done, in all) of the solid made. When `v`
@@ -371,8 +389,19 @@ mod test {
         levels: &[(f64, f64)],
         f: impl Fn(f64, f64, f64) -> f64 + Sync,
     ) -> Mesh {
+        solid_of(cells, levels, f, batch_slabs())
+    }
+
+    /// [`solid`] in batches of `batch` slabs.
+    fn solid_of(
+        cells: [usize; 3],
+        levels: &[(f64, f64)],
+        f: impl Fn(f64, f64, f64) -> f64 + Sync,
+        batch: usize,
+    ) -> Mesh {
         let mut out = ExtractBuffer::default();
-        extract(&FnField { cells, f }, cells, levels, &|_, _| {}, &mut out).unwrap();
+        let field = FnField { cells, f };
+        extract_of(&field, cells, levels, batch, &|_, _| {}, &mut out).unwrap();
         Mesh::from(out)
     }
 
@@ -388,8 +417,11 @@ mod test {
                 + (t * w).sin() * (3.0 * t * u).cos()
                 - 0.3
         };
-        let on = |threads: usize| {
-            let m = crate::on_threads(threads, || solid(cells, &[(1.0, 0.0)], f));
+        // A batch of `None`: 4 slabs per thread, as `extract` cuts them.
+        let on = |threads: usize, batch: Option<usize>| {
+            let m = crate::on_threads(threads, || {
+                solid_of(cells, &[(1.0, 0.0)], f, batch.unwrap_or_else(batch_slabs))
+            });
             let bits: Vec<[u64; 3]> = m
                 .positions
                 .iter()
@@ -397,33 +429,17 @@ mod test {
                 .collect();
             (bits, m.triangles)
         };
-        let one = on(1);
+        let one = on(1, None);
         assert!(one.1.len() > 1000, "{}", one.1.len());
         for threads in [2, 3, 5] {
-            assert!(on(threads) == one, "{threads} threads");
+            assert!(on(threads, None) == one, "{threads} threads");
         }
         // Any batch, from one slab to more than the grid: the concatenated batches are the
         // same mesh.
         for batch in [1, 2, 3, 7, 44, 45, 100] {
             for threads in [1, 2] {
-                let (mut bits, mut tris) = (Vec::new(), Vec::new());
-                let mut sink = |b: Batch<'_>| -> Result<()> {
-                    bits.extend(b.positions().iter().map(|p| p.to_array().map(f64::to_bits)));
-                    tris.extend_from_slice(b.triangles);
-                    Ok(())
-                };
-                crate::on_threads(threads, || {
-                    extract_batches_of(
-                        &FnField { cells, f },
-                        cells,
-                        &[(1.0, 0.0)],
-                        batch,
-                        &mut sink,
-                    )
-                })
-                .unwrap();
                 assert!(
-                    (bits, tris) == one,
+                    on(threads, Some(batch)) == one,
                     "batches of {batch} on {threads} threads"
                 );
             }
