@@ -14,7 +14,8 @@ use rayon::prelude::*;
 use crate::extract::Batch;
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
 use crate::mesh::simplify::{Simplifier, SimplifyStats};
-use crate::mesh::{map_points, CheckStream, ChunkedSum, Mesh, MeshCheck};
+use crate::mesh::sliver::{sliver_bound, sliver_flips};
+use crate::mesh::{map_points, CheckStream, ChunkedSum, Measures, Mesh, MeshCheck};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
 use crate::tpms::{PeriodCoefficients, Structure, TpmsKind};
@@ -438,6 +439,11 @@ pub struct Report {
     /// What simplification did, when the mesh was simplified.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub simplify: Option<SimplifyReport>,
+    /// Triangles of zero area in the part (three distinct vertices on one line, where the TBSS
+    /// maps a triangle of the cube so) removed by flipping the edge they share with a
+    /// neighbour: the same surface and volume ([`crate::mesh::sliver`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub slivers_flipped: usize,
 }
 
 /// What simplification did to the mesh ([`crate::mesh::simplify`]), in the part's units.
@@ -589,6 +595,12 @@ impl Report {
     /// Facts worth a line that are not problems.
     pub fn notes(&self) -> Vec<String> {
         let mut n = Vec::new();
+        if self.slivers_flipped > 0 {
+            n.push(format!(
+                "{} triangles of zero area in the part (three vertices on one line) removed by flipping the edge each shares with a neighbour: the same surface and volume",
+                self.slivers_flipped
+            ));
+        }
         if self.check.components > 1 {
             n.push(format!(
                 "{} connected components; --drop-fragments removes the loose small ones",
@@ -1023,6 +1035,8 @@ struct Measured {
     check_seconds: f64,
     write: f64,
     simplify: Option<SimplifyStats>,
+    /// Slivers removed by flipping an edge ([`crate::mesh::sliver`]).
+    slivers: usize,
 }
 
 fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measured) -> Report {
@@ -1037,6 +1051,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         check_seconds,
         write,
         simplify: m_simplify,
+        slivers,
     } = m;
     let sample = p.field.sample_seconds(loop_seconds);
     let seconds = Seconds {
@@ -1102,6 +1117,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         size_target: None,
         porosity_regions: None,
         memory: None,
+        slivers_flipped: slivers,
         simplify: m_simplify.map(|st| SimplifyReport {
             tolerance: st.tolerance,
             triangles: [st.triangles_before, st.triangles_after],
@@ -1159,13 +1175,14 @@ pub fn generate_beside<T: Send, U>(
         &mut solid,
     )?;
     field.refuse_non_finite(design, options.resolution)?;
+    let slab_ends = std::mem::take(&mut solid.slab_ends);
     let param_mesh = Mesh::from(solid);
     let loop_seconds = t.elapsed().as_secs_f64();
     let param_volume = param_mesh.signed_volume();
     let t = Instant::now();
     let orientation = prepared.jacobian.orientation;
     let mapped = &|d, n| progress.update(Stage::Map, d, n);
-    let (param_mesh, mesh) = if options.keep_param_mesh {
+    let (mut param_mesh, mut mesh) = if options.keep_param_mesh {
         let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, mapped);
         (Some(param_mesh), mesh)
     } else {
@@ -1174,7 +1191,26 @@ pub fn generate_beside<T: Send, U>(
         (None, mesh)
     };
     let map = t.elapsed().as_secs_f64();
-    let volume = mesh.signed_volume();
+    // Slivers are looked for in the volume's pass, and flipped in the rare mesh that has one.
+    let bound = sliver_bound(control_diagonal(&design.tbss));
+    let (mut volume, may_have_slivers) = mesh.signed_volume_and_slivers(bound);
+    let mut slivers = 0;
+    if may_have_slivers {
+        let p = &mesh.positions;
+        let flips = sliver_flips(&|i| p[i as usize], &mesh.triangles, &slab_ends, bound);
+        let reversed = orientation == Orientation::Negative;
+        for f in &flips {
+            f.apply(&mut mesh.triangles, false);
+            if let Some(pm) = &mut param_mesh {
+                f.apply(&mut pm.triangles, reversed);
+            }
+        }
+        slivers = flips.len();
+        if slivers > 0 {
+            volume = mesh.signed_volume();
+        }
+    }
+    drop(slab_ends);
     let bounds = mesh.bounding_box();
     let bbox = box_arrays(bounds);
     let measured = |check, check_seconds| Measured {
@@ -1187,6 +1223,7 @@ pub fn generate_beside<T: Send, U>(
         check_seconds,
         write: 0.0,
         simplify: None,
+        slivers,
         check,
     };
     let unchecked = MeshCheck {
@@ -1274,8 +1311,10 @@ pub fn generate_streamed<E: From<PipelineError>>(
     let prepared = prepare(design, options, progress)?;
     let field = &prepared.field;
     let orientation = prepared.jacobian.orientation;
-    let (clo, chi) = control_box(&design.tbss);
-    let mut check = CheckStream::new((chi - clo).length() * (1.0 + 1e-9));
+    let diagonal = control_diagonal(&design.tbss);
+    let mut check = CheckStream::new(diagonal);
+    let bound = sliver_bound(diagonal);
+    let mut slivers = 0;
     let mut param_volume = ChunkedSum::default();
     // The window mapped into the part: the positions of the batch's ids from its base on.
     let mut physical: Vec<DVec3> = Vec::new();
@@ -1309,6 +1348,38 @@ pub fn generate_streamed<E: From<PipelineError>>(
             };
             let mapped = b.with(&physical, triangles);
             map += t.elapsed().as_secs_f64();
+            // Slivers are looked for in the check's measures of the batch (with a
+            // simplification, which checks other triangles, in a pass of their own), and
+            // flipped in both meshes, copied, in the rare batch that has one.
+            let t = Instant::now();
+            let mut measures = simplifier.is_none().then(|| check.measures(&mapped));
+            let (fixed_p, fixed_m): (Vec<[u32; 3]>, Vec<[u32; 3]>);
+            let flips = if measures.as_ref().is_none_or(Measures::may_have_slivers) {
+                sliver_flips(
+                    &|i| mapped.position(i),
+                    mapped.triangles,
+                    b.slab_ends,
+                    bound,
+                )
+            } else {
+                Vec::new()
+            };
+            slivers += flips.len();
+            let (b, mapped) = if flips.is_empty() {
+                (b, mapped)
+            } else {
+                let reversed = orientation == Orientation::Negative;
+                let (mut p, mut m) = (b.triangles.to_vec(), mapped.triangles.to_vec());
+                for f in &flips {
+                    f.apply(&mut p, reversed);
+                    f.apply(&mut m, false);
+                }
+                (fixed_p, fixed_m) = (p, m);
+                let repaired = b.with(&physical, &fixed_m);
+                measures = measures.map(|_| check.measures(&repaired));
+                (b.with(b.window, &fixed_p), repaired)
+            };
+            checking += t.elapsed().as_secs_f64();
             // The check, the parameter volume and the consumer take the (simplified) mesh.
             let mut take = |p: &Batch<'_>, m: &Batch<'_>| -> std::result::Result<(), Stop<E>> {
                 let t = Instant::now();
@@ -1322,7 +1393,10 @@ pub fn generate_streamed<E: From<PipelineError>>(
                     })
                     .collect();
                 param_volume.extend(&terms);
-                check.push(m);
+                match measures.take() {
+                    Some(measured) => check.push_measured(m, measured),
+                    None => check.push(m),
+                }
                 checking += t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 consumer(p, m).map_err(Stop::Consumer)?;
@@ -1368,6 +1442,7 @@ pub fn generate_streamed<E: From<PipelineError>>(
         check_seconds: checking,
         write: writing,
         simplify: simplified,
+        slivers,
         check,
     };
     let report = report(design, options, &prepared, measured);
@@ -1391,6 +1466,18 @@ impl<E> From<ExtractError> for Stop<E> {
 
 /// The box of a TBSS's control points, which holds the solid (a B-spline lies in the convex
 /// hull of its control points).
+/// For serde: a count of zero is left out of the report.
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// The diagonal of the TBSS's control box, a hair over: at least the diagonal of any mesh
+/// mapped through it (a B-spline solid lies in its control points' hull).
+fn control_diagonal(tbss: &Tbss) -> f64 {
+    let (lo, hi) = control_box(tbss);
+    (hi - lo).length() * (1.0 + 1e-9)
+}
+
 fn control_box(tbss: &Tbss) -> (DVec3, DVec3) {
     tbss.volume().control().iter().fold(
         (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),

@@ -58,6 +58,8 @@ pub struct ExtractBuffer {
     pub positions: Vec<DVec3>,
     /// Triangles as indices into `positions`.
     pub triangles: Vec<[u32; 3]>,
+    /// Where each slab's triangles end in `triangles` (slab by slab along u).
+    pub slab_ends: Vec<usize>,
 }
 
 impl ExtractBuffer {
@@ -65,6 +67,7 @@ impl ExtractBuffer {
     pub fn reset(&mut self) {
         self.positions.clear();
         self.triangles.clear();
+        self.slab_ends.clear();
     }
 }
 
@@ -94,6 +97,9 @@ pub struct Batch<'a> {
     pub keep_from: u32,
     /// Slabs done so far, and in all.
     pub slabs: (usize, usize),
+    /// Where each of the batch's slabs' triangles end in `triangles` (empty for a batch not
+    /// made slab by slab, as a simplified one).
+    pub slab_ends: &'a [usize],
 }
 
 impl<'a> Batch<'a> {
@@ -109,7 +115,10 @@ impl<'a> Batch<'a> {
     }
 
     /// The same batch (ids, order) with other positions and triangles: mapped into the part.
-    pub fn with<'b>(&self, window: &'b [DVec3], triangles: &'b [[u32; 3]]) -> Batch<'b> {
+    pub fn with<'b>(&self, window: &'b [DVec3], triangles: &'b [[u32; 3]]) -> Batch<'b>
+    where
+        'a: 'b,
+    {
         assert_eq!(window.len(), self.window.len(), "the same window");
         Batch {
             base: self.base,
@@ -118,6 +127,7 @@ impl<'a> Batch<'a> {
             triangles,
             keep_from: self.keep_from,
             slabs: self.slabs,
+            slab_ends: self.slab_ends,
         }
     }
 }
@@ -226,6 +236,7 @@ pub fn extract_batches_of<E: From<ExtractError>>(
     let mut window: Vec<DVec3> = Vec::new();
     // One batch's triangles (the buffer reused, so its pages are touched once).
     let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut slab_ends: Vec<usize> = Vec::new();
     let mut base: u64 = 0;
     let mut emitted: u64 = 0;
     let mut offset: u64 = 0;
@@ -292,6 +303,11 @@ pub fn extract_batches_of<E: From<ExtractError>>(
         triangles.clear();
         let new: Vec<&[[u32; 3]]> = tris.iter().map(Vec::as_slice).collect();
         append_parts(&mut triangles, &new);
+        slab_ends.clear();
+        slab_ends.extend(tris.iter().scan(0, |end, t| {
+            *end += t.len();
+            Some(*end)
+        }));
         drop(tris);
         sink(Batch {
             base: base as u32,
@@ -300,6 +316,7 @@ pub fn extract_batches_of<E: From<ExtractError>>(
             triangles: &triangles,
             keep_from: keep_from as u32,
             slabs: (i1, nx),
+            slab_ends: &slab_ends,
         })?;
         emitted = offset;
         window.drain(..(keep_from - base) as usize);
@@ -340,6 +357,8 @@ fn extract_of(
         levels,
         batch,
         &mut |b: Batch<'_>| -> Result<()> {
+            let at = out.triangles.len();
+            out.slab_ends.extend(b.slab_ends.iter().map(|e| at + e));
             append_at_rate(&mut out.positions, b.positions(), b.slabs);
             append_at_rate(&mut out.triangles, b.triangles, b.slabs);
             progress(b.slabs.0, b.slabs.1);

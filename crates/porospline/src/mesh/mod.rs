@@ -8,11 +8,12 @@ mod check;
 mod forest;
 pub mod render;
 pub mod simplify;
+pub mod sliver;
 mod stream_check;
 pub mod thickness;
 
 pub use check::MeshCheck;
-pub use stream_check::{CheckStream, ChunkedSum};
+pub use stream_check::{CheckStream, ChunkedSum, Measures};
 
 use crate::extract::{Batch, ExtractBuffer};
 use crate::tbss::{Orientation, Tbss};
@@ -47,6 +48,34 @@ impl Mesh {
             let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
             a.dot(b.cross(c))
         }) / 6.0
+    }
+
+    /// [`Mesh::signed_volume`] (the same bits), and whether some triangle of three distinct
+    /// vertices has a squared doubled area of at most `bound`: a sliver ([`sliver`]), looked
+    /// for in the same pass.
+    pub(crate) fn signed_volume_and_slivers(&self, bound: f64) -> (f64, bool) {
+        let p = &self.positions;
+        let partial: Vec<(f64, bool)> = self
+            .triangles
+            .par_chunks(stream_check::SUM_CHUNK)
+            .map(|chunk| {
+                let mut sliver = false;
+                let sum = chunk
+                    .iter()
+                    .map(|t| {
+                        let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                        sliver |= t[0] != t[1]
+                            && t[1] != t[2]
+                            && t[0] != t[2]
+                            && (b - a).cross(c - a).length_squared() <= bound;
+                        a.dot(b.cross(c))
+                    })
+                    .sum::<f64>();
+                (sum, sliver)
+            })
+            .collect();
+        let volume = partial.iter().map(|x| x.0).sum::<f64>() / 6.0;
+        (volume, partial.iter().any(|x| x.1))
     }
 
     /// The sum of `f` over the triangles, in parallel but in fixed chunks added in a fixed

@@ -1180,6 +1180,7 @@ impl Simplifier {
             triangles,
             keep_from: keep_out,
             slabs,
+            slab_ends: &[],
         };
         let (pb, mb) = (
             make(&self.out_param[..], &param_tris[..]),
@@ -1340,6 +1341,7 @@ pub fn simplify_mesh(
             triangles,
             keep_from: positions.len() as u32,
             slabs: (1, 1),
+            slab_ends: &[],
         }
     }
     let (mut p, mut m) = (super::Mesh::default(), super::Mesh::default());

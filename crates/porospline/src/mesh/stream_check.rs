@@ -80,6 +80,25 @@ fn empty_sum() -> f64 {
     std::iter::empty::<f64>().sum()
 }
 
+/// A batch's measures for the check ([`CheckStream::measures`]).
+#[derive(Debug, Clone)]
+pub struct Measures {
+    triangles: usize,
+    volume: Vec<f64>,
+    area: Vec<f64>,
+    /// Squared doubled areas of the triangles of three distinct ids that may be degenerate.
+    small: Vec<f64>,
+    repeated: usize,
+}
+
+impl Measures {
+    /// Some triangle of three distinct vertices may have zero area: a sliver
+    /// ([`super::sliver`]) the check would count as degenerate.
+    pub fn may_have_slivers(&self) -> bool {
+        !self.small.is_empty()
+    }
+}
+
 /// The mesh check accumulated batch by batch ([`CheckStream::push`], then
 /// [`CheckStream::finish`]).
 #[derive(Debug)]
@@ -144,6 +163,12 @@ impl CheckStream {
     /// Adds a batch. Batches must come in id order, each window starting at the last batch's
     /// `keep_from`.
     pub fn push(&mut self, b: &Batch<'_>) {
+        let m = self.measures(b);
+        self.push_measured(b, m);
+    }
+
+    /// [`CheckStream::push`] with the batch's [`CheckStream::measures`] taken already.
+    pub fn push_measured(&mut self, b: &Batch<'_>, m: Measures) {
         assert_eq!(
             b.base, self.base,
             "each window starts at the last keep_from"
@@ -153,20 +178,26 @@ impl CheckStream {
             self.base as usize + self.used.len(),
             "batches must come in id order"
         );
+        assert_eq!(m.triangles, b.triangles.len(), "the batch's own measures");
         let (lo, hi) = super::bounds(b.positions());
         self.lo = self.lo.min(lo);
         self.hi = self.hi.max(hi);
         self.used
             .resize_with(b.window.len(), || AtomicBool::new(false));
         self.parent.grow(b.window.len());
-        self.measure(b);
+        self.triangles += m.triangles;
+        self.volume.extend(&m.volume);
+        self.area.extend(&m.area);
+        self.small.extend(m.small);
+        self.repeated += m.repeated;
         self.topology(b);
         self.retire(b.window, b.keep_from, Some(b.keep_from));
     }
 
-    /// Volume, area and degenerate candidates.
-    fn measure(&mut self, b: &Batch<'_>) {
-        self.triangles += b.triangles.len();
+    /// A batch's volume and area terms and its degenerate candidates, for
+    /// [`CheckStream::push_measured`]: taken first, they say whether the batch may hold
+    /// slivers ([`Measures::may_have_slivers`]) at no extra pass over it.
+    pub fn measures(&self, b: &Batch<'_>) -> Measures {
         let bound = 1e-30 * self.scale_bound * self.scale_bound;
         let terms: Vec<(f64, f64, Option<f64>, bool)> = b
             .triangles
@@ -180,12 +211,14 @@ impl CheckStream {
                 (p.dot(q.cross(r)), 0.5 * cross.length(), small, repeated)
             })
             .collect();
-        let (v, a): (Vec<f64>, Vec<f64>) = terms.par_iter().map(|t| (t.0, t.1)).unzip();
-        self.volume.extend(&v);
-        self.area.extend(&a);
-        let small: Vec<f64> = terms.par_iter().filter_map(|t| t.2).collect();
-        self.small.extend(small);
-        self.repeated += terms.par_iter().filter(|t| t.3).count();
+        let (volume, area): (Vec<f64>, Vec<f64>) = terms.par_iter().map(|t| (t.0, t.1)).unzip();
+        Measures {
+            triangles: b.triangles.len(),
+            volume,
+            area,
+            small: terms.par_iter().filter_map(|t| t.2).collect(),
+            repeated: terms.par_iter().filter(|t| t.3).count(),
+        }
     }
 
     /// Edges and components (the union-find on the pool, as [`Mesh::check`]'s).
@@ -389,6 +422,7 @@ mod test {
                 triangles,
                 keep_from: *keep_from,
                 slabs: (0, 0),
+                slab_ends: &[],
             });
         }
         c.finish()

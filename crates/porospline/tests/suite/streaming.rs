@@ -231,3 +231,93 @@ fn streamed_runs_refuse_what_needs_the_whole_mesh_and_leave_nothing() {
     .to_string();
     assert!(e.contains("memory_budget") && e.contains("no unit"), "{e}");
 }
+
+/// A design of the soak (`scripts/soak.py --seed 20261224`, its 126th) whose map puts the
+/// middle vertex of 8 cap triangles on the line through the other two: on `bent-beam`, the
+/// authors' gyroid crosses two edges of a face square at t and 1 - t, on one chord of the
+/// bend. The run refused it (8 degenerate triangles) before slivers were flipped.
+fn sliver_design() -> DesignSpec {
+    DesignSpec {
+        tbss: Some("bent-beam".into()),
+        tpms: Some("g-authors".into()),
+        structure: Some("pore".into()),
+        cells: Some(PerAxis::Three([1.0, 2.0, 2.0])),
+        threshold: Some(NumOrExpr::Num(0.364)),
+        resolution: Some(PerAxis::Three([8, 16, 16])),
+        ..DesignSpec::default()
+    }
+}
+
+#[test]
+fn slivers_are_flipped_and_the_solid_is_the_one_without_them() {
+    use porospline::extract::{extract, ExtractBuffer, TpmsField};
+    use porospline::mesh::Mesh;
+    let job = Job::new(&sliver_design()).unwrap();
+    let (design, options) = (&job.design, &job.options);
+    let s = porospline::pipeline::generate(design, options).unwrap();
+    // The same solid, extracted and mapped here without the flips.
+    let field = TpmsField::new(
+        design.tpms,
+        design.periods,
+        &design.threshold,
+        options.resolution,
+    );
+    let mut out = ExtractBuffer::default();
+    extract(
+        &field,
+        options.resolution,
+        &design.levels(),
+        &|_, _| {},
+        &mut out,
+    )
+    .unwrap();
+    let raw = Mesh::from(out).map_through(&design.tbss, s.report.orientation);
+    let before = raw.check();
+    assert!(
+        before.closed && before.degenerate_triangles > 0,
+        "{before:?}"
+    );
+    // Every sliver flipped, each with one neighbour: two triangles changed per flip, the
+    // vertices, the volume and the area the same.
+    assert_eq!(s.report.slivers_flipped, before.degenerate_triangles);
+    assert!(s.report.check.ok, "{:?}", s.report.check);
+    assert_eq!(s.mesh.positions, raw.positions);
+    let changed = (s.mesh.triangles.iter())
+        .zip(&raw.triangles)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(changed, 2 * s.report.slivers_flipped);
+    assert!((s.report.volume_solid - before.volume).abs() <= 1e-12 * before.volume);
+    assert!((s.report.check.area - before.area).abs() <= 1e-12 * before.area);
+    assert!(s.report.notes().iter().any(|n| n.contains("zero area")));
+}
+
+#[test]
+fn slivers_are_flipped_the_same_streamed_or_held_on_any_thread_count() {
+    let spec = sliver_design();
+    same_streamed_or_held(&spec, &["stl", "ply"]);
+    // Held without a parameter mesh (mapped in place), and streamed on 1 and 3 threads (other
+    // batches): the same file.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, budget: &str, threads: usize| {
+        let spec = DesignSpec {
+            out: Some(dir.path().join(name)),
+            memory_budget: Some(budget.into()),
+            ..spec.clone()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let o = pool.install(|| Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap());
+        assert!(o.report.check.ok && o.report.slivers_flipped > 0);
+        std::fs::read(dir.path().join(name)).unwrap()
+    };
+    let held = run("held.stl", "64G", 2);
+    for threads in [1, 3] {
+        assert!(
+            held == run(&format!("s{threads}.stl"), "0", threads),
+            "{threads}"
+        );
+    }
+}
