@@ -13,6 +13,8 @@
 //! there already or (within rounding) a triangle facing the other way, stays, and the check
 //! refuses it as before.
 
+use std::collections::HashMap;
+
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -23,6 +25,9 @@ pub fn sliver_bound(diagonal: f64) -> f64 {
     let scale = (diagonal * diagonal).max(f64::MIN_POSITIVE);
     1e-30 * scale * scale
 }
+
+/// Directed edges (from, to) and the first triangle with each.
+type Edges = HashMap<(u32, u32), usize>;
 
 /// One flip: the sliver and its neighbour (indices into the triangles) and their new corners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +74,9 @@ pub fn sliver_flips(
         .collect();
     let mut used = std::collections::HashSet::new();
     let mut flips = Vec::new();
+    // The directed edges of the slab of the slivers at hand, and the first triangle with each
+    // (made once per slab that has slivers: they come in order).
+    let mut slab_edges: Option<(usize, Edges)> = None;
     for &i in &slivers {
         if used.contains(&i) {
             continue;
@@ -79,30 +87,34 @@ pub fn sliver_flips(
             if s == 0 { 0 } else { slab_ends[s - 1] },
             slab_ends.get(s).copied().unwrap_or(triangles.len()),
         );
-        let slab = &triangles[lo..hi];
+        if slab_edges.as_ref().map(|(at, _)| *at) != Some(s) {
+            let mut edges = HashMap::with_capacity(3 * (hi - lo));
+            for (k, t) in triangles[lo..hi].iter().enumerate() {
+                for e in 0..3 {
+                    edges.entry((t[e], t[(e + 1) % 3])).or_insert(lo + k);
+                }
+            }
+            slab_edges = Some((s, edges));
+        }
+        let edges = &slab_edges.as_ref().expect("made above").1;
         // The sliver as (x, y, z) with x -> y its longest edge.
         let t = triangles[i];
         let len = |k: usize| (position(t[(k + 1) % 3]) - position(t[k])).length_squared();
         let k = (0..3).fold(0, |best, k| if len(k) > len(best) { k } else { best });
         let (x, y, z) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
         // The triangle across it, (y, x, w).
-        let Some(j) = slab
-            .iter()
-            .position(|n| (0..3).any(|e| n[e] == y && n[(e + 1) % 3] == x))
-        else {
+        let Some(&j) = edges.get(&(y, x)) else {
             continue;
         };
-        let j = lo + j;
         let n = triangles[j];
-        let w = n
-            .into_iter()
-            .find(|&v| v != x && v != y)
-            .expect("three distinct corners");
+        let Some(w) = n.into_iter().find(|&v| v != x && v != y) else {
+            continue;
+        };
         if j == i || used.contains(&j) || is_sliver(n) || w == z {
             continue;
         }
         // The new diagonal z - w must not be an edge already.
-        if slab.iter().any(|t| t.contains(&z) && t.contains(&w)) {
+        if edges.contains_key(&(z, w)) || edges.contains_key(&(w, z)) {
             continue;
         }
         // The quad x -> w -> y -> z cut along z - w instead of x - y.
