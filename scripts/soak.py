@@ -6,7 +6,12 @@ inside the type's valid range, for half the sheets a graded thickness with its b
 then checks the mesh it wrote with `porospline check` (the library's check) and with trimesh
 (watertight, consistent winding, positive volume, the volume the report gives).
 
-    python3 scripts/soak.py [--count 200] [--seed 1] [--bin target/release/porospline]
+    python3 scripts/soak.py [--count 200] [--seed 1] [--bin target/release/porospline] [--wide]
+
+--wide also draws, for some designs, a porosity to reach instead of a threshold, --simplify
+and --memory-budget 0 (streaming), and checks every output with manifold3d as well (a run
+refused because the porosity cannot be reached is counted apart, with its message). Without it
+a seed gives the same designs as before.
 
 Needs numpy and trimesh (pip install numpy trimesh networkx lxml). Prints one line per
 failure and a summary; exits 1 when any design failed. Not part of `cargo test`.
@@ -42,7 +47,7 @@ def valid_ranges(binary):
     return ranges
 
 
-def random_design(rng, ranges):
+def random_design(rng, ranges, wide=False):
     solid = rng.choice(SOLIDS)
     if solid == "box":
         solid = "box:%g,%g,%g" % tuple(round(rng.uniform(0.5, 30), 2) for _ in range(3))
@@ -72,10 +77,18 @@ def random_design(rng, ranges):
         thickness = "%.4f + %.4f*%s" % (t0, t1 - t0, axis)
         threshold = "%.4f + 0.5*(%s)" % (c0, thickness)
         extra = ["--sheet-thickness", thickness]
+    target = ["--threshold", threshold]
+    if wide:
+        if not extra and rng.random() < 0.3:
+            target = ["--porosity", "%.3f" % rng.uniform(0.45, 0.8)]
+        if rng.random() < 0.25:
+            extra = extra + ["--simplify"]
+        if rng.random() < 0.3:
+            extra = extra + ["--memory-budget", "0"]
     args = [
         "--tbss", solid, "--tpms", kind, "--structure", structure,
         "--cells", ",".join(map(str, cells)),
-        "--threshold", threshold,
+        *target,
         "--resolution", ",".join(map(str, resolution)),
         *extra,
     ]
@@ -87,19 +100,23 @@ def main():
     ap.add_argument("--count", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--bin", default="target/release/porospline")
+    ap.add_argument("--wide", action="store_true")
     opt = ap.parse_args()
     binary = os.path.abspath(opt.bin)
     ranges = valid_ranges(binary)
     rng = random.Random(opt.seed)
-    failures, triangles, start = [], 0, time.time()
+    failures, refused, triangles, start = [], [], 0, time.time()
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(opt.count):
-            args, fmt = random_design(rng, ranges)
+            args, fmt = random_design(rng, ranges, opt.wide)
             out = os.path.join(tmp, "s%d.%s" % (i, fmt))
             rep = os.path.join(tmp, "s%d.json" % i)
             cmd = [binary, "generate", *args, "-o", out, "--report", rep, "-q"]
             r = subprocess.run(cmd, capture_output=True, text=True)
             what = " ".join(cmd[2:-5])
+            if r.returncode != 0 and opt.wide and "--porosity" in args and "porosity" in r.stderr:
+                refused.append("%d: %s: %s" % (i, what, r.stderr.strip()))
+                continue
             if r.returncode != 0:
                 failures.append("%d: generate exit %d: %s: %s" % (i, r.returncode, what, r.stderr.strip()))
                 continue
@@ -125,14 +142,25 @@ def main():
                 problems.append("trimesh volume %.9g, report %.9g" % (vol, want))
             if len(mesh.faces) != report["triangles"]:
                 problems.append("trimesh %d faces, report %d" % (len(mesh.faces), report["triangles"]))
+            if opt.wide:
+                import manifold3d
+                import numpy as np
+                m3 = manifold3d.Manifold(manifold3d.Mesh(
+                    vert_properties=np.asarray(mesh.vertices, dtype=np.float32),
+                    tri_verts=np.asarray(mesh.faces, dtype=np.uint32)))
+                if m3.status() != manifold3d.Error.NoError:
+                    problems.append("manifold3d: %s" % m3.status())
             if problems:
                 failures.append("%d: trimesh: %s: %s" % (i, what, ", ".join(problems)))
             triangles += report["triangles"]
             os.remove(out)
-    print("soak: %d designs, %d failed, %d triangles checked, %.0f s (seed %d)" % (
-        opt.count, len(failures), triangles, time.time() - start, opt.seed))
+    print("soak: %d designs, %d failed, %d refused (porosity out of reach), %d triangles checked, %.0f s (seed %d%s)" % (
+        opt.count, len(failures), len(refused), triangles, time.time() - start, opt.seed,
+        ", wide" if opt.wide else ""))
     for f in failures:
         print("  " + f)
+    for f in refused:
+        print("  refused " + f)
     sys.exit(1 if failures else 0)
 
 
