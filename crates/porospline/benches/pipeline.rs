@@ -44,6 +44,14 @@ fn bench(c: &mut Criterion) {
         });
         let mapped = param.map_through(&design.tbss, porospline::tbss::Orientation::Negative);
         g.bench_function(format!("check {n}^3"), |b| b.iter(|| mapped.check()));
+        // The held run's volume pass, with and without looking for slivers in it.
+        g.bench_function(format!("volume {n}^3"), |b| {
+            b.iter(|| mapped.signed_volume())
+        });
+        let bound = porospline::mesh::sliver::sliver_bound(1.0);
+        g.bench_function(format!("volume+slivers {n}^3"), |b| {
+            b.iter(|| mapped.signed_volume_and_slivers(bound))
+        });
         let options = GenerateOptions {
             resolution: cells,
             ..GenerateOptions::default()

@@ -50,10 +50,10 @@ impl Mesh {
         }) / 6.0
     }
 
-    /// [`Mesh::signed_volume`] (the same bits), and whether some triangle of three distinct
-    /// vertices has a squared doubled area of at most `bound`: a sliver ([`sliver`]), looked
-    /// for in the same pass.
-    pub(crate) fn signed_volume_and_slivers(&self, bound: f64) -> (f64, bool) {
+    /// [`Mesh::signed_volume`] (the same bits), and whether some triangle has a squared
+    /// doubled area of at most `bound`: maybe a sliver ([`sliver`]), looked for in the same
+    /// pass.
+    pub fn signed_volume_and_slivers(&self, bound: f64) -> (f64, bool) {
         let p = &self.positions;
         let partial: Vec<(f64, bool)> = self
             .triangles
@@ -64,10 +64,9 @@ impl Mesh {
                     .iter()
                     .map(|t| {
                         let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                        sliver |= t[0] != t[1]
-                            && t[1] != t[2]
-                            && t[0] != t[2]
-                            && (b - a).cross(c - a).length_squared() <= bound;
+                        // Without a branch (a repeated corner, which no extraction
+                        // makes, raises the flag too, and the search then finds no sliver).
+                        sliver |= (b - a).cross(c - a).length_squared() <= bound;
                         a.dot(b.cross(c))
                     })
                     .sum::<f64>();
