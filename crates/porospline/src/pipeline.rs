@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::extract::Batch;
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
 use crate::mesh::simplify::{Simplifier, SimplifyStats};
-use crate::mesh::sliver::{sliver_bound, sliver_flips};
+use crate::mesh::sliver::{apply_flips, sliver_bound, sliver_flips};
 use crate::mesh::{map_points, CheckStream, ChunkedSum, Measures, Mesh, MeshCheck};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
@@ -1198,13 +1198,9 @@ pub fn generate_beside<T: Send, U>(
     if may_have_slivers {
         let p = &mesh.positions;
         let flips = sliver_flips(&|i| p[i as usize], &mesh.triangles, &slab_ends, bound);
+        let param = param_mesh.as_mut().map(|m| &mut m.triangles[..]);
         let reversed = orientation == Orientation::Negative;
-        for f in &flips {
-            f.apply(&mut mesh.triangles, false);
-            if let Some(pm) = &mut param_mesh {
-                f.apply(&mut pm.triangles, reversed);
-            }
-        }
+        apply_flips(&flips, &mut mesh.triangles, param, reversed);
         slivers = flips.len();
         if slivers > 0 {
             volume = mesh.signed_volume();
@@ -1370,10 +1366,7 @@ pub fn generate_streamed<E: From<PipelineError>>(
             } else {
                 let reversed = orientation == Orientation::Negative;
                 let (mut p, mut m) = (b.triangles.to_vec(), mapped.triangles.to_vec());
-                for f in &flips {
-                    f.apply(&mut p, reversed);
-                    f.apply(&mut m, false);
-                }
+                apply_flips(&flips, &mut m, Some(&mut p), reversed);
                 (fixed_p, fixed_m) = (p, m);
                 let repaired = b.with(&physical, &fixed_m);
                 measures = measures.map(|_| check.measures(&repaired));

@@ -48,6 +48,22 @@ impl Flip {
     }
 }
 
+/// Applies `flips` to a mesh's triangles and, when it is given, to its parameter mesh's, whose
+/// triangles are the mesh's reversed when `reversed` (a left-handed TBSS).
+pub fn apply_flips(
+    flips: &[Flip],
+    triangles: &mut [[u32; 3]],
+    mut param: Option<&mut [[u32; 3]]>,
+    reversed: bool,
+) {
+    for f in flips {
+        f.apply(triangles, false);
+        if let Some(p) = param.as_deref_mut() {
+            f.apply(p, reversed);
+        }
+    }
+}
+
 /// The squared doubled area of the triangle (a, b, c).
 fn doubled_area_sq(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     (b - a).cross(c - a).length_squared()
