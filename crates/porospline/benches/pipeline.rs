@@ -48,7 +48,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("volume {n}^3"), |b| {
             b.iter(|| mapped.signed_volume())
         });
-        let bound = porospline::mesh::sliver::sliver_bound(1.0);
+        let bound = porospline::mesh::degenerate_bound(1.0);
         g.bench_function(format!("volume+slivers {n}^3"), |b| {
             b.iter(|| mapped.signed_volume_and_slivers(bound))
         });

@@ -14,8 +14,10 @@ use rayon::prelude::*;
 use crate::extract::Batch;
 use crate::extract::{self, ExtractBuffer, ExtractError, FieldSource, TpmsField};
 use crate::mesh::simplify::{Simplifier, SimplifyStats};
-use crate::mesh::sliver::{apply_flips, sliver_bound, sliver_flips};
-use crate::mesh::{map_points, CheckStream, ChunkedSum, Measures, Mesh, MeshCheck};
+use crate::mesh::sliver::{apply_flips, sliver_flips};
+use crate::mesh::{
+    degenerate_bound, map_points, CheckStream, ChunkedSum, Measures, Mesh, MeshCheck,
+};
 use crate::tbss::{FoldRegion, JacobianReport, Orientation, Tbss};
 use crate::tdf::{RangeCheck, TdfReport, Threshold};
 use crate::tpms::{PeriodCoefficients, Structure, TpmsKind};
@@ -1192,7 +1194,8 @@ pub fn generate_beside<T: Send, U>(
     };
     let map = t.elapsed().as_secs_f64();
     // Slivers are looked for in the volume's pass, and flipped in the rare mesh that has one.
-    let bound = sliver_bound(control_diagonal(&design.tbss));
+    let diagonal = control_diagonal(&design.tbss);
+    let bound = degenerate_bound(diagonal * diagonal);
     let (mut volume, may_have_slivers) = mesh.signed_volume_and_slivers(bound);
     let mut slivers = 0;
     if may_have_slivers {
@@ -1206,7 +1209,6 @@ pub fn generate_beside<T: Send, U>(
             volume = mesh.signed_volume();
         }
     }
-    drop(slab_ends);
     let bounds = mesh.bounding_box();
     let bbox = box_arrays(bounds);
     let measured = |check, check_seconds| Measured {
@@ -1309,7 +1311,7 @@ pub fn generate_streamed<E: From<PipelineError>>(
     let orientation = prepared.jacobian.orientation;
     let diagonal = control_diagonal(&design.tbss);
     let mut check = CheckStream::new(diagonal);
-    let bound = sliver_bound(diagonal);
+    let bound = degenerate_bound(diagonal * diagonal);
     let mut slivers = 0;
     let mut param_volume = ChunkedSum::default();
     // The window mapped into the part: the positions of the batch's ids from its base on.

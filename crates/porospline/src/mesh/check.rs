@@ -332,7 +332,7 @@ impl Mesh {
                         return true;
                     }
                     let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                    (b - a).cross(c - a).length_squared() <= 1e-30 * scale * scale
+                    (b - a).cross(c - a).length_squared() <= super::degenerate_bound(scale)
                 })
                 .count()
         };

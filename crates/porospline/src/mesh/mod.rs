@@ -40,6 +40,14 @@ pub(crate) fn bounds(points: &[DVec3]) -> (DVec3, DVec3) {
         .reduce(|| empty, |(a, b), (c, d)| (a.min(c), b.max(d)))
 }
 
+/// The squared doubled area at or under which a triangle counts as degenerate, in a mesh
+/// whose bounding box has the squared diagonal `scale` (or less): 1e-30 of it, squared. The
+/// checks ([`Mesh::check`], [`CheckStream`]) and the slivers ([`sliver`]) share it.
+pub fn degenerate_bound(scale: f64) -> f64 {
+    let scale = scale.max(f64::MIN_POSITIVE);
+    1e-30 * scale * scale
+}
+
 impl Mesh {
     /// The signed volume enclosed (divergence theorem), positive when normals point outward.
     pub fn signed_volume(&self) -> f64 {
@@ -55,37 +63,44 @@ impl Mesh {
     /// pass.
     pub fn signed_volume_and_slivers(&self, bound: f64) -> (f64, bool) {
         let p = &self.positions;
-        let partial: Vec<(f64, bool)> = self
-            .triangles
-            .par_chunks(stream_check::SUM_CHUNK)
-            .map(|chunk| {
-                let mut sliver = false;
-                let sum = chunk
-                    .iter()
-                    .map(|t| {
-                        let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-                        // Without a branch (a repeated corner, which no extraction
-                        // makes, raises the flag too, and the search then finds no sliver).
-                        sliver |= (b - a).cross(c - a).length_squared() <= bound;
-                        a.dot(b.cross(c))
-                    })
-                    .sum::<f64>();
-                (sum, sliver)
-            })
-            .collect();
-        let volume = partial.iter().map(|x| x.0).sum::<f64>() / 6.0;
-        (volume, partial.iter().any(|x| x.1))
+        let (sum, sliver) = self.triangle_sum_and_any(|t| {
+            let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+            // Without a branch (a repeated corner, which no extraction makes, raises the flag
+            // too, and the search then finds no sliver).
+            let small = (b - a).cross(c - a).length_squared() <= bound;
+            (a.dot(b.cross(c)), small)
+        });
+        (sum / 6.0, sliver)
     }
 
     /// The sum of `f` over the triangles, in parallel but in fixed chunks added in a fixed
     /// order, so volumes and areas are the same bits on any number of threads.
     fn triangle_sum(&self, f: impl Fn(&[u32; 3]) -> f64 + Sync) -> f64 {
-        let partial: Vec<f64> = self
+        self.triangle_sum_and_any(|t| (f(t), false)).0
+    }
+
+    /// [`Mesh::triangle_sum`] of the first of what `f` gives, and whether the second was true
+    /// for any triangle.
+    fn triangle_sum_and_any(&self, f: impl Fn(&[u32; 3]) -> (f64, bool) + Sync) -> (f64, bool) {
+        let partial: Vec<(f64, bool)> = self
             .triangles
             .par_chunks(stream_check::SUM_CHUNK)
-            .map(|c| c.iter().map(&f).sum::<f64>())
+            .map(|c| {
+                let mut any = false;
+                let sum = (c.iter())
+                    .map(|t| {
+                        let (x, flag) = f(t);
+                        any |= flag;
+                        x
+                    })
+                    .sum::<f64>();
+                (sum, any)
+            })
             .collect();
-        partial.iter().sum()
+        (
+            partial.iter().map(|x| x.0).sum(),
+            partial.iter().any(|x| x.1),
+        )
     }
 
     /// The total surface area.

@@ -18,14 +18,6 @@ use std::collections::HashMap;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// The squared doubled area at or under which a triangle is a sliver, in a part whose box
-/// has a diagonal of at most `diagonal`: the check's bound for degenerate triangles
-/// (1e-30 of the squared box diagonal, squared) at that diagonal.
-pub fn sliver_bound(diagonal: f64) -> f64 {
-    let scale = (diagonal * diagonal).max(f64::MIN_POSITIVE);
-    1e-30 * scale * scale
-}
-
 /// Directed edges (from, to) and the first triangle with each.
 type Edges = HashMap<(u32, u32), usize>;
 
@@ -70,7 +62,7 @@ fn doubled_area_sq(a: DVec3, b: DVec3, c: DVec3) -> f64 {
 }
 
 /// The flips that remove the slivers of `triangles` (squared doubled area at most `bound`,
-/// three distinct ids), each with the triangle across its longest edge in the same slab:
+/// the checks' [`super::degenerate_bound`] for the part's box, and three distinct ids), each with the triangle across its longest edge in the same slab:
 /// slab `s` holds the triangles `slab_ends[s - 1]..slab_ends[s]` (from 0; the ends ascend and
 /// the last is `triangles.len()`). `position` gives a vertex's position in the part. Flips
 /// are found in the order of their slivers; no triangle takes part in two.
@@ -158,7 +150,12 @@ pub fn sliver_flips(
 #[cfg(test)]
 mod test {
     use super::*;
-    use crate::mesh::Mesh;
+    use crate::mesh::{degenerate_bound, Mesh};
+
+    /// The bound for a part whose box diagonal is under 10.
+    fn bound() -> f64 {
+        degenerate_bound(100.0)
+    }
 
     /// A closed tetrahedron whose side (0, 1, 3) is split at vertex 4, the middle of its edge
     /// 0 - 1, closed by the sliver (0, 1, 4) against the base (0, 2, 1).
@@ -184,7 +181,7 @@ mod test {
 
     fn flips(m: &Mesh, slab_ends: &[usize]) -> Vec<Flip> {
         let p = |i: u32| m.positions[i as usize];
-        sliver_flips(&p, &m.triangles, slab_ends, sliver_bound(10.0))
+        sliver_flips(&p, &m.triangles, slab_ends, bound())
     }
 
     #[test]
@@ -202,12 +199,12 @@ mod test {
             }]
         );
         // Seen in the volume's own pass, which gives the volume's bits.
-        let (volume, seen) = m.signed_volume_and_slivers(sliver_bound(10.0));
+        let (volume, seen) = m.signed_volume_and_slivers(bound());
         assert!(seen && volume.to_bits() == m.signed_volume().to_bits());
         for f in &f {
             f.apply(&mut m.triangles, false);
         }
-        let (volume, seen) = m.signed_volume_and_slivers(sliver_bound(10.0));
+        let (volume, seen) = m.signed_volume_and_slivers(bound());
         assert!(!seen && volume.to_bits() == m.signed_volume().to_bits());
         let after = m.check();
         assert!(after.ok, "{after:?}");

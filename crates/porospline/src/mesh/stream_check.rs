@@ -198,7 +198,7 @@ impl CheckStream {
     /// [`CheckStream::push_measured`]: taken first, they say whether the batch may hold
     /// slivers ([`Measures::may_have_slivers`]) at no extra pass over it.
     pub fn measures(&self, b: &Batch<'_>) -> Measures {
-        let bound = 1e-30 * self.scale_bound * self.scale_bound;
+        let bound = super::degenerate_bound(self.scale_bound);
         let terms: Vec<(f64, f64, Option<f64>, bool)> = b
             .triangles
             .par_iter()
@@ -343,7 +343,7 @@ impl CheckStream {
             + self
                 .small
                 .iter()
-                .filter(|&&c| c <= 1e-30 * scale * scale)
+                .filter(|&&c| c <= super::degenerate_bound(scale))
                 .count();
         let volume = self.volume.total() / 6.0;
         let e = self.edges;
