@@ -1792,11 +1792,15 @@ fn stage_png(
 }
 
 /// The voxel side of the measure's first voxelization: the smallest mean cell size over 30,
-/// coarsened to at most a eighth of [`MAX_THICKNESS_VOXELS`] over the part's box; or as given.
+/// or the part's box's smallest side over 30 when that is smaller (a part smaller than a cell,
+/// whose walls the cell's voxels would not resolve), coarsened to at most a eighth of
+/// [`MAX_THICKNESS_VOXELS`] over the part's box; or as given.
 fn first_spacing(out: &Outputs, part: &Mesh, cell: &CellSize) -> f64 {
     out.voxel.unwrap_or_else(|| {
         let c = cell.mean.iter().copied().fold(f64::INFINITY, f64::min);
-        (c / 30.0).max(2.0 * finest_spacing(part))
+        let (lo, hi) = part.bounding_box();
+        let side = (0..3).map(|a| hi[a] - lo[a]).fold(f64::INFINITY, f64::min);
+        (c.min(side) / 30.0).max(2.0 * finest_spacing(part))
     })
 }
 

@@ -223,6 +223,46 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
 }
 
 #[test]
+fn a_part_smaller_than_a_cell_is_measured_in_voxels_of_its_own_size() {
+    // A 0.6 mm ball filled with 3 mm cells: the automatic voxels follow the part, not the
+    // cell (whose 0.1 mm voxels made 6 across it: no pore resolved, and a refinement to the
+    // voxel cap that took 35 s on 24 triangles). The medians agree with a measure at half
+    // those voxels, given explicitly.
+    let dir = tempfile::tempdir().unwrap();
+    let part = dir.path().join("ball.stl");
+    porospline::io::mesh_format::write_mesh(&porospline::part::icosphere(0.3, 3), &part, false)
+        .unwrap();
+    let measured = |voxel: Option<f64>| {
+        let spec = DesignSpec {
+            mesh: Some(part.clone()),
+            cell_size: Some(PerAxis::One(3.0)),
+            tpms: Some("g".into()),
+            structure: Some("pore".into()),
+            threshold: Some(NumOrExpr::Num(0.0)),
+            voxel,
+            out: Some(dir.path().join("a.stl")),
+            ..DesignSpec::default()
+        };
+        let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
+        o.report.thickness.unwrap()
+    };
+    let auto = measured(None);
+    // The part is filled in its box grown by 2 % (0.612 mm).
+    assert!(auto.voxel_mm <= 0.62 / 30.0, "{}", auto.voxel_mm);
+    assert_eq!(
+        auto.wall_voxel_mm, auto.voxel_mm,
+        "no refinement past the part's voxels"
+    );
+    let fine = measured(Some(auto.voxel_mm / 2.0));
+    for (a, f) in [
+        (auto.wall_mm.median, fine.wall_mm.median),
+        (auto.pore_mm.median, fine.pore_mm.median),
+    ] {
+        assert!(f > 0.05 && (a - f).abs() <= 0.1 * f, "{a} vs {f}");
+    }
+}
+
+#[test]
 fn a_solid_cube_voxelizes_whole_at_any_voxel_size() {
     // All material (P pore with C below psi's minimum): a 4 mm cube whose faces carry
     // vertices every 0.5 mm, so some rays pass within 1e-7 mm of mesh edges. A rounding slip
