@@ -762,6 +762,7 @@ impl Job {
                     boundary_crossings: fit.boundary_crossings.map_or(0, |c| c.0),
                     folded_fraction: fit.jacobian.folded_fraction,
                     fit_rms_mm: fit.fit_rms,
+                    split_triangles: fit.split.map(|(a, b)| [a, b]),
                 };
                 conformal_note = Some(format!(
                     "conformal TBSS fitted to {}: boundary within {:.4} mm of the mesh (mean {:.4} mm, {:.2}% of its diagonal at most), mesh within {:.4} mm of the boundary ({:.2}%), {:.2}% of its triangles flipped on the sphere map, cell sizes vary {:.2}-fold (5th to 95th percentile), det J folded in {:.3e} of samples, the boundary crossing itself in {} pairs of sampled triangles (--strict refuses folds and crossings)",
@@ -776,6 +777,11 @@ impl Job {
                     r.folded_fraction,
                     r.boundary_crossings
                 ));
+                if let (Some(note), Some([a, b])) = (&mut conformal_note, r.split_triangles) {
+                    note.push_str(&format!(
+                        "; the mesh's {a} triangles were split into {b} (edges of at most a twentieth of its diagonal) for the sphere map, the same surface"
+                    ));
+                }
                 conformal_report = Some(r);
                 conformal_tbss = Some((fit.tbss, factor));
                 None
@@ -1201,6 +1207,9 @@ impl Job {
             strict: spec.strict.unwrap_or(false),
             // Kept when the outputs need it (`Job::run`), or when set here by the caller.
             keep_param_mesh: false,
+            // The mesh is checked and measured as written: rounded to f32 where the file is.
+            round_to_f32: MeshFormat::from_path(&outputs.out, outputs.ascii)
+                .is_ok_and(MeshFormat::coordinates_f32),
             ..GenerateOptions::default()
         };
         let simplify_mm = match spec.simplify {
@@ -1880,12 +1889,35 @@ fn abandoning<T>(abandon: &AtomicBool, result: Result<T>) -> Result<T> {
 
 /// Refuses a mesh with defects unless `out.keep_invalid` keeps it.
 fn refuse_defects(out: &Outputs, report: &Report) -> Result<()> {
-    let defects = report.check.defects();
+    let mut defects = report.check.defects();
     if defects.is_empty() || out.keep_invalid {
-        Ok(())
-    } else {
-        Err(JobError::Invalid(defects))
+        return Ok(());
     }
+    let c = &report.check;
+    let f32_format = MeshFormat::from_path(&out.out, out.ascii).is_ok_and(|f| f.coordinates_f32());
+    if f32_format && (c.degenerate_triangles > 0 || c.duplicate_vertices > 0) {
+        defects.push(f32_hint(report));
+    }
+    Err(JobError::Invalid(defects))
+}
+
+/// Why a mesh checked as written with 32-bit coordinates can have collapsed triangles, with
+/// the figures, and what to do.
+fn f32_hint(report: &Report) -> String {
+    let [lo, hi] = report.bbox_mm;
+    let r = (0..3)
+        .map(|a| lo[a].abs().max(hi[a].abs()))
+        .fold(0.0, f64::max);
+    let step = {
+        let x = r as f32;
+        (f32::from_bits(x.to_bits() + 1) - x) as f64
+    };
+    let spacing = (0..3)
+        .map(|a| report.cell_size_mm.mean[a] * report.cells[a] / report.resolution[a] as f64)
+        .fold(f64::INFINITY, f64::min);
+    format!(
+        "the file holds 32-bit coordinates, which step by {step:.2e} mm at {r:.1} mm from the origin, against a grid spacing of {spacing:.3e} mm: move the part nearer the origin, use a coarser grid, or write .obj (every digit)"
+    )
 }
 
 /// Voxelizes `mesh` on the measure's grids (in one pass) and runs [`measure`] on it, in the

@@ -207,6 +207,11 @@ pub struct GenerateOptions {
     /// vertices are mapped in place: the run holds one mesh instead of two (about 24 bytes per
     /// triangle less) and maps faster.
     pub keep_param_mesh: bool,
+    /// The mesh is to be written with 32-bit coordinates (binary and ASCII STL, PLY, 3MF):
+    /// each mapped position is rounded to the nearest `f32`, so that the check, the slivers,
+    /// the volumes and the report are those of the mesh as written; and the cuts are kept far
+    /// enough from the grid's nodes that they stay apart when rounded ([`f32_cut_clamp`]).
+    pub round_to_f32: bool,
 }
 
 impl Default for GenerateOptions {
@@ -217,7 +222,38 @@ impl Default for GenerateOptions {
             jacobian_samples: 101,
             simplify: None,
             keep_param_mesh: true,
+            round_to_f32: false,
         }
+    }
+}
+
+/// How far from the grid's nodes (a fraction of the edge) the cuts are kept for a mesh written
+/// in `f32`: eight units in the last place of its largest coordinate over the shortest grid
+/// spacing in the part (the smallest iso-parameter line length over the resolution), and at
+/// least [`extract::CUT_CLAMP`]. Rounding moves a vertex by at most 0.87 of a unit in the last
+/// place; two cuts on edges from one node are then still apart, and a cut on the shortest edges
+/// moves by at most eight of those units, the file's own precision. Far from the origin (a part placed at 500 mm
+/// in a 0.01 mm grid: 3e-3 of the spacing per unit) the default clamp of 1e-3 let cuts round
+/// onto one point.
+pub fn f32_cut_clamp(tbss: &Tbss, resolution: [usize; 3]) -> f64 {
+    let (lo, hi) = control_box(tbss);
+    let r = lo.abs().max(hi.abs()).max_element();
+    let ulp = if r > 0.0 && r.is_finite() {
+        let x = r as f32;
+        (f32::from_bits(x.to_bits() + 1) - x) as f64
+    } else {
+        0.0
+    };
+    let spacing = (0..3)
+        .map(|a| {
+            let l = tbss.iso_line_lengths(a, 5, 64);
+            l.iter().copied().fold(f64::INFINITY, f64::min) / resolution[a].max(1) as f64
+        })
+        .fold(f64::INFINITY, f64::min);
+    if spacing > 0.0 && spacing.is_finite() {
+        (8.0 * ulp / spacing).max(extract::CUT_CLAMP)
+    } else {
+        extract::CUT_CLAMP
     }
 }
 
@@ -499,6 +535,10 @@ pub struct ConformalReport {
     pub folded_fraction: f64,
     /// The B-spline fit's RMS residual at the fitted grid (mm).
     pub fit_rms_mm: f64,
+    /// When the mesh's long edges were split for the sphere map: its triangles before and
+    /// after ([`crate::part::split_long_edges`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub split_triangles: Option<[usize; 2]>,
 }
 
 /// The part of an infill ([`Design::part`]).
@@ -715,6 +755,7 @@ impl Scaffold {
 
 struct Timed<'a> {
     inner: Box<dyn FieldSource + 'a>,
+    cut_clamp: f64,
     nanos: AtomicU64,
     /// Samples that were not finite, and the smallest (plane, index) of one.
     non_finite: AtomicU64,
@@ -722,6 +763,10 @@ struct Timed<'a> {
 }
 
 impl FieldSource for Timed<'_> {
+    fn cut_clamp(&self) -> f64 {
+        self.cut_clamp
+    }
+
     fn sample_plane(&self, i: usize, out: &mut [f64]) {
         let t = Instant::now();
         self.inner.sample_plane(i, out);
@@ -985,6 +1030,11 @@ fn prepare<'a>(
         jac_seconds,
         field: Timed {
             inner,
+            cut_clamp: if options.round_to_f32 {
+                f32_cut_clamp(&design.tbss, options.resolution)
+            } else {
+                extract::CUT_CLAMP
+            },
             nanos: AtomicU64::new(0),
             non_finite: AtomicU64::new(0),
             first_non_finite: AtomicU64::new(u64::MAX),
@@ -1184,12 +1234,13 @@ pub fn generate_beside<T: Send, U>(
     let t = Instant::now();
     let orientation = prepared.jacobian.orientation;
     let mapped = &|d, n| progress.update(Stage::Map, d, n);
+    let round = options.round_to_f32;
     let (mut param_mesh, mut mesh) = if options.keep_param_mesh {
-        let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, mapped);
+        let mesh = param_mesh.map_through_with_progress(&design.tbss, orientation, round, mapped);
         (Some(param_mesh), mesh)
     } else {
         let mut mesh = param_mesh;
-        mesh.map_in_place_with_progress(&design.tbss, orientation, mapped);
+        mesh.map_in_place_with_progress(&design.tbss, orientation, round, mapped);
         (None, mesh)
     };
     let map = t.elapsed().as_secs_f64();
@@ -1336,7 +1387,12 @@ pub fn generate_streamed<E: From<PipelineError>>(
         batch,
         &mut |b: extract::Batch<'_>| -> std::result::Result<(), Stop<E>> {
             let t = Instant::now();
-            physical.extend(map_points(&design.tbss, b.positions(), &|_, _| {}));
+            physical.extend(map_points(
+                &design.tbss,
+                b.positions(),
+                options.round_to_f32,
+                &|_, _| {},
+            ));
             let flipped: Vec<[u32; 3]>;
             let triangles = if orientation == Orientation::Negative {
                 flipped = b.triangles.par_iter().map(|t| [t[0], t[2], t[1]]).collect();

@@ -75,6 +75,13 @@ impl ExtractBuffer {
 pub trait FieldSource: Sync {
     /// Fills `out` with g at the nodes of plane `i`.
     fn sample_plane(&self, i: usize, out: &mut [f64]);
+
+    /// How close, as a fraction of the edge, a cut may come to a grid node: [`CUT_CLAMP`],
+    /// or more for a mesh whose coordinates are written with fewer digits than the cuts need
+    /// apart ([`crate::pipeline::GenerateOptions::round_to_f32`]).
+    fn cut_clamp(&self) -> f64 {
+        CUT_CLAMP
+    }
 }
 
 /// One batch of a mesh that comes in batches ([`extract_batches`], and the same batch mapped
@@ -230,7 +237,7 @@ pub fn extract_batches_of<E: From<ExtractError>>(
     if cells.iter().any(|&c| c == 0 || c > MAX_CELLS) {
         return Err(ExtractError::BadResolution(cells).into());
     }
-    let grid = polygonize::Grid::new(cells, levels);
+    let grid = polygonize::Grid::new(cells, levels, field.cut_clamp());
     let nx = cells[0];
     // The positions of ids `base..`, and the first id not yet handed to the sink.
     let mut window: Vec<DVec3> = Vec::new();

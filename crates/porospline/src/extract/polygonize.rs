@@ -6,7 +6,8 @@ use super::FieldSource;
 
 /// Cut positions on an edge are kept at least this fraction of the edge away from its nodes,
 /// so that no vertex coincides with a node vertex or another cut and no triangle has zero area
-/// (exact zeros at nodes count as material).
+/// (exact zeros at nodes count as material). A field may ask for more
+/// ([`super::FieldSource::cut_clamp`]), up to a half.
 pub const CUT_CLAMP: f64 = 1e-3;
 
 const NONE: u32 = u32::MAX;
@@ -17,6 +18,8 @@ pub(super) struct Grid {
     ny: usize,
     nz: usize,
     levels: Vec<(f64, f64)>,
+    /// The cuts' distance from the nodes, a fraction of the edge ([`CUT_CLAMP`] or more).
+    clamp: f64,
 }
 
 /// One plane I = const: its sampled g, and the vertices on its nodes and in-plane edges.
@@ -78,19 +81,20 @@ pub(crate) const KUHN_PATHS: [[usize; 3]; 6] = [
     [2, 1, 0],
 ];
 
-#[inline]
-fn cut_t(a: f64, b: f64) -> f64 {
-    (a / (a - b)).clamp(CUT_CLAMP, 1.0 - CUT_CLAMP)
-}
-
 impl Grid {
-    pub(super) fn new(cells: [usize; 3], levels: &[(f64, f64)]) -> Self {
+    pub(super) fn new(cells: [usize; 3], levels: &[(f64, f64)], clamp: f64) -> Self {
         Grid {
             nx: cells[0],
             ny: cells[1],
             nz: cells[2],
             levels: levels.to_vec(),
+            clamp: clamp.clamp(CUT_CLAMP, 0.5),
         }
+    }
+
+    #[inline]
+    fn cut_t(&self, a: f64, b: f64) -> f64 {
+        (a / (a - b)).clamp(self.clamp, 1.0 - self.clamp)
     }
 
     #[inline]
@@ -137,7 +141,7 @@ impl Grid {
             let (va, vb) = (self.level(l, ga), self.level(l, gb));
             if (va >= 0.0) != (vb >= 0.0) {
                 *id = positions.len() as u32;
-                positions.push(pa + (pb - pa) * cut_t(va, vb));
+                positions.push(pa + (pb - pa) * self.cut_t(va, vb));
             }
         }
     }

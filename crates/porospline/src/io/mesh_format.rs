@@ -51,6 +51,12 @@ impl MeshFormat {
 }
 
 impl MeshFormat {
+    /// Whether the format holds coordinates as 32-bit floats, as these writers write them
+    /// (STL, binary and ASCII, PLY, 3MF; OBJ holds every digit of an `f64`).
+    pub fn coordinates_f32(self) -> bool {
+        !matches!(self, MeshFormat::Obj)
+    }
+
     /// About how many bytes a file of this format takes per triangle of a closed mesh (which
     /// has about half as many vertices as triangles); for estimates before writing.
     pub fn bytes_per_triangle(self) -> u64 {

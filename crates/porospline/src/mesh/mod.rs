@@ -130,18 +130,20 @@ impl Mesh {
     /// same triangles, winding flipped when the TBSS is left-handed so that normals still point
     /// out of the material.
     pub fn map_through(&self, tbss: &Tbss, orientation: Orientation) -> Mesh {
-        self.map_through_with_progress(tbss, orientation, &|_, _| {})
+        self.map_through_with_progress(tbss, orientation, false, &|_, _| {})
     }
 
-    /// [`Mesh::map_through`], calling `progress(vertices mapped, vertices)` as chunks of
-    /// vertices finish (from any thread).
+    /// [`Mesh::map_through`], each image rounded to the nearest `f32` when `round` (see
+    /// [`round_to_f32`]), calling `progress(vertices mapped, vertices)` as chunks of vertices
+    /// finish (from any thread).
     pub fn map_through_with_progress(
         &self,
         tbss: &Tbss,
         orientation: Orientation,
+        round: bool,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Mesh {
-        let positions = map_points(tbss, &self.positions, progress);
+        let positions = map_points(tbss, &self.positions, round, progress);
         // The triangles copied in parallel, flipped on the way when the TBSS is left-handed.
         let flip = orientation == Orientation::Negative;
         let triangles = self
@@ -161,9 +163,10 @@ impl Mesh {
         &mut self,
         tbss: &Tbss,
         orientation: Orientation,
+        round: bool,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) {
-        map_chunks(tbss, &mut self.positions, None, progress);
+        map_chunks(tbss, &mut self.positions, None, round, progress);
         if orientation == Orientation::Negative {
             self.flip();
         }
@@ -207,24 +210,35 @@ impl Mesh {
     }
 }
 
-/// `tbss` at every parameter point (u, v, w), in parallel by chunks, calling
-/// `progress(points mapped, points)` as chunks finish (from any thread).
+/// `p` with each coordinate rounded to the nearest `f32`: the point a file with 32-bit
+/// coordinates (STL, PLY, 3MF as written here) holds.
+#[inline]
+pub fn round_to_f32(p: DVec3) -> DVec3 {
+    DVec3::new(p.x as f32 as f64, p.y as f32 as f64, p.z as f32 as f64)
+}
+
+/// `tbss` at every parameter point (u, v, w), rounded to the nearest `f32` when `round`, in
+/// parallel by chunks, calling `progress(points mapped, points)` as chunks finish (from any
+/// thread).
 pub fn map_points(
     tbss: &Tbss,
     params: &[DVec3],
+    round: bool,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<DVec3> {
     let mut positions = vec![DVec3::ZERO; params.len()];
-    map_chunks(tbss, &mut positions, Some(params), progress);
+    map_chunks(tbss, &mut positions, Some(params), round, progress);
     positions
 }
 
-/// Sets `out[i]` to `tbss` at `params[i]`, or at `out[i]` itself when `params` is `None`, in
-/// parallel by chunks, calling `progress(points mapped, points)` as chunks finish.
+/// Sets `out[i]` to `tbss` at `params[i]`, or at `out[i]` itself when `params` is `None`
+/// (rounded to the nearest `f32` when `round`), in parallel by chunks, calling
+/// `progress(points mapped, points)` as chunks finish.
 fn map_chunks(
     tbss: &Tbss,
     out: &mut [DVec3],
     params: Option<&[DVec3]>,
+    round: bool,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -237,6 +251,9 @@ fn map_chunks(
         for (k, x) in o.iter_mut().enumerate() {
             let q = from.map_or(*x, |f| f[k]);
             *x = tbss.eval(q.x, q.y, q.z);
+            if round {
+                *x = round_to_f32(*x);
+            }
         }
         let d = done.fetch_add(o.len(), Ordering::Relaxed) + o.len();
         // Every 64 chunks: often enough for a bar, rare enough to cost nothing.

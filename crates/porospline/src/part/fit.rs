@@ -97,7 +97,13 @@ pub struct FitResult {
     /// When the boundary (its six faces sampled as grids of triangles, welded) crosses
     /// itself: the crossing pairs and near where.
     pub boundary_crossings: Option<(usize, [f64; 3])>,
+    /// When the mesh's long edges were split for the sphere map ([`super::split_long_edges`]):
+    /// its triangles before and after.
+    pub split: Option<(usize, usize)>,
 }
+
+/// The most triangles the splitting of a coarse mesh's long edges goes to.
+const SPLIT_MAX_TRIANGLES: usize = 200_000;
 
 impl FitResult {
     /// The refusal `--strict` gives when the boundary crosses itself.
@@ -413,6 +419,22 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
             euler: part.euler_characteristic(),
         });
     }
+    // The sphere map takes the mesh's own vertices: a coarse mesh (a box of 12 triangles, a
+    // CAD export's long flat triangles) is first cut into the same surface with edges of at
+    // most a twentieth of its diagonal. Its 12 triangles alone put a box's fitted boundary
+    // 514 mm from its 43 mm diagonal.
+    let (lo, hi) = part.bounding_box();
+    let split = super::split_long_edges(mesh, (hi - lo).length() / 20.0, SPLIT_MAX_TRIANGLES);
+    let refined;
+    let (part, mesh, split) = match split {
+        Some(m) => {
+            let before = mesh.triangles.len();
+            refined = Part::new(m)?;
+            let after = refined.mesh().triangles.len();
+            (&refined, refined.mesh(), Some((before, after)))
+        }
+        None => (part, mesh, None),
+    };
     let tris = part.outward_triangles();
     let p = &mesh.positions;
     let (s, nflip, sphere_spread) = sphere_map(p, tris, sphere_steps, balance_rounds);
@@ -571,6 +593,7 @@ pub fn fit_tbss(part: &Part, settings: FitSettings) -> Result<FitResult, FitErro
         fit_max: report.max_error,
         untangled,
         boundary_crossings,
+        split,
     })
 }
 

@@ -181,6 +181,85 @@ fn segment_crosses(p: DVec3, q: DVec3, [a, b, c]: [DVec3; 3]) -> bool {
     zeros <= 1 && (s.iter().all(|&x| x >= 0.0) || s.iter().all(|&x| x <= 0.0))
 }
 
+/// `mesh` with every edge longer than `max_len` split at its midpoint, in rounds (a triangle
+/// with one, two or three long edges into two, three or four, the two-edge case cut along the
+/// shorter diagonal), until no edge is longer or another round would pass `max_triangles`:
+/// the same surface, as closed and as oriented as it was. `None` when no edge is longer.
+pub fn split_long_edges(mesh: &Mesh, max_len: f64, max_triangles: usize) -> Option<Mesh> {
+    use std::collections::HashMap;
+    let mut p = mesh.positions.clone();
+    let mut triangles = mesh.triangles.clone();
+    let key = |a: u32, b: u32| (a.min(b), a.max(b));
+    let mut rounds = 0;
+    loop {
+        // The long edges, their midpoints numbered in the order of first use.
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut grow = 0;
+        for t in &triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if (p[a as usize] - p[b as usize]).length() > max_len {
+                    grow += 1;
+                    mid.entry(key(a, b)).or_insert(u32::MAX);
+                }
+            }
+        }
+        if mid.is_empty() || triangles.len() + grow > max_triangles {
+            break;
+        }
+        for t in &triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if let Some(m) = mid.get_mut(&key(a, b)) {
+                    if *m == u32::MAX {
+                        *m = p.len() as u32;
+                        p.push(0.5 * (p[a as usize] + p[b as usize]));
+                    }
+                }
+            }
+        }
+        let mut out = Vec::with_capacity(triangles.len() + grow);
+        for t in &triangles {
+            let m = |k: usize| mid.get(&key(t[k], t[(k + 1) % 3])).copied();
+            let marked = [m(0), m(1), m(2)];
+            match marked.iter().filter(|x| x.is_some()).count() {
+                0 => out.push(*t),
+                1 => {
+                    // Turned so that the long edge is a-b.
+                    let r = marked.iter().position(Option::is_some).unwrap();
+                    let [a, b, c] = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
+                    let ab = marked[r].unwrap();
+                    out.extend([[a, ab, c], [ab, b, c]]);
+                }
+                2 => {
+                    // Turned so that c-a is the short edge: a-b and b-c are split.
+                    let r = (marked.iter().position(Option::is_none).unwrap() + 1) % 3;
+                    let [a, b, c] = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
+                    let (ab, bc) = (marked[r].unwrap(), marked[(r + 1) % 3].unwrap());
+                    out.push([ab, b, bc]);
+                    let d = |x: u32, y: u32| (p[x as usize] - p[y as usize]).length();
+                    if d(a, bc) <= d(ab, c) {
+                        out.extend([[a, ab, bc], [a, bc, c]]);
+                    } else {
+                        out.extend([[a, ab, c], [ab, bc, c]]);
+                    }
+                }
+                _ => {
+                    let [ab, bc, ca] = marked.map(Option::unwrap);
+                    let [a, b, c] = *t;
+                    out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+                }
+            }
+        }
+        triangles = out;
+        rounds += 1;
+    }
+    (rounds > 0).then_some(Mesh {
+        positions: p,
+        triangles,
+    })
+}
+
 impl Part {
     /// Checks `mesh` and builds the part: refuses a mesh that is empty, open, not manifold,
     /// or intersects itself, naming where. Its orientation does not matter.
@@ -710,6 +789,67 @@ pub fn icosphere(r: f64, levels: usize) -> Mesh {
 #[cfg(test)]
 mod test {
     use super::*;
+
+    #[test]
+    fn long_edges_are_split_into_the_same_closed_oriented_surface() {
+        // A box of 12 triangles, and an icosahedron stretched tenfold along x.
+        let c = |i: usize| {
+            DVec3::new(
+                if i & 1 == 0 { 0.0 } else { 26.0 },
+                if i & 2 == 0 { 0.0 } else { 27.0 },
+                if i & 4 == 0 { 0.0 } else { 21.0 },
+            )
+        };
+        let cube = Mesh {
+            positions: (0..8).map(c).collect(),
+            triangles: vec![
+                [0, 2, 1],
+                [1, 2, 3],
+                [4, 5, 6],
+                [5, 7, 6],
+                [0, 1, 4],
+                [1, 5, 4],
+                [2, 6, 3],
+                [3, 6, 7],
+                [0, 4, 2],
+                [2, 4, 6],
+                [1, 3, 5],
+                [3, 7, 5],
+            ],
+        };
+        let mut stretched = icosphere(1.0, 0);
+        for p in &mut stretched.positions {
+            p.x *= 10.0;
+        }
+        for (name, m, max_len) in [("box", cube, 2.15), ("stretched", stretched, 0.5)] {
+            let before = m.check();
+            let s = split_long_edges(&m, max_len, 1_000_000).unwrap();
+            let after = s.check();
+            assert!(after.ok && after.closed, "{name}: {after:?}");
+            assert_eq!(after.misoriented_edges, 0, "{name}");
+            assert_eq!(after.euler_characteristic, 2, "{name}");
+            let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+            assert!(rel(after.volume, before.volume) < 1e-12, "{name}: volume");
+            assert!(rel(after.area, before.area) < 1e-12, "{name}: area");
+            let longest = s
+                .triangles
+                .iter()
+                .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+                .map(|(a, b)| (s.positions[a as usize] - s.positions[b as usize]).length())
+                .fold(0.0, f64::max);
+            assert!(longest <= max_len, "{name}: {longest}");
+            // Every new vertex lies on the surface given.
+            let part = Part::new(m.clone()).unwrap();
+            for &p in &s.positions {
+                let d = part.distance(p, f64::INFINITY).unwrap();
+                assert!(d < 1e-12 * before.area.sqrt(), "{name}: {d}");
+            }
+            assert!(s.triangles.len() > 8 * m.triangles.len(), "{name}");
+            // Nothing to split, or no room for a round: none.
+            assert!(split_long_edges(&s, max_len, 1_000_000).is_none(), "{name}");
+            assert!(split_long_edges(&m, max_len, m.triangles.len() + 1).is_none());
+        }
+    }
 
     #[test]
     fn sphere_distance_and_sign_against_the_closed_form() {

@@ -328,6 +328,39 @@ fn the_balljoints_outer_surface_is_filled_and_fitted_with_its_errors_reported() 
 }
 
 #[test]
+fn a_box_of_twelve_triangles_is_fitted_conformally_along_its_faces() {
+    // The sphere map takes the mesh's vertices: with a box's 8, the fitted boundary lay 514 mm
+    // from a 43 mm box (found by scripts/soak_mesh.py), and the run wrote that. Its long edges
+    // are now split first (the same surface).
+    let cube = porospline::mesh::thickness::part_surface(
+        &porospline::tbss::builtin("box:26,27,21").unwrap(),
+        1,
+    );
+    assert_eq!(cube.triangles.len(), 12);
+    let part = Part::new(cube).unwrap();
+    let fit = porospline::part::fit::fit_tbss(&part, Default::default()).unwrap();
+    let (before, after) = fit.split.expect("split");
+    assert_eq!(before, 12);
+    assert!(after > 1000, "{after}");
+    assert!(
+        fit.boundary_max < 0.01 * fit.size,
+        "{} of {}",
+        fit.boundary_max,
+        fit.size
+    );
+    assert!(
+        fit.mesh_max < 0.02 * fit.size,
+        "{} of {}",
+        fit.mesh_max,
+        fit.size
+    );
+    assert!(fit.boundary_crossings.is_none());
+    let v = fit.tbss.checked_volume().unwrap().signed.abs();
+    let box_volume = 26.0 * 27.0 * 21.0;
+    assert!((v - box_volume).abs() < 0.02 * box_volume, "{v}");
+}
+
+#[test]
 fn an_infill_streamed_batch_by_batch_is_the_same_mesh_and_report() {
     let clip = Arc::new(PartClip::new(
         Part::new(icosphere(6.0, 3)).unwrap(),
@@ -361,4 +394,82 @@ fn an_infill_streamed_batch_by_batch_is_the_same_mesh_and_report() {
     assert!(mesh == held.mesh, "the same mesh");
     assert_eq!(streamed.report.porosity, held.report.porosity);
     assert_eq!(streamed.report.check, held.report.check);
+}
+
+/// A 0.6 mm ball moved to `at`, written as OBJ (every digit) into `dir`; a G pore infill of it with 0.06 mm
+/// cells on a 60^3 grid (0.0102 mm spacing) into `out`, run as a job.
+fn far_ball_job(
+    dir: &std::path::Path,
+    at: DVec3,
+    out: &str,
+    budget: Option<&str>,
+) -> Result<porospline::job::Outcome, porospline::job::JobError> {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::{NumOrExpr, PerAxis};
+    let mut ball = icosphere(0.3, 3);
+    for p in &mut ball.positions {
+        *p += at;
+    }
+    let part = dir.join("ball.obj");
+    porospline::io::mesh_format::write_mesh(&ball, &part, false).unwrap();
+    let spec = DesignSpec {
+        mesh: Some(part),
+        cell_size: Some(PerAxis::One(0.06)),
+        tpms: Some("g".into()),
+        structure: Some("pore".into()),
+        threshold: Some(NumOrExpr::Num(0.1)),
+        resolution: Some(PerAxis::One(60)),
+        voxel: Some(0.0),
+        memory_budget: budget.map(Into::into),
+        out: Some(dir.join(out)),
+        ..DesignSpec::default()
+    };
+    porospline::job::Job::new(&spec)?.run(&|_, _, _| {})
+}
+
+#[test]
+fn a_part_far_from_the_origin_is_checked_as_its_32_bit_file_holds_it() {
+    // At 500 mm from the origin an f32 steps by 3.05e-5 mm, 3e-3 of this grid's spacing: cuts
+    // kept only 1e-3 of an edge from a node rounded onto one point (10 526 collapsed triangles
+    // in the written STL of a like run, with exit status 0). The cuts are now kept apart, and
+    // the mesh is checked with the coordinates the file holds.
+    let dir = tempfile::tempdir().unwrap();
+    let at = DVec3::new(500.0, 350.0, 150.0);
+    for (out, budget) in [
+        ("held.stl", None),
+        ("streamed.stl", Some("0")),
+        ("a.ply", None),
+    ] {
+        let o = far_ball_job(dir.path(), at, out, budget).unwrap();
+        assert!(o.report.check.ok, "{out}: {:?}", o.report.check);
+        let written = porospline::io::mesh_format::read_mesh(&dir.path().join(out)).unwrap();
+        let c = written.check();
+        assert!(c.ok, "{out}: as written {c:?}");
+        // The report's volume is the written mesh's.
+        let v = o.report.volume_solid;
+        assert!(
+            (c.volume - v).abs() <= 1e-9 * v,
+            "{out}: {} vs {v}",
+            c.volume
+        );
+        assert_eq!(c.triangles, o.report.triangles, "{out}");
+    }
+    let held = std::fs::read(dir.path().join("held.stl")).unwrap();
+    assert!(held == std::fs::read(dir.path().join("streamed.stl")).unwrap());
+    // At 2^20 mm (a kilometre) an f32 steps by 0.125 mm, twelve grid spacings: no clamp can
+    // help, and the run is refused with the figures, writing nothing; an OBJ, which holds
+    // every digit, is made.
+    let far = DVec3::new(1048576.5, 0.0, 0.0);
+    let e = far_ball_job(dir.path(), far, "km.stl", None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("32-bit coordinates") && e.contains(".obj"),
+        "{e}"
+    );
+    assert!(!dir.path().join("km.stl").exists());
+    let o = far_ball_job(dir.path(), far, "km.obj", None).unwrap();
+    assert!(o.report.check.ok, "{:?}", o.report.check);
+    let written = porospline::io::mesh_format::read_mesh(&dir.path().join("km.obj")).unwrap();
+    assert!(written.check().ok);
 }

@@ -66,6 +66,7 @@ fn all_types_structures_thresholds_and_resolutions_are_closed() {
                         jacobian_samples: 3,
                         simplify: None,
                         keep_param_mesh: true,
+                        round_to_f32: false,
                     };
                     let s = generate(&design(kind, structure, c), &options).unwrap();
                     let chk = s.param_mesh.as_ref().expect("kept").check();
@@ -165,6 +166,7 @@ fn curved_builtins_map_to_closed_outward_meshes() {
             jacobian_samples: 21,
             simplify: None,
             keep_param_mesh: true,
+            round_to_f32: false,
         };
         let s = generate(&d, &options).unwrap();
         assert!(s.report.check.ok, "{name}: {:?}", s.report.check);
@@ -190,6 +192,7 @@ fn mirrored_solid_gets_its_winding_flipped() {
         jacobian_samples: 5,
         simplify: None,
         keep_param_mesh: true,
+        round_to_f32: false,
     };
     let mut s = generate(&d, &options).unwrap();
     assert!(s.report.check.ok, "{:?}", s.report.check);
@@ -242,6 +245,7 @@ fn generate_beside_hands_on_the_mapped_mesh_before_its_check_with_the_final_volu
             jacobian_samples: 5,
             simplify: None,
             keep_param_mesh,
+            round_to_f32: false,
         };
         let whole = generate(&d, &options).unwrap();
         let checked_here = std::sync::atomic::AtomicBool::new(false);
@@ -317,6 +321,7 @@ fn extra_types_are_closed_across_their_derived_ranges() {
                     jacobian_samples: 3,
                     simplify: None,
                     keep_param_mesh: true,
+                    round_to_f32: false,
                 };
                 let s = generate(&design(kind, structure, c), &options).unwrap();
                 let chk = s.param_mesh.as_ref().expect("kept").check();

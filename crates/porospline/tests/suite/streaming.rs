@@ -244,6 +244,9 @@ fn sliver_design() -> DesignSpec {
         cells: Some(PerAxis::Three([1.0, 2.0, 2.0])),
         threshold: Some(NumOrExpr::Num(0.364)),
         resolution: Some(PerAxis::Three([8, 16, 16])),
+        // Every digit: rounded to f32 (STL, PLY, 3MF) these triangles are not flat
+        // (`sliver_design_written_in_f32_has_none`).
+        out: Some("scaffold.obj".into()),
         ..DesignSpec::default()
     }
 }
@@ -295,7 +298,7 @@ fn slivers_are_flipped_and_the_solid_is_the_one_without_them() {
 #[test]
 fn slivers_are_flipped_the_same_streamed_or_held_on_any_thread_count() {
     let spec = sliver_design();
-    same_streamed_or_held(&spec, &["stl", "ply"]);
+    same_streamed_or_held(&spec, &["obj", "stl", "ply"]);
     // Held without a parameter mesh (mapped in place), and streamed on 1 and 3 threads (other
     // batches): the same file.
     let dir = tempfile::tempdir().unwrap();
@@ -313,11 +316,31 @@ fn slivers_are_flipped_the_same_streamed_or_held_on_any_thread_count() {
         assert!(o.report.check.ok && o.report.slivers_flipped > 0);
         std::fs::read(dir.path().join(name)).unwrap()
     };
-    let held = run("held.stl", "64G", 2);
+    let held = run("held.obj", "64G", 2);
     for threads in [1, 3] {
         assert!(
-            held == run(&format!("s{threads}.stl"), "0", threads),
+            held == run(&format!("s{threads}.obj"), "0", threads),
             "{threads}"
         );
     }
+}
+
+#[test]
+fn sliver_design_written_in_f32_has_none() {
+    // The mesh is checked as the file holds it: in an STL the 8 flat triangles' corners are
+    // rounded off the line, so none is flipped, and the file read back checks the same.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a.stl");
+    let spec = DesignSpec {
+        out: Some(out.clone()),
+        ..sliver_design()
+    };
+    let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
+    assert!(o.report.check.ok, "{:?}", o.report.check);
+    assert_eq!(o.report.slivers_flipped, 0);
+    let back = porospline::io::mesh_format::read_mesh(&out)
+        .unwrap()
+        .check();
+    assert!(back.ok, "{back:?}");
+    assert_eq!(back.volume, o.report.volume_solid);
 }

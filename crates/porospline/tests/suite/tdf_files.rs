@@ -73,6 +73,7 @@ fn designs_of_every_type_round_trip_through_tdf_files() {
                 jacobian_samples: 5,
                 simplify: None,
                 keep_param_mesh: true,
+                round_to_f32: false,
             };
             let a = generate(&d, &o).unwrap();
             let b = generate(&back, &o).unwrap();
@@ -128,6 +129,7 @@ fn fig17_and_tube_filling_generate_end_to_end() {
                 jacobian_samples: 21,
                 simplify: None,
                 keep_param_mesh: true,
+                round_to_f32: false,
             },
         )
         .unwrap();
