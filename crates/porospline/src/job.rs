@@ -1908,10 +1908,7 @@ fn f32_hint(report: &Report) -> String {
     let r = (0..3)
         .map(|a| lo[a].abs().max(hi[a].abs()))
         .fold(0.0, f64::max);
-    let step = {
-        let x = r as f32;
-        (f32::from_bits(x.to_bits() + 1) - x) as f64
-    };
+    let step = crate::mesh::f32_step(r);
     let spacing = (0..3)
         .map(|a| report.cell_size_mm.mean[a] * report.cells[a] / report.resolution[a] as f64)
         .fold(f64::INFINITY, f64::min);

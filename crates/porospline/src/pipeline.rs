@@ -237,13 +237,7 @@ impl Default for GenerateOptions {
 /// onto one point.
 pub fn f32_cut_clamp(tbss: &Tbss, resolution: [usize; 3]) -> f64 {
     let (lo, hi) = control_box(tbss);
-    let r = lo.abs().max(hi.abs()).max_element();
-    let ulp = if r > 0.0 && r.is_finite() {
-        let x = r as f32;
-        (f32::from_bits(x.to_bits() + 1) - x) as f64
-    } else {
-        0.0
-    };
+    let ulp = crate::mesh::f32_step(lo.abs().max(hi.abs()).max_element());
     let spacing = (0..3)
         .map(|a| {
             let l = tbss.iso_line_lengths(a, 5, 64);

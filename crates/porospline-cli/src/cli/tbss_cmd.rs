@@ -137,6 +137,11 @@ fn fit(
     )
     .with_context(|| format!("mesh {}", mesh.display()))?;
     let j = &r.jacobian;
+    if let Some((a, b)) = r.split {
+        println!(
+            "split        the mesh's {a} triangles into {b} (edges of at most a twentieth of its diagonal) for the sphere map: the same surface"
+        );
+    }
     println!(
         "fit          {}^3 control points (cubic) from a {grid}^3 map; LSPIA residual rms {:.4e}, max {:.4e} mm",
         control, r.fit_rms, r.fit_max

@@ -217,6 +217,17 @@ pub fn round_to_f32(p: DVec3) -> DVec3 {
     DVec3::new(p.x as f32 as f64, p.y as f32 as f64, p.z as f32 as f64)
 }
 
+/// The step between neighbouring `f32` values at `r` (its unit in the last place; 0 for 0 or
+/// a value that is not finite).
+pub fn f32_step(r: f64) -> f64 {
+    let x = r.abs() as f32;
+    if x.is_finite() && x > 0.0 {
+        (f32::from_bits(x.to_bits() + 1) - x) as f64
+    } else {
+        0.0
+    }
+}
+
 /// `tbss` at every parameter point (u, v, w), rounded to the nearest `f32` when `round`, in
 /// parallel by chunks, calling `progress(points mapped, points)` as chunks finish (from any
 /// thread).

@@ -793,29 +793,16 @@ mod test {
     #[test]
     fn long_edges_are_split_into_the_same_closed_oriented_surface() {
         // A box of 12 triangles, and an icosahedron stretched tenfold along x.
-        let c = |i: usize| {
-            DVec3::new(
-                if i & 1 == 0 { 0.0 } else { 26.0 },
-                if i & 2 == 0 { 0.0 } else { 27.0 },
-                if i & 4 == 0 { 0.0 } else { 21.0 },
-            )
-        };
+        let faces =
+            crate::mesh::thickness::part_surface(&crate::tbss::builtin("box:26,27,21").unwrap(), 1);
+        assert_eq!(faces.triangles.len(), 12);
+        // Turned outward (the faces' surface is not oriented consistently).
         let cube = Mesh {
-            positions: (0..8).map(c).collect(),
-            triangles: vec![
-                [0, 2, 1],
-                [1, 2, 3],
-                [4, 5, 6],
-                [5, 7, 6],
-                [0, 1, 4],
-                [1, 5, 4],
-                [2, 6, 3],
-                [3, 6, 7],
-                [0, 4, 2],
-                [2, 4, 6],
-                [1, 3, 5],
-                [3, 7, 5],
-            ],
+            triangles: Part::new(faces.clone())
+                .unwrap()
+                .outward_triangles()
+                .to_vec(),
+            positions: faces.positions,
         };
         let mut stretched = icosphere(1.0, 0);
         for p in &mut stretched.positions {

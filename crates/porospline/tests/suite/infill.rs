@@ -433,6 +433,14 @@ fn a_part_far_from_the_origin_is_checked_as_its_32_bit_file_holds_it() {
     // kept only 1e-3 of an edge from a node rounded onto one point (10 526 collapsed triangles
     // in the written STL of a like run, with exit status 0). The cuts are now kept apart, and
     // the mesh is checked with the coordinates the file holds.
+    assert_eq!(porospline::mesh::f32_step(500.0), 2f64.powi(-15));
+    assert_eq!(porospline::mesh::f32_step(-1.0), 2f64.powi(-23));
+    // Near the origin the clamp is the one the extraction always had.
+    let near = porospline::tbss::builtin("box:20,20,20").unwrap();
+    assert_eq!(
+        porospline::pipeline::f32_cut_clamp(&near, [200; 3]),
+        porospline::extract::CUT_CLAMP
+    );
     let dir = tempfile::tempdir().unwrap();
     let at = DVec3::new(500.0, 350.0, 150.0);
     for (out, budget) in [
