@@ -178,7 +178,7 @@ def random_design(rng, part, genus):
     return args, conformal
 
 
-def check_output(binary, out, fmt, report, part_mm, conformal):
+def check_output(binary, out, fmt, report, part_mm, conformal, cell):
     problems = []
     c = subprocess.run([binary, "check", "--json", out], capture_output=True, text=True)
     check = json.loads(c.stdout) if c.stdout else {}
@@ -214,12 +214,17 @@ def check_output(binary, out, fmt, report, part_mm, conformal):
         if vol > part_mm.volume * (1 + 1e-3):
             problems.append("solid %.6g mm^3 more than the part's %.6g" % (vol, part_mm.volume))
     if part_mm is not None and conformal:
+        # The scaffold lies in the fitted solid, which follows the part: its box may not pass
+        # the part's by more than 2 % of the part's size, and may fall short of it by at most
+        # a cell (a sheet or pore need not reach a sharp corner).
         lo, hi = mesh.bounds
         plo, phi = part_mm.bounds
         size = float(max(part_mm.extents))
-        off = float(max(np.abs(lo - plo).max(), np.abs(hi - phi).max()))
-        if off > 0.05 * size:
-            problems.append("conformal bounds %.3g mm off the part's (size %.3g)" % (off, size))
+        over = float(max((plo - lo).max(), (hi - phi).max()))
+        short = float(max((lo - plo).max(), (phi - hi).max()))
+        if over > 0.02 * size or short > cell:
+            problems.append("conformal box %.3g mm past the part's, %.3g mm short of it (size %.3g, cell %.3g)"
+                            % (over, short, size, cell))
     return problems, len(mesh.faces)
 
 
@@ -304,8 +309,9 @@ def main():
             # A flipped triangle may be turned back, and noise may land in coordinates and
             # leave a valid part: the output is checked, not its place.
             report = json.load(open(rep))
+            cell = float(args[args.index("--cell-size") + 1])
             problems, n = check_output(binary, out, out_fmt, report, None if how else part,
-                                       conformal)
+                                       conformal, cell)
             if seconds > 60:
                 problems.append("took %.0f s" % seconds)
             if problems:
