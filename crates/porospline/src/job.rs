@@ -717,6 +717,7 @@ impl Job {
         }
         let mut conformal_tbss = None;
         let mut conformal_note = None;
+        let mut part_notes = Vec::new();
         let mut conformal_report = None;
         let clip = match &spec.mesh {
             Some(_) if spec.tbss.is_some() || spec.from.is_some() => {
@@ -732,7 +733,7 @@ impl Job {
                         message: "is for infill: leave it out with conformal".into(),
                     });
                 }
-                let (part, factor) = load_part(path, &spec)?;
+                let (part, factor) = load_part(path, &spec, &mut part_notes)?;
                 let fit =
                     crate::part::fit::fit_tbss(&part, Default::default()).map_err(|source| {
                         JobError::Fit {
@@ -787,7 +788,7 @@ impl Job {
                 None
             }
             Some(path) => {
-                let (part, factor) = load_part(path, &spec)?;
+                let (part, factor) = load_part(path, &spec, &mut part_notes)?;
                 if let Some(s) = spec.skin {
                     let (lo, hi) = part.bounding_box();
                     let half = 0.5 * (hi - lo).min_element();
@@ -1043,7 +1044,8 @@ impl Job {
                 })
             }
         };
-        let mut notes: Vec<String> = conformal_note.into_iter().collect();
+        let mut notes: Vec<String> = part_notes;
+        notes.extend(conformal_note);
         let mut porosity_regions = None;
         let is_sheet = matches!(structure, Structure::Sheet { .. });
         let correct_in_part = physical && !uniform_det_j(&tbss);
@@ -2140,8 +2142,23 @@ fn millimetre_factor(spec: &DesignSpec, (lo, hi): (glam::DVec3, glam::DVec3)) ->
 }
 
 /// Reads, scales to millimetres and checks a part mesh; returns the factor applied.
-fn load_part(path: &Path, spec: &DesignSpec) -> Result<(crate::part::Part, f64)> {
+/// Reads the part mesh, welds its vertices that share a position (a note says how many), and
+/// scales it to mm.
+fn load_part(
+    path: &Path,
+    spec: &DesignSpec,
+    notes: &mut Vec<String>,
+) -> Result<(crate::part::Part, f64)> {
     let mut mesh = crate::io::mesh_format::read_mesh(path)?;
+    // An OBJ or PLY written as a triangle soup (each triangle its own corners) is closed,
+    // though no two triangles share a vertex id.
+    let welded = mesh.weld_identical();
+    if welded > 0 {
+        notes.push(format!(
+            "{}: {welded} vertices at the same position as another were welded into it",
+            path.display()
+        ));
+    }
     let factor = millimetre_factor(spec, mesh.bounding_box())?;
     if factor != 1.0 {
         for p in &mut mesh.positions {

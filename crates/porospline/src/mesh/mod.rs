@@ -179,6 +179,30 @@ impl Mesh {
         self.triangles.extend_from_slice(b.triangles);
     }
 
+    /// Merges each vertex into the first one at the same position (bit for bit, -0 read as
+    /// 0), renumbering the triangles; returns how many vertices were merged away.
+    pub fn weld_identical(&mut self) -> usize {
+        let mut index: std::collections::HashMap<[u64; 3], u32> =
+            std::collections::HashMap::with_capacity(self.positions.len());
+        let mut positions = Vec::new();
+        let map: Vec<u32> = (self.positions.iter())
+            .map(|&p| {
+                *index.entry(position_key(p)).or_insert_with(|| {
+                    positions.push(p);
+                    (positions.len() - 1) as u32
+                })
+            })
+            .collect();
+        let merged = self.positions.len() - positions.len();
+        if merged > 0 {
+            for t in &mut self.triangles {
+                *t = t.map(|v| map[v as usize]);
+            }
+            self.positions = positions;
+        }
+        merged
+    }
+
     /// Keeps the triangles with `keep[i]` and the vertices they use, in their order; returns
     /// the new index of every old vertex (`u32::MAX` for a dropped one).
     pub fn retain_triangles(&mut self, keep: &[bool]) -> Vec<u32> {

@@ -481,3 +481,55 @@ fn a_part_far_from_the_origin_is_checked_as_its_32_bit_file_holds_it() {
     let written = porospline::io::mesh_format::read_mesh(&dir.path().join("km.obj")).unwrap();
     assert!(written.check().ok);
 }
+
+#[test]
+fn a_triangle_soup_is_welded_and_filled_as_the_mesh_it_is() {
+    // An OBJ or PLY whose every triangle has corners of its own (no shared ids) is a closed
+    // surface all the same: it was refused as open in all its edges.
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::{NumOrExpr, PerAxis};
+    let ball = icosphere(5.0, 2);
+    let soup = Mesh {
+        positions: (ball.triangles.iter())
+            .flat_map(|t| t.map(|v| ball.positions[v as usize]))
+            .collect(),
+        triangles: (0..ball.triangles.len() as u32)
+            .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+            .collect(),
+    };
+    assert_eq!(soup.check().boundary_edges, 3 * ball.triangles.len());
+    let dir = tempfile::tempdir().unwrap();
+    let run = |mesh: &Mesh, name: &str| {
+        let part = dir.path().join(format!("{name}.obj"));
+        porospline::io::mesh_format::write_mesh(mesh, &part, false).unwrap();
+        let out = dir.path().join(format!("{name}.stl"));
+        let spec = DesignSpec {
+            mesh: Some(part),
+            cell_size: Some(PerAxis::One(2.5)),
+            tpms: Some("g".into()),
+            threshold: Some(NumOrExpr::Num(0.2)),
+            voxel: Some(0.0),
+            out: Some(out.clone()),
+            ..DesignSpec::default()
+        };
+        let o = porospline::job::Job::new(&spec)
+            .unwrap()
+            .run(&|_, _, _| {})
+            .unwrap();
+        (o, std::fs::read(out).unwrap())
+    };
+    let (welded, a) = run(&ball, "ball");
+    let (from_soup, b) = run(&soup, "soup");
+    assert!(from_soup.report.check.ok);
+    assert!(a == b, "the same scaffold");
+    let note = format!(
+        "{} vertices at the same position",
+        soup.positions.len() - ball.positions.len()
+    );
+    assert!(
+        from_soup.notes.iter().any(|n| n.contains(&note)),
+        "{:?}",
+        from_soup.notes
+    );
+    assert!(!welded.notes.iter().any(|n| n.contains("welded")));
+}
