@@ -5,9 +5,10 @@ independent tools, and broken parts checked for a clean refusal.
 
 A part is one of: a box, an ellipsoid, a cylinder, a capsule, a torus (genus 1), the convex
 hull of random points, or a manifold3d union or difference of two of those (non-convex, with
-dents, holes through or cavities); turned and moved at random (up to 500 mm from the origin),
+dents, holes through or cavities; its largest body, or all of it: several bodies, a cavity); turned and moved at random (up to 500 mm from the origin),
 written in mm, cm, m or inches (given with --unit), with its winding reversed one time in five,
-as binary or ASCII STL, binary or ASCII PLY, OBJ or 3MF. The design: a TPMS type and
+as binary or ASCII STL, binary or ASCII PLY, OBJ or 3MF (an OBJ or PLY sometimes as a triangle
+soup, each triangle with corners of its own). The design: a TPMS type and
 structure, a cell size from a fifth to a half of the part's smallest side... (see
 `random_design`), a porosity or a threshold, sometimes a skin, --simplify or streaming.
 
@@ -95,9 +96,14 @@ def random_part(rng):
         ma, mb = to_manifold(a), to_manifold(b)
         r = ma + mb if op == "union" else ma - mb
         if r.num_tri() > 0:
-            pieces = r.decompose()
-            r = max(pieces, key=lambda p: p.volume())  # one body
-            a, genus, what = from_manifold(r), None, "%s %s %s" % (what, op, w2)
+            if rng.random() < 0.6:
+                pieces = r.decompose()
+                r = max(pieces, key=lambda p: p.volume())  # one body
+                what = "%s %s %s" % (what, op, w2)
+            else:
+                # All of it: several bodies, or a body with a cavity.
+                what = "%s %s %s (whole)" % (what, op, w2)
+            a, genus = from_manifold(r), None
     a.apply_transform(trimesh.transformations.random_rotation_matrix(
         np.array([rng.random() for _ in range(3)])))
     if rng.random() < 0.3:
@@ -106,6 +112,10 @@ def random_part(rng):
 
 
 def write_part(rng, mesh, path, fmt):
+    if fmt in ("obj", "ply", "ply_ascii") and rng.random() < 0.15:
+        # A triangle soup: every triangle its own corners.
+        v = mesh.vertices[mesh.faces].reshape(-1, 3)
+        mesh = trimesh.Trimesh(v, np.arange(len(v)).reshape(-1, 3), process=False)
     if fmt == "stl":
         mesh.export(path, file_type="stl")
     elif fmt == "stl_ascii":
