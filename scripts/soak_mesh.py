@@ -301,7 +301,9 @@ def main():
                     bad.append("no message")
                 if left:
                     bad.append("left %s" % left)
-                if how and os.path.basename(src) not in r.stderr:
+                # A flipped triangle may be turned back, noise may be harmless: those may be
+                # refused for the design's own reasons, which need not name the part.
+                if how and how not in ("flipped", "noise") and os.path.basename(src) not in r.stderr:
                     bad.append("the message does not name the file")
                 if bad:
                     failures.append("%s: refused badly (%s): %s" % (label, ", ".join(bad), msg))
