@@ -6,7 +6,7 @@ independent tools, and broken parts checked for a clean refusal.
 A part is one of: a box, an ellipsoid, a cylinder, a capsule, a torus (genus 1), the convex
 hull of random points, or a manifold3d union or difference of two of those (non-convex, with
 dents, holes through or cavities; its largest body, or all of it: several bodies, a cavity); turned and moved at random (up to 500 mm from the origin),
-written in mm, cm, m or inches (given with --unit), with its winding reversed one time in five,
+written in mm, cm, m or inches (given with --unit; a 3MF states it in its model instead), with its winding reversed one time in five,
 as binary or ASCII STL, binary or ASCII PLY, OBJ or 3MF (an OBJ or PLY sometimes as a triangle
 soup, each triangle with corners of its own). The design: a TPMS type and
 structure, a cell size from a fifth to a half of the part's smallest side... (see
@@ -37,6 +37,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 
 import numpy as np
 import trimesh
@@ -128,6 +129,22 @@ def write_part(rng, mesh, path, fmt):
         mesh.export(path, file_type="obj", include_normals=False, include_texture=False)
     else:
         mesh.export(path, file_type="3mf")
+
+
+THREEMF_UNITS = {"mm": "millimeter", "cm": "centimeter", "m": "meter", "in": "inch"}
+
+
+def state_3mf_unit(path, unit):
+    """Rewrites a 3MF's model to state `unit` (trimesh writes millimeter whatever the
+    coordinates are): a 3MF is read in its own unit, and --unit is refused for it."""
+    src = zipfile.ZipFile(path)
+    items = [(i, src.read(i.filename)) for i in src.infolist()]
+    src.close()
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as out:
+        for info, data in items:
+            if info.filename.endswith(".model"):
+                data = data.replace(b'unit="millimeter"', b'unit="%s"' % THREEMF_UNITS[unit].encode())
+            out.writestr(info, data)
 
 
 def break_part(rng, mesh, path, fmt, how):
@@ -275,15 +292,19 @@ def main():
                 break_part(rng, written, src, fmt, how)
             else:
                 write_part(rng, written, src, fmt)
+            unit_args = ["--unit", unit]
+            if ext == "3mf" and how not in ("truncated", "noise"):
+                state_3mf_unit(src, unit)
+                unit_args = []
             args, conformal = random_design(rng, part, genus)
             out_fmt = rng.choice(["stl", "ply", "obj", "3mf"])
             out = os.path.join(tmp, "out%d.%s" % (i, out_fmt))
             rep = os.path.join(tmp, "out%d.json" % i)
-            cmd = [binary, "generate", "--mesh", src, "--unit", unit, *args,
+            cmd = [binary, "generate", "--mesh", src, *unit_args, *args,
                    "-o", out, "--report", rep, "-q"]
             label = "%d: %s (%s, %s%s) %s" % (i, what, fmt, unit,
                                               ", broken: " + how if how else "",
-                                              " ".join(cmd[5:-5]))
+                                              " ".join(args))
             t0 = time.time()
             try:
                 r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)

@@ -2149,6 +2149,18 @@ fn load_part(
     spec: &DesignSpec,
     notes: &mut Vec<String>,
 ) -> Result<(crate::part::Part, f64)> {
+    let is_3mf = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("3mf"));
+    if let (true, Some(u)) = (is_3mf, spec.unit.as_deref().filter(|&u| u != "mm")) {
+        return Err(JobError::Value {
+            field: "unit",
+            message: format!(
+                "{u} for {}: a 3MF file states its own unit (millimeter when it says none) and is read in mm; leave unit out, or give scale",
+                path.display()
+            ),
+        });
+    }
     let mut mesh = crate::io::mesh_format::read_mesh(path)?;
     // An OBJ or PLY written as a triangle soup (each triangle its own corners) is closed,
     // though no two triangles share a vertex id.

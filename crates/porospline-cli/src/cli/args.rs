@@ -43,7 +43,7 @@ pub struct DesignArgs {
     /// mean iso-parameter line lengths over MM, rounded to whole cells).
     #[arg(long, value_name = "MM", conflicts_with = "cells")]
     pub cell_size: Option<String>,
-    /// What the solid's coordinates mean: mm (default), cm, m or in.
+    /// What the solid's coordinates mean: mm (default), cm, m or in (a 3MF part states its own unit, which is read).
     #[arg(long, value_name = "mm|cm|m|in")]
     pub unit: Option<String>,
     /// Scale the solid by FACTOR (after --unit).

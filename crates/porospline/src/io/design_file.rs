@@ -40,7 +40,7 @@ pub struct DesignSpec {
     /// Or the unit cell's size in millimetres along u, v, w: the counts follow from the
     /// solid's mean iso-parameter line lengths, rounded to whole cells.
     pub cell_size: Option<PerAxis<f64>>,
-    /// What the solid's coordinates mean: mm (default), cm, m or in.
+    /// What the solid's coordinates mean: mm (default), cm, m or in (a 3MF part states its own unit, which is read).
     pub unit: Option<String>,
     /// Scale the solid by this factor (after the unit).
     pub scale: Option<f64>,

@@ -201,7 +201,20 @@ pub(super) fn model_text(bytes: &[u8]) -> std::result::Result<String, (String, S
     String::from_utf8(raw).map_err(|e| (name, format!("not UTF-8 XML: {e}")))
 }
 
-/// Reads the meshes of a 3MF file: every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
+/// Millimetres per unit of a 3MF model's `unit` attribute.
+fn unit_in_mm(unit: &str) -> Option<f64> {
+    Some(match unit {
+        "micron" => 1e-3,
+        "millimeter" => 1.0,
+        "centimeter" => 10.0,
+        "inch" => 25.4,
+        "foot" => 304.8,
+        "meter" => 1000.0,
+        _ => return None,
+    })
+}
+
+/// Reads the meshes of a 3MF file, in millimetres (the model's `unit` honoured): every `<object>`'s `<mesh>` that a `<build>` `<item>` places,
 /// with the item's transform applied (all objects when there is no build section). Components
 /// (objects made of other objects) are refused.
 pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
@@ -221,6 +234,20 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     })?;
     let perr = |node: roxmltree::Node, field: &str, m: String| {
         IoError::parse(path, line_of(node.range().start), field, m)
+    };
+    // The model's unit (millimetres when it says none): coordinates are read in millimetres.
+    let model = doc.root_element();
+    let unit = match model.attribute("unit") {
+        None => 1.0,
+        Some(u) => unit_in_mm(u).ok_or_else(|| {
+            perr(
+                model,
+                "unit",
+                format!(
+                    "'{u}' is not a 3MF unit (micron, millimeter, centimeter, inch, foot, meter)"
+                ),
+            )
+        })?,
     };
     let mut objects = std::collections::HashMap::new();
     for obj in doc.descendants().filter(|n| n.has_tag_name("object")) {
@@ -289,14 +316,15 @@ pub(super) fn read_3mf(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                         )
                     })?;
             }
-            let p = match &transform {
-                None => DVec3::from_array(c),
-                Some(m) => DVec3::new(
-                    c[0] * m[0] + c[1] * m[3] + c[2] * m[6] + m[9],
-                    c[0] * m[1] + c[1] * m[4] + c[2] * m[7] + m[10],
-                    c[0] * m[2] + c[1] * m[5] + c[2] * m[8] + m[11],
-                ),
-            };
+            let p = unit
+                * match &transform {
+                    None => DVec3::from_array(c),
+                    Some(m) => DVec3::new(
+                        c[0] * m[0] + c[1] * m[3] + c[2] * m[6] + m[9],
+                        c[0] * m[1] + c[1] * m[4] + c[2] * m[7] + m[10],
+                        c[0] * m[2] + c[1] * m[5] + c[2] * m[8] + m[11],
+                    ),
+                };
             if !p.to_array().into_iter().all(super::mesh_format::sane) {
                 return Err(perr(
                     v,
@@ -354,6 +382,35 @@ mod test {
         entry.finish(descriptor).unwrap();
         zip.finish().unwrap();
         out
+    }
+
+    #[test]
+    fn the_models_unit_is_read_in_millimetres() {
+        // One triangle with a corner at (1, 2, 3) in the model's unit.
+        let model = |unit: &str| {
+            let text = format!(
+                "<model {unit}><resources><object id=\"1\"><mesh><vertices><vertex x=\"1\" y=\"2\" z=\"3\"/><vertex x=\"0\" y=\"0\" z=\"0\"/><vertex x=\"1\" y=\"0\" z=\"0\"/></vertices><triangles><triangle v1=\"0\" v2=\"1\" v3=\"2\"/></triangles></mesh></object></resources><build><item objectid=\"1\"/></build></model>"
+            );
+            let bytes = package(text.as_bytes(), rawzip::CompressionMethod::STORE);
+            read_3mf(Path::new("a.3mf"), &bytes)
+        };
+        for (unit, mm) in [
+            ("", 1.0),
+            ("unit=\"millimeter\"", 1.0),
+            ("unit=\"micron\"", 1e-3),
+            ("unit=\"centimeter\"", 10.0),
+            ("unit=\"inch\"", 25.4),
+            ("unit=\"foot\"", 304.8),
+            ("unit=\"meter\"", 1000.0),
+        ] {
+            let m = model(unit).unwrap();
+            assert_eq!(m.positions[0], DVec3::new(1.0, 2.0, 3.0) * mm, "{unit}");
+        }
+        let e = model("unit=\"furlong\"").unwrap_err().to_string();
+        assert!(
+            e.contains("a.3mf") && e.contains("unit") && e.contains("furlong"),
+            "{e}"
+        );
     }
 
     #[test]

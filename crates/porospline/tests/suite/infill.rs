@@ -533,3 +533,36 @@ fn a_triangle_soup_is_welded_and_filled_as_the_mesh_it_is() {
     );
     assert!(!welded.notes.iter().any(|n| n.contains("welded")));
 }
+
+#[test]
+fn a_3mf_part_is_read_in_its_own_unit_and_unit_is_refused_for_it() {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::PerAxis;
+    let dir = tempfile::tempdir().unwrap();
+    let part = dir.path().join("ball.3mf");
+    porospline::io::mesh_format::write_mesh(&icosphere(5.0, 2), &part, false).unwrap();
+    let spec = |unit: Option<&str>| DesignSpec {
+        mesh: Some(part.clone()),
+        unit: unit.map(Into::into),
+        cell_size: Some(PerAxis::One(2.5)),
+        voxel: Some(0.0),
+        out: Some(dir.path().join("out.stl")),
+        ..DesignSpec::default()
+    };
+    let e = porospline::job::Job::new(&spec(Some("in")))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ball.3mf") && e.contains("states its own unit"),
+        "{e}"
+    );
+    assert!(!dir.path().join("out.stl").exists());
+    for unit in [None, Some("mm")] {
+        let o = porospline::job::Job::new(&spec(unit))
+            .unwrap()
+            .run(&|_, _, _| {})
+            .unwrap();
+        let p = o.report.part.unwrap();
+        assert!((p.bbox_mm[1][0] - 5.0).abs() < 1e-6, "{:?}", p.bbox_mm);
+    }
+}
