@@ -193,6 +193,43 @@ mod test {
     }
 
     #[test]
+    fn obj_negative_indices_count_back_from_the_vertices_read_so_far() {
+        // Two objects, each its vertices then its faces by negative index (as exporters write
+        // groups), with quads and v/vt/vn slashes: two closed cubes side by side.
+        let cube = |x0: f64| {
+            let mut s = String::from("vt 0 0\nvn 0 0 1\n");
+            for k in 0..8 {
+                let (x, y, z) = (x0 + (k & 1) as f64, ((k >> 1) & 1) as f64, (k >> 2) as f64);
+                s += &format!("v {x} {y} {z}\n");
+            }
+            // Corners 1..8 as -8..-1; each face counter-clockwise seen from outside.
+            for f in [
+                [1, 3, 4, 2],
+                [5, 6, 8, 7],
+                [1, 2, 6, 5],
+                [3, 7, 8, 4],
+                [1, 5, 7, 3],
+                [2, 4, 8, 6],
+            ] {
+                let [a, b, c, d] = f.map(|i: i64| i - 9);
+                s += &format!("f {a}/1/1 {b}//1 {c} {d}/1\n");
+            }
+            s
+        };
+        let text = cube(0.0) + &cube(3.0);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("two.obj");
+        std::fs::write(&path, text).unwrap();
+        let m = read_mesh(&path).unwrap();
+        assert_eq!((m.positions.len(), m.triangles.len()), (16, 24));
+        let c = m.check();
+        assert!(c.ok && c.components == 2, "{c:?}");
+        assert!((c.volume - 2.0).abs() < 1e-12, "{}", c.volume);
+        // The second cube's faces use its own corners only.
+        assert!(m.triangles[12..].iter().flatten().all(|&v| v >= 8));
+    }
+
+    #[test]
     fn every_format_writes_the_same_bytes_on_any_thread_count() {
         // The writers encode chunks on the pool and write them in order: one thread, three and
         // eight give the same bytes, and those of a plain loop for OBJ and PLY.

@@ -64,15 +64,16 @@ pub(super) fn read_obj(path: &Path, bytes: &[u8]) -> Result<Mesh> {
                 if idx.len() < 3 {
                     return Err(IoError::parse(path, ln + 1, "f", "a face needs 3 vertices"));
                 }
-                faces.push((ln, idx));
+                // A negative index counts back from the vertices read so far.
+                faces.push((ln, idx, mesh.positions.len() as i64));
             }
             _ => {}
         }
     }
     let n = mesh.positions.len() as i64;
-    for (ln, idx) in faces {
+    for (ln, idx, so_far) in faces {
         let resolve = |i: i64| -> Result<u32> {
-            let r = if i > 0 { i - 1 } else { n + i };
+            let r = if i > 0 { i - 1 } else { so_far + i };
             if r < 0 || r >= n {
                 return Err(IoError::parse(
                     path,
