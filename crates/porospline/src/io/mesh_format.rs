@@ -193,6 +193,57 @@ mod test {
     }
 
     #[test]
+    fn ply_reads_by_property_names_in_either_byte_order() {
+        // The tetrahedron in PLYs as scanners and other tools write them: ASCII with CRLF, the
+        // normal before x, y, z and a colour after the face's list; binary big-endian with
+        // doubles, int indices and a texture-coordinate list before the indices.
+        let t = tetra();
+        let dir = tempfile::tempdir().unwrap();
+        let mut ascii = String::from("ply\r\nformat ascii 1.0\r\nelement vertex 4\r\nproperty float nx\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\nelement face 4\r\nproperty list uchar int vertex_indices\r\nproperty uchar red\r\nend_header\r\n");
+        for p in &t.positions {
+            ascii += &format!("9 {} {} {}\r\n", p.x, p.y, p.z);
+        }
+        for f in &t.triangles {
+            ascii += &format!("3 {} {} {} 255\r\n", f[0], f[1], f[2]);
+        }
+        let mut big = b"ply\nformat binary_big_endian 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\nelement face 4\nproperty list uchar float texcoord\nproperty list uchar int vertex_index\nend_header\n".to_vec();
+        for p in &t.positions {
+            for c in [p.x, p.y, p.z] {
+                big.extend_from_slice(&c.to_be_bytes());
+            }
+        }
+        for f in &t.triangles {
+            big.push(6);
+            for uv in [0.0f32, 0.0, 1.0, 0.0, 0.0, 1.0] {
+                big.extend_from_slice(&uv.to_be_bytes());
+            }
+            big.push(3);
+            for &i in f {
+                big.extend_from_slice(&(i as i32).to_be_bytes());
+            }
+        }
+        for (name, bytes) in [("ascii.ply", ascii.into_bytes()), ("big.ply", big)] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, bytes).unwrap();
+            let m = read_mesh(&path).unwrap();
+            assert_eq!(m, t, "{name}");
+        }
+        // No z: refused, naming the element.
+        let path = dir.path().join("noz.ply");
+        std::fs::write(&path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n0 0\n").unwrap();
+        let e = read_mesh(&path).unwrap_err().to_string();
+        assert!(e.contains("noz.ply") && e.contains("x, y and z"), "{e}");
+        // A line with a value too many is refused with its line.
+        let path = dir.path().join("extra.ply");
+        std::fs::write(&path, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0 7\n").unwrap();
+        let e = read_mesh(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("extra.ply:8") && e.contains("more values"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn obj_negative_indices_count_back_from_the_vertices_read_so_far() {
         // Two objects, each its vertices then its faces by negative index (as exporters write
         // groups), with quads and v/vt/vn slashes: two closed cubes side by side.

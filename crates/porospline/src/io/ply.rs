@@ -1,5 +1,5 @@
-//! PLY: binary little-endian with shared vertices (written), ASCII or binary little-endian
-//! (read).
+//! PLY: binary little-endian with shared vertices (written); ASCII or binary in either byte
+//! order, with any other properties beside the vertices' x, y, z and the faces' indices (read).
 
 use std::io::Write;
 use std::path::Path;
@@ -56,13 +56,20 @@ pub(super) fn ply_faces(triangles: &[[u32; 3]], buf: &mut Vec<u8>) {
 }
 
 pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
+    // The header ends with a line end_header, after \n or \r\n (written on Windows).
     let end = bytes
-        .windows(11)
-        .position(|w| w == b"end_header\n")
+        .windows(10)
+        .enumerate()
+        .position(|(k, w)| w == b"end_header" && (k == 0 || bytes[k - 1] == b'\n'))
         .ok_or_else(|| IoError::parse(path, 0, "PLY header", "no end_header line"))?;
+    let after = match &bytes[end + 10..] {
+        [b'\n', ..] => end + 11,
+        [b'\r', b'\n', ..] => end + 12,
+        _ => return Err(IoError::parse(path, 0, "PLY header", "no end_header line")),
+    };
     let header = std::str::from_utf8(&bytes[..end])
         .map_err(|_| IoError::parse(path, 0, "PLY header", "not text"))?;
-    let body = &bytes[end + 11..];
+    let body = &bytes[after..];
     let mut format = "";
     let mut elements: Vec<(String, usize, Vec<Vec<String>>)> = Vec::new();
     let mut element_lines = Vec::new();
@@ -108,22 +115,13 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             _ => {}
         }
     }
-    let size = |ty: &str| -> Option<usize> {
-        Some(match ty {
-            "char" | "uchar" | "int8" | "uint8" => 1,
-            "short" | "ushort" | "int16" | "uint16" => 2,
-            "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
-            "double" | "float64" => 8,
-            _ => return None,
-        })
-    };
     // Counts are checked against the bytes there are before anything is allocated or looped
     // over: a header may claim 10^18 elements.
     for ((name, n, props), &ln) in elements.iter().zip(&element_lines) {
         let min_bytes: usize = match format {
-            "binary_little_endian" => props
+            "binary_little_endian" | "binary_big_endian" => props
                 .iter()
-                .map(|p| size(if p[0] == "list" { &p[1] } else { &p[0] }).unwrap_or(1))
+                .map(|p| type_size(if p[0] == "list" { &p[1] } else { &p[0] }).unwrap_or(1))
                 .sum(),
             _ => 2 * usize::from(!props.is_empty()),
         };
@@ -143,132 +141,120 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
         }
     }
     let vertex_count = elements.iter().find(|e| e.0 == "vertex").map_or(0, |e| e.1);
-    let mut mesh = Mesh::default();
-    match format {
-        "ascii" => {
-            let text = std::str::from_utf8(body)
-                .map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?;
-            let mut lines = text.lines();
-            // 1-based line numbers: the header, its end_header line, then one per element.
-            let mut ln = header.lines().count() + 1;
-            for (name, n, props) in &elements {
-                for i in 0..*n {
-                    ln += 1;
-                    let line = lines.next().ok_or_else(|| {
-                        IoError::parse(
-                            path,
-                            0,
-                            name.clone(),
-                            format!("truncated at element {}", i + 1),
-                        )
-                    })?;
-                    let vals: Vec<f64> = line
-                        .split_whitespace()
-                        .map(|s| {
-                            s.parse().map_err(|_| {
-                                IoError::parse(
-                                    path,
-                                    ln,
-                                    format!("{name} {}", i + 1),
-                                    format!("'{s}' is not a number"),
-                                )
-                            })
-                        })
-                        .collect::<Result<_>>()?;
-                    if name == "vertex" {
-                        mesh.positions.push(point(path, ln, i, &vals)?);
-                    } else if name == "face" && !props.is_empty() {
-                        // A face line is its vertex count and exactly that many indices.
-                        let k = vals.first().copied().unwrap_or(0.0);
-                        if vals.len() < 4 || k != (vals.len() - 1) as f64 {
-                            return Err(IoError::parse(
-                                path,
-                                ln,
-                                format!("face {}", i + 1),
-                                format!(
-                                    "expected a count of at least 3 and that many indices, found {} values",
-                                    vals.len()
-                                ),
-                            ));
-                        }
-                        let idx: Vec<u32> = vals[1..]
-                            .iter()
-                            .map(|&x| index(path, ln, i, x))
-                            .collect::<Result<_>>()?;
-                        if let Some(&bad) = idx.iter().find(|&&x| x as usize >= vertex_count) {
-                            return Err(IoError::parse(
-                                path,
-                                ln,
-                                format!("face {}", i + 1),
-                                format!(
-                                    "vertex index {bad} is not below the {vertex_count} vertices"
-                                ),
-                            ));
-                        }
-                        for m in 1..idx.len().saturating_sub(1) {
-                            mesh.triangles.push([idx[0], idx[m], idx[m + 1]]);
-                        }
-                    }
-                }
-            }
-        }
-        "binary_little_endian" => {
-            let mut off = 0usize;
-            let take = |off: &mut usize, ty: &str| -> Option<f64> {
-                let s = size(ty)?;
-                let b = body.get(*off..*off + s)?;
-                *off += s;
-                Some(match ty {
-                    "char" | "int8" => b[0] as i8 as f64,
-                    "uchar" | "uint8" => b[0] as f64,
-                    "short" | "int16" => i16::from_le_bytes([b[0], b[1]]) as f64,
-                    "ushort" | "uint16" => u16::from_le_bytes([b[0], b[1]]) as f64,
-                    "int" | "int32" => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    "uint" | "uint32" => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    "float" | "float32" => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    _ => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
-                })
-            };
-            let truncated = |name: &str| {
-                IoError::parse(
-                    path,
-                    0,
-                    name.to_string(),
-                    "binary data truncated or bad property type",
-                )
-            };
-            for (name, n, props) in &elements {
-                for i in 0..*n {
-                    let mut vals = Vec::new();
-                    let mut list = Vec::new();
-                    for p in props {
-                        if p[0] == "list" && p.len() >= 4 {
-                            let k = take(&mut off, &p[1]).ok_or_else(|| truncated(name))? as usize;
-                            for _ in 0..k {
-                                let x = take(&mut off, &p[2]).ok_or_else(|| truncated(name))?;
-                                list.push(index(path, 0, i, x)?);
-                            }
-                        } else {
-                            vals.push(take(&mut off, &p[0]).ok_or_else(|| truncated(name))?);
-                        }
-                    }
-                    if name == "vertex" {
-                        mesh.positions.push(point(path, 0, i, &vals)?);
-                    } else if name == "face" {
-                        for m in 1..list.len().saturating_sub(1) {
-                            mesh.triangles.push([list[0], list[m], list[m + 1]]);
-                        }
-                    }
-                }
-            }
-        }
+    let big = match format {
+        "ascii" | "binary_little_endian" => false,
+        "binary_big_endian" => true,
         other => {
             return Err(IoError::parse(
                 path,
                 2,
                 "format",
-                format!("'{other}' is not supported (ascii or binary_little_endian)"),
+                format!(
+                    "'{other}' is not a PLY format (ascii, binary_little_endian or binary_big_endian)"
+                ),
             ));
+        }
+    };
+    // What each element's values are for: the vertex's x, y, z by name, the face's list of
+    // vertex indices (`vertex_indices` or `vertex_index`, else its first list).
+    let xyz: Option<[usize; 3]> = elements
+        .iter()
+        .find(|e| e.0 == "vertex")
+        .map(|e| {
+            let at = |name: &str| e.2.iter().position(|p| p[0] != "list" && p[1] == name);
+            [at("x"), at("y"), at("z")]
+        })
+        .map(|a| -> Result<[usize; 3]> {
+            let ln = element_lines[elements.iter().position(|e| e.0 == "vertex").unwrap()];
+            match a {
+                [Some(x), Some(y), Some(z)] => Ok([x, y, z]),
+                _ => Err(IoError::parse(
+                    path,
+                    ln,
+                    "vertex",
+                    "no float properties named x, y and z",
+                )),
+            }
+        })
+        .transpose()?;
+    let face_list = |props: &[Vec<String>]| {
+        let lists = || props.iter().enumerate().filter(|(_, p)| p[0] == "list");
+        lists()
+            .find(|(_, p)| p[3] == "vertex_indices" || p[3] == "vertex_index")
+            .or_else(|| lists().next())
+            .map(|(k, _)| k)
+    };
+    let mut mesh = Mesh::default();
+    let mut reader = match format {
+        "ascii" => Values::Ascii {
+            lines: std::str::from_utf8(body)
+                .map_err(|_| IoError::parse(path, 0, "PLY body", "not text"))?
+                .lines(),
+            tokens: "".split_ascii_whitespace(),
+            // 1-based line numbers: the header, its end_header line, then one per element.
+            ln: header.lines().count() + 1,
+        },
+        _ => Values::Binary { body, off: 0, big },
+    };
+    for (name, n, props) in &elements {
+        let wanted_list = if name == "face" {
+            face_list(props)
+        } else {
+            None
+        };
+        for i in 0..*n {
+            let field = || format!("{name} {}", i + 1);
+            let ln = reader.start(path, &field)?;
+            let mut scalars = Vec::with_capacity(props.len());
+            let mut list = Vec::new();
+            for (k, p) in props.iter().enumerate() {
+                if p[0] == "list" {
+                    let count = reader.value(path, ln, &field, &p[1])?;
+                    if !(count.fract() == 0.0 && (0.0..=1e6).contains(&count)) {
+                        return Err(IoError::parse(
+                            path,
+                            ln,
+                            field(),
+                            format!("{count} is not a list length"),
+                        ));
+                    }
+                    for _ in 0..count as usize {
+                        let x = reader.value(path, ln, &field, &p[2])?;
+                        if wanted_list == Some(k) {
+                            list.push(index(path, ln, i, x)?);
+                        }
+                    }
+                } else {
+                    scalars.push((k, reader.value(path, ln, &field, &p[0])?));
+                }
+            }
+            reader.finish(path, ln, &field)?;
+            if name == "vertex" {
+                let [x, y, z] = xyz.expect("a vertex element has its x, y, z");
+                let get = |k: usize| scalars.iter().find(|s| s.0 == k).map(|s| s.1);
+                let vals = [get(x), get(y), get(z)].map(|v| v.unwrap_or(f64::NAN));
+                mesh.positions.push(point(path, ln, i, &vals)?);
+            } else if wanted_list.is_some() {
+                if list.len() < 3 {
+                    return Err(IoError::parse(
+                        path,
+                        ln,
+                        field(),
+                        format!("{} vertex indices: a face needs at least 3", list.len()),
+                    ));
+                }
+                if let Some(&bad) = list.iter().find(|&&x| x as usize >= vertex_count) {
+                    return Err(IoError::parse(
+                        path,
+                        ln,
+                        field(),
+                        format!("vertex index {bad} is not below the {vertex_count} vertices"),
+                    ));
+                }
+                for m in 1..list.len() - 1 {
+                    mesh.triangles.push([list[0], list[m], list[m + 1]]);
+                }
+            }
         }
     }
     let n = mesh.positions.len() as u32;
@@ -287,7 +273,120 @@ pub(super) fn read_ply(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     Ok(mesh)
 }
 
-/// Vertex `i` (0-based) from its first three values, which must be finite numbers.
+/// The values of a PLY body, element by element: an ASCII element's line, or binary records
+/// in either byte order.
+enum Values<'a> {
+    Ascii {
+        lines: std::str::Lines<'a>,
+        tokens: std::str::SplitAsciiWhitespace<'a>,
+        ln: usize,
+    },
+    Binary {
+        body: &'a [u8],
+        off: usize,
+        big: bool,
+    },
+}
+
+impl Values<'_> {
+    /// Starts element `field`: an ASCII one takes its line. Returns the line number (0 in a
+    /// binary body).
+    fn start(&mut self, path: &Path, field: &dyn Fn() -> String) -> Result<usize> {
+        match self {
+            Values::Ascii { lines, tokens, ln } => {
+                let line = lines.next().ok_or_else(|| {
+                    IoError::parse(path, 0, field(), "truncated: the body ends before it")
+                })?;
+                *tokens = line.split_ascii_whitespace();
+                *ln += 1;
+                Ok(*ln)
+            }
+            Values::Binary { .. } => Ok(0),
+        }
+    }
+
+    /// The next value, of PLY type `ty`.
+    fn value(
+        &mut self,
+        path: &Path,
+        ln: usize,
+        field: &dyn Fn() -> String,
+        ty: &str,
+    ) -> Result<f64> {
+        match self {
+            Values::Ascii { tokens, .. } => {
+                let t = tokens.next().ok_or_else(|| {
+                    IoError::parse(
+                        path,
+                        ln,
+                        field(),
+                        "fewer values than the header's properties",
+                    )
+                })?;
+                t.parse().map_err(|_| {
+                    IoError::parse(path, ln, field(), format!("'{t}' is not a number"))
+                })
+            }
+            Values::Binary { body, off, big } => {
+                let bad = || {
+                    IoError::parse(
+                        path,
+                        0,
+                        field(),
+                        "binary data truncated or bad property type",
+                    )
+                };
+                let s = type_size(ty).ok_or_else(bad)?;
+                let b = body.get(*off..*off + s).ok_or_else(bad)?;
+                *off += s;
+                let mut a = [0u8; 8];
+                a[..s].copy_from_slice(b);
+                if *big {
+                    a[..s].reverse();
+                }
+                let [b0, b1, b2, b3, ..] = a;
+                Ok(match ty {
+                    "char" | "int8" => b0 as i8 as f64,
+                    "uchar" | "uint8" => b0 as f64,
+                    "short" | "int16" => i16::from_le_bytes([b0, b1]) as f64,
+                    "ushort" | "uint16" => u16::from_le_bytes([b0, b1]) as f64,
+                    "int" | "int32" => i32::from_le_bytes([b0, b1, b2, b3]) as f64,
+                    "uint" | "uint32" => u32::from_le_bytes([b0, b1, b2, b3]) as f64,
+                    "float" | "float32" => f32::from_le_bytes([b0, b1, b2, b3]) as f64,
+                    _ => f64::from_le_bytes(a),
+                })
+            }
+        }
+    }
+
+    /// Ends an element: an ASCII line must hold no more values.
+    fn finish(&mut self, path: &Path, ln: usize, field: &dyn Fn() -> String) -> Result<()> {
+        if let Values::Ascii { tokens, .. } = self {
+            if let Some(t) = tokens.next() {
+                return Err(IoError::parse(
+                    path,
+                    ln,
+                    field(),
+                    format!("more values than the header's properties ('{t}' and on)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Bytes of a PLY scalar type.
+fn type_size(ty: &str) -> Option<usize> {
+    Some(match ty {
+        "char" | "uchar" | "int8" | "uint8" => 1,
+        "short" | "ushort" | "int16" | "uint16" => 2,
+        "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+        "double" | "float64" => 8,
+        _ => return None,
+    })
+}
+
+/// Vertex `i` (0-based) from its x, y, z, which must be finite numbers.
 fn point(path: &Path, line: usize, i: usize, vals: &[f64]) -> Result<DVec3> {
     let field = || format!("vertex {}", i + 1);
     if vals.len() < 3 {
