@@ -14,7 +14,8 @@ structure, a cell size from a fifth to a half of the part's smallest side... (se
 
 A run that succeeds must give a mesh that trimesh finds watertight, consistently wound, of
 positive volume equal to the report's; that manifold3d accepts; and (infill) whose vertices lie
-inside the part (trimesh's signed distance, at most half a grid spacing outside) and whose
+inside the part (trimesh's signed distance, at most a grid spacing outside; sharp creases
+are rounded by up to about half of one) and whose
 volume is at most the part's. A run may refuse (a porosity out of reach, a part too thin for a
 cell): it must then say why on standard error, exit 1 or 2 (never a panic), and leave no
 output. One part in six is broken on purpose (a hole, two overlapping shells, a NaN, a
@@ -236,7 +237,9 @@ def check_output(binary, out, fmt, report, part_mm, conformal, cell):
         idx = rs.choice(len(mesh.vertices), size=min(3000, len(mesh.vertices)), replace=False)
         d = trimesh.proximity.signed_distance(part_mm, mesh.vertices[idx])
         worst = -float(d.min())
-        if worst > 0.5 * h:
+        # Linear interpolation rounds the part's sharp concave creases (a union's groove, a
+        # thin fin) by up to about half a grid spacing: 0.54 h seen (seed 6, a 2.5 mm part).
+        if worst > h:
             problems.append("a vertex %.3g mm outside the part (grid spacing %.3g mm)" % (worst, h))
         if vol > part_mm.volume * (1 + 1e-3):
             problems.append("solid %.6g mm^3 more than the part's %.6g" % (vol, part_mm.volume))

@@ -111,7 +111,7 @@ fn malformed_ply_headers_are_errors() {
         "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty\nend_header\n\0\0\0\0",
         "ply\nformat ascii 1.0\nelement vertex 1\nproperty\nend_header\n0 0 0\n",
         "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n255 1 2\n",
-        "ply\nformat binary_big_endian 1.0\nend_header\n",
+        "ply\nformat binary_middle_endian 1.0\nend_header\n",
         "ply\nformat ascii 1.0\nelement vertex 99999999999\nend_header\n",
     ]
     .iter()
