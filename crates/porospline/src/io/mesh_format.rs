@@ -193,6 +193,36 @@ mod test {
     }
 
     #[test]
+    fn binary_stls_are_read_by_their_records_as_slicers_read_them() {
+        // A count of 0 (some exporters), padding after the last record, and a header that
+        // begins "solid": the tetrahedron each time; cut inside a record: refused with sizes.
+        let t = tetra();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.stl");
+        write_mesh(&t, &path, false).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let mut zero = good.clone();
+        zero[80..84].copy_from_slice(&0u32.to_le_bytes());
+        let mut padded = good.clone();
+        padded.extend_from_slice(&[0; 7]);
+        let mut solid = good.clone();
+        solid[..5].copy_from_slice(b"solid");
+        for (name, bytes) in [("zero", zero), ("padded", padded), ("solid", solid)] {
+            std::fs::write(&path, bytes).unwrap();
+            let m = read_mesh(&path).unwrap();
+            assert_eq!(m.triangles.len(), 4, "{name}");
+            assert!(m.check().ok, "{name}");
+        }
+        std::fs::write(&path, &good[..good.len() - 20]).unwrap();
+        let e = read_mesh(&path).unwrap_err().to_string();
+        assert!(e.contains("cut short") && e.contains("284 bytes"), "{e}");
+        // ASCII with a byte-order mark and capitals.
+        let ascii = "\u{feff}SOLID t\nfacet normal 0 0 0\nouter loop\nvertex 0 0 0\nvertex 0 1 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid\n";
+        std::fs::write(&path, ascii).unwrap();
+        assert_eq!(read_mesh(&path).unwrap().triangles.len(), 1);
+    }
+
+    #[test]
     fn ply_reads_by_property_names_in_either_byte_order() {
         // The tetrahedron in PLYs as scanners and other tools write them: ASCII with CRLF, the
         // normal before x, y, z and a colour after the face's list; binary big-endian with

@@ -124,9 +124,36 @@ fn merge_soup(soup: Vec<[DVec3; 3]>) -> Mesh {
 
 pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let binary_size = |n: usize| 84 + 50 * n;
+    let text = std::str::from_utf8(bytes).ok().filter(|t| {
+        let t = t.trim_start_matches('\u{feff}').trim_start();
+        t.get(..5).is_some_and(|s| s.eq_ignore_ascii_case("solid"))
+    });
     if bytes.len() >= 84 {
-        let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-        if bytes.len() == binary_size(n) {
+        let stated = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
+        // A binary STL whose count is wrong (0 from some exporters) or that has bytes after
+        // its last record (padding) is read as slicers read it: by its records. One that is
+        // text beginning "solid" is ASCII.
+        let n = if bytes.len() == binary_size(stated) {
+            Some(stated)
+        } else if text.is_some() {
+            None
+        } else if (bytes.len() - 84) % 50 == 0 {
+            Some((bytes.len() - 84) / 50)
+        } else if bytes.len() > binary_size(stated) {
+            Some(stated)
+        } else {
+            return Err(IoError::parse(
+                path,
+                0,
+                "STL",
+                format!(
+                    "a binary STL cut short: its header counts {stated} triangles ({} bytes), the file has {} bytes",
+                    binary_size(stated),
+                    bytes.len()
+                ),
+            ));
+        };
+        if let Some(n) = n {
             let f = |o: usize| {
                 f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64
             };
@@ -153,12 +180,12 @@ pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             return Ok(merge_soup(soup));
         }
     }
-    let text = std::str::from_utf8(bytes).map_err(|_| {
+    let text = text.ok_or_else(|| {
         IoError::parse(
             path,
             0,
             "STL",
-            "neither a binary STL of consistent size nor ASCII text",
+            "neither a binary STL (84 bytes, then 50 per triangle) nor ASCII text beginning 'solid'",
         )
     })?;
     let mut soup = Vec::new();
