@@ -351,6 +351,12 @@ pub struct Outputs {
 }
 
 impl Outputs {
+    /// Whether the output mesh's format holds 32-bit coordinates
+    /// ([`MeshFormat::coordinates_f32`]).
+    pub fn writes_f32(&self) -> bool {
+        MeshFormat::from_path(&self.out, self.ascii).is_ok_and(MeshFormat::coordinates_f32)
+    }
+
     /// The memory budget in bytes: as given, else a quarter of the available memory (8 GiB
     /// when that cannot be told).
     pub fn budget(&self) -> u64 {
@@ -1210,8 +1216,7 @@ impl Job {
             // Kept when the outputs need it (`Job::run`), or when set here by the caller.
             keep_param_mesh: false,
             // The mesh is checked and measured as written: rounded to f32 where the file is.
-            round_to_f32: MeshFormat::from_path(&outputs.out, outputs.ascii)
-                .is_ok_and(MeshFormat::coordinates_f32),
+            round_to_f32: outputs.writes_f32(),
             ..GenerateOptions::default()
         };
         let simplify_mm = match spec.simplify {
@@ -1896,8 +1901,7 @@ fn refuse_defects(out: &Outputs, report: &Report) -> Result<()> {
         return Ok(());
     }
     let c = &report.check;
-    let f32_format = MeshFormat::from_path(&out.out, out.ascii).is_ok_and(|f| f.coordinates_f32());
-    if f32_format && (c.degenerate_triangles > 0 || c.duplicate_vertices > 0) {
+    if out.writes_f32() && (c.degenerate_triangles > 0 || c.duplicate_vertices > 0) {
         defects.push(f32_hint(report));
     }
     Err(JobError::Invalid(defects))
@@ -2141,17 +2145,14 @@ fn millimetre_factor(spec: &DesignSpec, (lo, hi): (glam::DVec3, glam::DVec3)) ->
     )
 }
 
-/// Reads, scales to millimetres and checks a part mesh; returns the factor applied.
-/// Reads the part mesh, welds its vertices that share a position (a note says how many), and
-/// scales it to mm.
+/// Reads, scales to millimetres and checks a part mesh (its vertices at one position welded,
+/// and a note saying how many); returns the factor applied.
 fn load_part(
     path: &Path,
     spec: &DesignSpec,
     notes: &mut Vec<String>,
 ) -> Result<(crate::part::Part, f64)> {
-    let is_3mf = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("3mf"));
+    let is_3mf = MeshFormat::from_path(path, false).is_ok_and(|f| f == MeshFormat::ThreeMf);
     if let (true, Some(u)) = (is_3mf, spec.unit.as_deref().filter(|&u| u != "mm")) {
         return Err(JobError::Value {
             field: "unit",
@@ -2162,15 +2163,6 @@ fn load_part(
         });
     }
     let mut mesh = crate::io::mesh_format::read_mesh(path)?;
-    // An OBJ or PLY written as a triangle soup (each triangle its own corners) is closed,
-    // though no two triangles share a vertex id.
-    let welded = mesh.weld_identical();
-    if welded > 0 {
-        notes.push(format!(
-            "{}: {welded} vertices at the same position as another were welded into it",
-            path.display()
-        ));
-    }
     let factor = millimetre_factor(spec, mesh.bounding_box())?;
     if factor != 1.0 {
         for p in &mut mesh.positions {
@@ -2181,6 +2173,7 @@ fn load_part(
         file: path.to_path_buf(),
         source,
     })?;
+    notes.extend(part.weld_note(path));
     Ok((part, factor))
 }
 

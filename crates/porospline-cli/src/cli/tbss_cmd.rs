@@ -123,16 +123,12 @@ fn fit(
     use porospline::part::fit::{fit_tbss, FitSettings};
     super::args::check_output("--out", out, &["xml"], &[("MESH", mesh)])?;
     let start = std::time::Instant::now();
-    let mut m = porospline::io::mesh_format::read_mesh(mesh)?;
-    let welded = m.weld_identical();
-    if welded > 0 {
-        eprintln!(
-            "note: {}: {welded} vertices at the same position as another were welded into it",
-            mesh.display()
-        );
-    }
+    let m = porospline::io::mesh_format::read_mesh(mesh)?;
     let part =
         porospline::part::Part::new(m).with_context(|| format!("mesh {}", mesh.display()))?;
+    if let Some(note) = part.weld_note(mesh) {
+        eprintln!("note: {note}");
+    }
     let r = fit_tbss(
         &part,
         FitSettings {

@@ -104,38 +104,38 @@ pub(super) fn stl_ascii_facets(
     Ok(())
 }
 
+/// The mesh of a triangle soup: corners at one position are one vertex, numbered in the order
+/// they first appear.
 fn merge_soup(soup: Vec<[DVec3; 3]>) -> Mesh {
-    use std::collections::HashMap;
-    let mut index: HashMap<[u64; 3], u32> = HashMap::with_capacity(soup.len() / 2 + 8);
-    let mut mesh = Mesh::default();
-    for tri in soup {
-        let mut t = [0u32; 3];
-        for (o, p) in t.iter_mut().zip(tri) {
-            let key = crate::mesh::position_key(p);
-            *o = *index.entry(key).or_insert_with(|| {
-                mesh.positions.push(p);
-                (mesh.positions.len() - 1) as u32
-            });
-        }
-        mesh.triangles.push(t);
-    }
+    let n = soup.len() as u32;
+    let mut mesh = Mesh {
+        positions: soup.into_flattened(),
+        triangles: (0..n).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect(),
+    };
+    // A closed soup has about half as many vertices as triangles.
+    mesh.weld_with_capacity(n as usize / 2 + 8);
     mesh
 }
 
 pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
     let binary_size = |n: usize| 84 + 50 * n;
-    let text = std::str::from_utf8(bytes).ok().filter(|t| {
-        let t = t.trim_start_matches('\u{feff}').trim_start();
-        t.get(..5).is_some_and(|s| s.eq_ignore_ascii_case("solid"))
-    });
+    // ASCII: text beginning "solid" (any case, after a byte-order mark). Looked at only when
+    // the size is not a binary STL's, so a binary file is not scanned for it.
+    let text = || {
+        std::str::from_utf8(bytes).ok().filter(|t| {
+            let t = t.trim_start_matches('\u{feff}').trim_start();
+            t.get(..5).is_some_and(|s| s.eq_ignore_ascii_case("solid"))
+        })
+    };
+    let mut ascii = None;
     if bytes.len() >= 84 {
         let stated = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
         // A binary STL whose count is wrong (0 from some exporters) or that has bytes after
-        // its last record (padding) is read as slicers read it: by its records. One that is
-        // text beginning "solid" is ASCII.
+        // its last record (padding) is read as slicers read it: by its records.
         let n = if bytes.len() == binary_size(stated) {
             Some(stated)
-        } else if text.is_some() {
+        } else if let Some(t) = text() {
+            ascii = Some(t);
             None
         } else if (bytes.len() - 84) % 50 == 0 {
             Some((bytes.len() - 84) / 50)
@@ -180,7 +180,7 @@ pub(super) fn read_stl(path: &Path, bytes: &[u8]) -> Result<Mesh> {
             return Ok(merge_soup(soup));
         }
     }
-    let text = text.ok_or_else(|| {
+    let text = ascii.or_else(text).ok_or_else(|| {
         IoError::parse(
             path,
             0,

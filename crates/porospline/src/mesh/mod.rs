@@ -182,8 +182,13 @@ impl Mesh {
     /// Merges each vertex into the first one at the same position (bit for bit, -0 read as
     /// 0), renumbering the triangles; returns how many vertices were merged away.
     pub fn weld_identical(&mut self) -> usize {
+        self.weld_with_capacity(self.positions.len())
+    }
+
+    /// [`Mesh::weld_identical`], its index sized for `capacity` distinct positions.
+    pub(crate) fn weld_with_capacity(&mut self, capacity: usize) -> usize {
         let mut index: std::collections::HashMap<[u64; 3], u32> =
-            std::collections::HashMap::with_capacity(self.positions.len());
+            std::collections::HashMap::with_capacity(capacity);
         let mut positions = Vec::new();
         let map: Vec<u32> = (self.positions.iter())
             .map(|&p| {

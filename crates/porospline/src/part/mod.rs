@@ -82,6 +82,8 @@ pub struct Part {
     components: usize,
     /// Used vertices - edges + triangles.
     euler: i64,
+    /// Vertices merged into another at the same position ([`Mesh::weld_identical`]).
+    welded: usize,
 }
 
 fn midpoint(m: &Mesh, a: u32, b: u32) -> [f64; 3] {
@@ -262,14 +264,17 @@ pub fn split_long_edges(mesh: &Mesh, max_len: f64, max_triangles: usize) -> Opti
 
 impl Part {
     /// Checks `mesh` and builds the part: refuses a mesh that is empty, open, not manifold,
-    /// or intersects itself, naming where. Its orientation does not matter.
-    pub fn new(mesh: Mesh) -> Result<Part> {
+    /// or intersects itself, naming where. Its orientation does not matter. Vertices at one
+    /// position are welded first, so that a triangle soup (an OBJ or PLY whose triangles each
+    /// have corners of their own) is the closed surface it is.
+    pub fn new(mut mesh: Mesh) -> Result<Part> {
         if mesh.triangles.is_empty() {
             return Err(PartError::Empty);
         }
         if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
             return Err(PartError::NonFinite { vertex: v });
         }
+        let welded = mesh.weld_identical();
         let edges = edge_uses(&mesh);
         let open: Vec<&(u32, u32, u32, u32)> = edges.iter().filter(|e| e.2 + e.3 == 1).collect();
         if let Some(e) = open.first() {
@@ -303,6 +308,7 @@ impl Part {
             volume: 0.0,
             components: 0,
             euler,
+            welded,
         };
         if let Some((pairs, t)) = part.self_intersections() {
             let c = part.triangle(t);
@@ -315,9 +321,25 @@ impl Part {
         Ok(part)
     }
 
-    /// The mesh, as it was given.
+    /// The mesh, as it was given but for its welded vertices.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
+    }
+
+    /// How many vertices were welded into another at the same position.
+    pub fn welded(&self) -> usize {
+        self.welded
+    }
+
+    /// The note for a part read from `file` whose vertices were welded, if any were.
+    pub fn weld_note(&self, file: &std::path::Path) -> Option<String> {
+        (self.welded > 0).then(|| {
+            format!(
+                "{}: {} vertices at the same position as another were welded into it",
+                file.display(),
+                self.welded
+            )
+        })
     }
 
     /// The volume the surface encloses (positive, whatever the orientation).
