@@ -156,8 +156,18 @@ def break_part(rng, mesh, path, fmt, how):
         keep[rng.randrange(len(m.faces))] = False
         m.update_faces(keep)
     elif how == "overlap":
-        other = m.copy()
-        other.apply_translation(0.3 * m.extents)
+        # A copy moved by a part of the box's extents, as little as it takes for the two to
+        # overlap: a thin turned part (a plate at a slant) moved by 0.3 of its box can miss
+        # its copy, and two disjoint bodies are a valid part (seed 8, part 4).
+        solid = manifold3d.Manifold(manifold3d.Mesh(np.asarray(m.vertices, np.float32),
+                                                    np.asarray(m.faces, np.uint32)))
+        for f in (0.3, 0.1, 0.03):
+            other = m.copy()
+            other.apply_translation(f * m.extents)
+            moved = manifold3d.Manifold(manifold3d.Mesh(np.asarray(other.vertices, np.float32),
+                                                        np.asarray(other.faces, np.uint32)))
+            if (solid ^ moved).volume() > 1e-3 * solid.volume():
+                break
         m = trimesh.util.concatenate([m, other])
     elif how == "nan":
         v = m.vertices.copy()
@@ -341,6 +351,7 @@ def main():
                 continue
             if how and how not in ("flipped", "noise"):
                 failures.append("%s: a broken part was accepted" % label)
+                keep(opt.keep, src, out, rep)
                 continue
             # A flipped triangle may be turned back, and noise may land in coordinates and
             # leave a valid part: the output is checked, not its place.

@@ -22,12 +22,15 @@ use crate::io::tdf_file::TdfFile;
 use crate::io::{load_tbss, png, IoError};
 use crate::mesh::{render, thickness, Mesh};
 
+mod trim;
+pub use trim::TRIM_TOLERANCE;
+
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
 use crate::pipeline::{
     check_grid, generate_beside, generate_streamed, generate_with_progress, AutoResolution,
-    CellSize, Design, GenerateOptions, MemoryUse, PipelineError, Progress, Report, Scaffold,
-    SizeTargetReport, Stage, Streamed, MIN_SAMPLES_PER_CELL,
+    CellSize, Design, GenerateOptions, MemoryUse, PipelineError, PorosityTrim, Progress, Report,
+    Scaffold, SizeTargetReport, Stage, Streamed, MIN_SAMPLES_PER_CELL,
 };
 use crate::tbss::{JacobianReport, Tbss};
 use crate::tdf::{
@@ -489,6 +492,10 @@ pub struct Job {
     /// The porosity of each region of the part against the target, when the target was
     /// corrected for the part's volume.
     pub porosity_regions: Option<crate::tdf::RegionPorosity>,
+    /// The filled part's porosity target, to be trimmed on the mesh before the run.
+    pub trim: Option<trim::TrimPlan>,
+    /// How the trim went, once the run has made it.
+    pub porosity_trim: Option<PorosityTrim>,
     /// What the design stage has to say (printed with the run's notes).
     pub notes: Vec<String>,
     /// Simplify the mesh: within this many mm, or (`Some(None)`) within half the grid
@@ -1180,6 +1187,27 @@ impl Job {
             },
         };
         let infill = clip.is_some();
+        // A filled part's porosity target is trimmed on the mesh (see `trim`): in the part,
+        // without a skin (whose solid the target does not count).
+        let trim = match (&clip, &spec.porosity) {
+            (Some((c, _)), Some(p)) if physical && c.skin.is_none() && size_target.is_none() => {
+                let target = match p {
+                    NumOrExpr::Num(x) => *x,
+                    NumOrExpr::Expr(e) => trim::part_mean(
+                        c,
+                        &crate::expr::Expr::parse(e, &["u", "v", "w"])
+                            .map_err(TdfError::expr("porosity"))?,
+                    ),
+                };
+                let knob = if solve_sheet {
+                    trim::Knob::CentredSheet
+                } else {
+                    trim::Knob::Threshold
+                };
+                Some(trim::TrimPlan { target, knob })
+            }
+            _ => None,
+        };
         let design = Design {
             tbss,
             tpms,
@@ -1251,6 +1279,8 @@ impl Job {
             auto_resolution,
             size_target: size_report,
             porosity_regions,
+            trim,
+            porosity_trim: None,
             notes,
             simplify_mm,
             conformal: conformal_report,
@@ -1274,6 +1304,9 @@ impl Job {
                     p.map(|c| c.round().max(1.0))
                 ));
             }
+        }
+        if let Some(plan) = self.trim.take() {
+            self.porosity_trim = Some(trim::trim(&mut self.design, &self.options, plan, progress)?);
         }
         let (whole, streamed) =
             estimated_memory(self.design.periods, self.options.resolution, &self.outputs);
@@ -1662,6 +1695,8 @@ impl Job {
         report.sources = std::mem::take(&mut self.sources);
         report.auto_resolution = self.auto_resolution.take();
         report.porosity_regions = self.porosity_regions.take();
+        report.seconds.trim = self.porosity_trim.as_ref().map(|t| t.seconds);
+        report.porosity_trim = self.porosity_trim.take();
         report.memory = Some(memory);
     }
 

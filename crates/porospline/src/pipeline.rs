@@ -277,6 +277,9 @@ pub struct Seconds {
     /// curves, the TDF, trial grids (set by callers).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub design: Option<f64>,
+    /// The trial runs of a filled part's porosity trim (set by [`crate::job`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trim: Option<f64>,
     /// The wall and pore thickness measure, voxelizing the mesh included (set by callers that
     /// measure).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -316,6 +319,50 @@ pub struct SizeTargetReport {
     pub achieved_mm: Option<f64>,
     /// (achieved - target) / target, for a number.
     pub relative_error: Option<f64>,
+}
+
+/// How a filled part's porosity was trimmed on the mesh ([`crate::job`]): its threshold, or a
+/// solved sheet's thickness, moved by one offset everywhere until the mesh made on the run's
+/// grid had the target porosity in the part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PorosityTrim {
+    /// The porosity asked for: the target's mean over the part's volume.
+    pub target: f64,
+    /// `threshold` or `sheet thickness`: what the offset moved.
+    pub field: &'static str,
+    /// (offset, porosity of the mesh) of each trial run, on the run's own grid.
+    pub trials: Vec<(f64, f64)>,
+    /// The offset the run was made with.
+    pub offset: f64,
+    /// The offset was held at the edge of the valid range (the target is out of reach).
+    pub clamped: bool,
+    /// Seconds spent in the trials.
+    pub seconds: f64,
+}
+
+impl PorosityTrim {
+    /// The line for the run's screen report.
+    pub fn line(&self) -> String {
+        let first = self.trials.first().map_or(f64::NAN, |t| t.1);
+        let trials: Vec<String> = self
+            .trials
+            .iter()
+            .map(|(o, p)| format!("{p:.4} at {o:+.4}"))
+            .collect();
+        format!(
+            "target {:.4} in the part; the curve's setting gave {first:.4} on this grid; {} offset {:+.4} (trials {}; {:.2} s){}",
+            self.target,
+            self.field,
+            self.offset,
+            trials.join(", "),
+            self.seconds,
+            if self.clamped {
+                ", held at the valid range's edge"
+            } else {
+                ""
+            }
+        )
+    }
 }
 
 /// How `auto_resolution` chose the grid: three trial grids (8, 12 and 18 grid cells per unit
@@ -461,6 +508,10 @@ pub struct Report {
     /// correction for the part's volume (when a porosity target was corrected).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub porosity_regions: Option<crate::tdf::RegionPorosity>,
+    /// A filled part's porosity trimmed on the mesh: the trials and the offset (set by
+    /// [`crate::job`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub porosity_trim: Option<PorosityTrim>,
     /// Where each setting came from (flag, design file, TDF file, a default), when the caller
     /// knows ([`crate::job`] fills it in).
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
@@ -806,6 +857,8 @@ pub enum Stage {
     Measure,
     /// Encoding and writing the outputs, one by one ([`crate::job`]).
     Write,
+    /// A trial run of a filled part's porosity trim, by slabs ([`crate::job`]).
+    Trim,
 }
 
 impl Stage {
@@ -820,6 +873,7 @@ impl Stage {
             Stage::Stream => "stream",
             Stage::Measure => "measure",
             Stage::Write => "write",
+            Stage::Trim => "porosity trim",
         }
     }
 }
@@ -1162,6 +1216,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
         auto_resolution: None,
         size_target: None,
         porosity_regions: None,
+        porosity_trim: None,
         memory: None,
         slivers_flipped: slivers,
         simplify: m_simplify.map(|st| SimplifyReport {

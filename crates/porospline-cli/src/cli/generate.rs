@@ -330,6 +330,9 @@ fn print_report(design: &Design, r: &Report) {
             p.seconds
         );
     }
+    if let Some(t) = &r.porosity_trim {
+        println!("trim         {}", t.line());
+    }
     if let Some(t) = &r.size_target {
         let words = match t.quantity {
             porospline::tpms::SizeQuantity::PoreSize => "pore size",
@@ -520,12 +523,13 @@ fn print_report(design: &Design, r: &Report) {
         .thickness
         .map(|t| format!("thickness {t:.3}, "))
         .unwrap_or_default();
+    let trim = s.trim.map(|t| format!("trim {t:.3}, ")).unwrap_or_default();
     let simplify = s
         .simplify
         .map(|t| format!("simplify {t:.3}, "))
         .unwrap_or_default();
     println!(
-        "seconds      {design}sample {:.3}, extract {:.3}, map {:.3}, {simplify}check {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
+        "seconds      {design}{trim}sample {:.3}, extract {:.3}, map {:.3}, {simplify}check {:.3}, jacobian {:.3}, {thickness}write {:.3}, total {:.3}",
         s.sample, s.extract, s.map, s.check, s.jacobian, s.write, s.total
     );
     let tdf = r

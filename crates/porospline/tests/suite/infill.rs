@@ -566,3 +566,89 @@ fn a_3mf_part_is_read_in_its_own_unit_and_unit_is_refused_for_it() {
         assert!((p.bbox_mm[1][0] - 5.0).abs() < 1e-6, "{:?}", p.bbox_mm);
     }
 }
+
+/// `porosity` in a filled part (a box of 12 triangles, or a ball), run as a job; the
+/// porosity of the file written, read back, against the part's volume.
+fn porosity_job(
+    part: &Mesh,
+    tpms: &str,
+    structure: &str,
+    porosity: porospline::tdf::NumOrExpr,
+    space: Option<&str>,
+) -> (porospline::job::Outcome, f64) {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::PerAxis;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("part.obj");
+    porospline::io::mesh_format::write_mesh(part, &path, false).unwrap();
+    let out = dir.path().join("out.stl");
+    let spec = DesignSpec {
+        mesh: Some(path),
+        cell_size: Some(PerAxis::One(4.0)),
+        tpms: Some(tpms.into()),
+        structure: Some(structure.into()),
+        porosity: Some(porosity),
+        porosity_space: space.map(Into::into),
+        voxel: Some(0.0),
+        out: Some(out.clone()),
+        ..DesignSpec::default()
+    };
+    let o = porospline::job::Job::new(&spec)
+        .unwrap()
+        .run(&|_, _, _| {})
+        .unwrap();
+    let written = porospline::io::mesh_format::read_mesh(&out).unwrap();
+    let part_volume = Part::new(part.clone()).unwrap().volume();
+    (o, 1.0 - written.signed_volume() / part_volume)
+}
+
+#[test]
+fn a_porosity_target_holds_in_the_filled_part_as_written() {
+    use porospline::tdf::NumOrExpr;
+    // A box of 7.5 x 5 x 2.5 cells: the lattice's cut ends and the grid's rounded creases
+    // gave P pore 0.6297 for 0.6 (the curve's threshold; 0.6244 on the exact solid by Monte
+    // Carlo). The threshold is now trimmed on the mesh.
+    let cube = porospline::mesh::thickness::part_surface(
+        &porospline::tbss::builtin("box:30,20,10").unwrap(),
+        1,
+    );
+    let (o, written) = porosity_job(&cube, "p", "pore", NumOrExpr::Num(0.6), None);
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert!(o.report.check.ok);
+    assert!(
+        (written - 0.6).abs() < 2.0 * porospline::job::TRIM_TOLERANCE,
+        "{written}: {trim:?}"
+    );
+    assert!((o.report.porosity - written).abs() < 1e-6);
+    assert_eq!(trim.trials.len(), 2, "{trim:?}");
+    assert!(
+        (trim.trials[0].1 - 0.6).abs() > 0.02,
+        "the curve's threshold is off: {trim:?}"
+    );
+    assert!(o.report.seconds.trim.is_some());
+    // Held in every unit cell instead, nothing is trimmed: the curve's porosity, off in the
+    // part as before.
+    let (p, untrimmed) = porosity_job(&cube, "p", "pore", NumOrExpr::Num(0.6), Some("parametric"));
+    assert!(p.report.porosity_trim.is_none());
+    assert!((untrimmed - trim.trials[0].1).abs() < 1e-6, "{untrimmed}");
+
+    // A solved sheet moves its thickness, a graded target its mean over the part.
+    let ball = icosphere(9.0, 4);
+    let (o, written) = porosity_job(&ball, "g", "sheet", NumOrExpr::Num(0.8), None);
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert_eq!(trim.field, "sheet thickness");
+    assert!(
+        (written - 0.8).abs() < 2.0 * porospline::job::TRIM_TOLERANCE,
+        "{written}: {trim:?}"
+    );
+    let graded = NumOrExpr::Expr("0.45 + 0.25*u".into());
+    let (o, written) = porosity_job(&cube, "g", "pore", graded, None);
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert!((trim.target - 0.575).abs() < 1e-3, "{trim:?}");
+    assert!(
+        (written - trim.target).abs() < 2.0 * porospline::job::TRIM_TOLERANCE,
+        "{written}: {trim:?}"
+    );
+    // Still graded: the threshold rises along u.
+    assert!(o.report.threshold_range[1] - o.report.threshold_range[0] > 0.5);
+}
