@@ -159,9 +159,10 @@ def check(name, path, size, cell, kind="g", structure="pore", porosity=0.7, skin
     line = (f"{name}: part {len(part.faces)} tris (genus {int(1 - part.euler_number / 2)}), "
             f"{secs:.2f} s; out {len(m.faces)} tris, watertight {m.is_watertight}, "
             f"winding {m.is_winding_consistent}, outward {m.volume > 0}, "
-            f"manifold3d {manifold_status(m)}; porosity report {r['porosity']:.4f}, "
-            f"trimesh {vol_porosity:.4f}, unit cell (Monte Carlo) {unit:.4f}, "
-            f"diff {100 * (vol_porosity - unit):+.2f} points; outside the part by at most "
+            f"manifold3d {manifold_status(m)}; porosity target {porosity}, report "
+            f"{r['porosity']:.4f}, trimesh {vol_porosity:.4f} ({100 * (vol_porosity - porosity):+.2f} "
+            f"points), the unit cell at the threshold used (Monte Carlo) {unit:.4f}, trim "
+            f"{json.dumps(r.get('porosity_trim', {}).get('trials'))}; outside the part by at most "
             f"{max(0.0, -sd.min()):.4f} mm (h {h:.3f} mm)")
     if skin:
         # Points inside the part less deep than the skin must be solid.

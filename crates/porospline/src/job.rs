@@ -1306,7 +1306,22 @@ impl Job {
             }
         }
         if let Some(plan) = self.trim.take() {
-            self.porosity_trim = Some(trim::trim(&mut self.design, &self.options, plan, progress)?);
+            let t = trim::trim(&mut self.design, &self.options, plan, progress)?;
+            if t.clamped {
+                notes.push(format!(
+                    "porosity {:.4} is out of reach in this part: the {} is held at the edge of {} {}'s valid range (the trials gave {}); the report's porosity is what was made",
+                    t.target,
+                    t.field,
+                    self.design.tpms.name(),
+                    self.design.structure.name(),
+                    t.trials
+                        .iter()
+                        .map(|x| format!("{:.4}", x.1))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
+            self.porosity_trim = Some(t);
         }
         let (whole, streamed) =
             estimated_memory(self.design.periods, self.options.resolution, &self.outputs);

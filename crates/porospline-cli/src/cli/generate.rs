@@ -28,7 +28,9 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "P|EXPR")]
     pub porosity: Option<String>,
     /// Where --porosity holds: physical (default: in the part, each region of about two
-    /// cells weighted by its volume) or parametric (in every cell of the parameter cube).
+    /// cells weighted by its volume; with --mesh, the threshold trimmed until the mesh has the
+    /// porosity, after trial runs) or parametric (in every cell of the parameter cube, the
+    /// unit cell's porosity curve).
     #[arg(long, value_name = "SPACE")]
     pub porosity_space: Option<String>,
     /// Or the pore size wanted in mm (the median local thickness of the void): a number, or

@@ -631,6 +631,22 @@ fn a_porosity_target_holds_in_the_filled_part_as_written() {
     let (p, untrimmed) = porosity_job(&cube, "p", "pore", NumOrExpr::Num(0.6), Some("parametric"));
     assert!(p.report.porosity_trim.is_none());
     assert!((untrimmed - trim.trials[0].1).abs() < 1e-6, "{untrimmed}");
+    // Near the curve's end the part cannot reach the target: the threshold stops at the
+    // valid range's edge, and the run says so.
+    let (o, written) = porosity_job(&cube, "p", "pore", NumOrExpr::Num(0.275), None);
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert!(trim.clamped, "{trim:?}");
+    assert!(
+        written > 0.28 && written < trim.trials[0].1,
+        "{written}: {trim:?}"
+    );
+    assert!(
+        o.notes
+            .iter()
+            .any(|n| n.contains("out of reach in this part")),
+        "{:?}",
+        o.notes
+    );
 
     // A solved sheet moves its thickness, a graded target its mean over the part.
     let ball = icosphere(9.0, 4);
