@@ -1187,17 +1187,24 @@ impl Job {
             },
         };
         let infill = clip.is_some();
-        // A filled part's porosity target is trimmed on the mesh (see `trim`): in the part,
-        // without a skin (whose solid the target does not count).
-        let trim = match (&clip, &spec.porosity) {
-            (Some((c, _)), Some(p)) if physical && c.skin.is_none() && size_target.is_none() => {
+        // A porosity target held in the part is trimmed on the mesh (see `trim`): not with a
+        // skin (whose solid the target does not count), nor on a sheet of a given thickness
+        // (which holds its porosity in the parameter cube).
+        let skin = clip.as_ref().is_some_and(|(c, _)| c.skin.is_some());
+        let trim = match &spec.porosity {
+            Some(p)
+                if physical && !skin && size_target.is_none() && !(is_sheet && thickness_given) =>
+            {
                 let target = match p {
                     NumOrExpr::Num(x) => *x,
-                    NumOrExpr::Expr(e) => trim::part_mean(
-                        c,
-                        &crate::expr::Expr::parse(e, &["u", "v", "w"])
-                            .map_err(TdfError::expr("porosity"))?,
-                    ),
+                    NumOrExpr::Expr(e) => {
+                        let expr = crate::expr::Expr::parse(e, &["u", "v", "w"])
+                            .map_err(TdfError::expr("porosity"))?;
+                        match &clip {
+                            Some((c, _)) => trim::part_mean(c, &expr),
+                            None => trim::solid_mean(&tbss, &expr),
+                        }
+                    }
                 };
                 let knob = if solve_sheet {
                     trim::Knob::CentredSheet

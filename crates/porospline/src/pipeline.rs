@@ -328,6 +328,12 @@ pub struct SizeTargetReport {
 pub struct PorosityTrim {
     /// The porosity asked for: the target's mean over the part's volume.
     pub target: f64,
+    /// What the trials were made on: `the part` (a filled part, on the run's grid), or two
+    /// unit cells a side at the run's grid cells per unit cell (a TBSS).
+    pub trials_on: &'static str,
+    /// The porosity the trials aimed at: the target (the part), or the type's curve at the
+    /// mean setting (unit cells).
+    pub goal: f64,
     /// `threshold` or `sheet thickness`: what the offset moved.
     pub field: &'static str,
     /// (offset, porosity of the mesh) of each trial run, on the run's own grid.
@@ -350,8 +356,10 @@ impl PorosityTrim {
             .map(|(o, p)| format!("{p:.4} at {o:+.4}"))
             .collect();
         format!(
-            "target {:.4} in the part; the curve's setting gave {first:.4} on this grid; {} offset {:+.4} (trials {}; {:.2} s){}",
+            "target {:.4} in the part; on {}, aiming at {:.4}, the curve's setting gave {first:.4}; {} offset {:+.4} (trials {}; {:.2} s){}",
             self.target,
+            self.trials_on,
+            self.goal,
             self.field,
             self.offset,
             trials.join(", "),

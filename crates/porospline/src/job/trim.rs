@@ -1,5 +1,5 @@
-//! Porosity held in a filled part, measured on the mesh. The unit cell's porosity curve gives
-//! the threshold for a porosity in an endless lattice; a part cuts the lattice where it ends
+//! Porosity held in the part, measured on the mesh. The unit cell's porosity curve gives
+//! the threshold for a porosity in an endless lattice; a filled part cuts the lattice where it ends
 //! (a P pore in a 30 x 20 x 10 mm box of 4 mm cells is 0.624 porous where the curve says 0.600,
 //! by Monte Carlo on the exact solid), and the grid rounds the creases where the lattice meets
 //! the part's surface (0.3 to 1 point more). So the infill's threshold (or a solved sheet's
@@ -16,6 +16,11 @@ use crate::tpms::{PorosityCurve, Structure, CURVE_SAMPLES};
 
 /// The trim stops when the mesh's porosity is this close to the target.
 pub const TRIM_TOLERANCE: f64 = 0.001;
+
+/// A TBSS is trimmed only when its unit cells miss the curve by more than this: the region
+/// correction's own tolerance (the default design's cells miss it by 0.0011, its part by
+/// 0.0004, and a trim from the cells' mean setting would not bring the graded part closer).
+pub const UNIT_CELL_TOLERANCE: f64 = 0.002;
 
 /// What the trim moves by one offset everywhere.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,11 +87,7 @@ fn shifted(design: &Design, knob: Knob, offset: f64) -> (Design, bool) {
 /// on the type's porosity curve).
 fn slope(design: &Design, knob: Knob) -> f64 {
     let curve = PorosityCurve::new(design.tpms, CURVE_SAMPLES);
-    let mean = |t: &Threshold| match t {
-        Threshold::Constant(c) => *c,
-        Threshold::Spline(s) => s.control().iter().sum::<f64>() / s.control().len() as f64,
-        Threshold::Expr(e) => e.eval(&[0.5, 0.5, 0.5]),
-    };
+    let mean = mean_of;
     let h = 0.02;
     match knob {
         Knob::Threshold => {
@@ -117,9 +118,56 @@ impl Progress for AsTrim<'_> {
     }
 }
 
-/// Trims `design` so that its mesh on `options`' grid has the plan's porosity in the part:
-/// up to two trial runs in streamed memory (nothing kept), then the offset to make the run
-/// with. The design is replaced by the trimmed one.
+/// The mean of a threshold or thickness field (a spline's control values).
+fn mean_of(t: &Threshold) -> f64 {
+    match t {
+        Threshold::Constant(c) => *c,
+        Threshold::Spline(s) => s.control().iter().sum::<f64>() / s.control().len() as f64,
+        Threshold::Expr(e) => e.eval(&[0.5, 0.5, 0.5]),
+    }
+}
+
+/// Two unit cells a side of `design`'s type and structure, at its mean setting, on a grid of
+/// its grid cells per unit cell: where a TBSS's whole cells are, without its distortion.
+fn unit_cells(design: &Design, resolution: [usize; 3], knob: Knob) -> (Design, [usize; 3]) {
+    const CELLS: f64 = 2.0;
+    let grid = [0, 1, 2]
+        .map(|a| ((CELLS * resolution[a] as f64 / design.periods.0[a]).round() as usize).max(4));
+    let mut d = design.clone();
+    d.tbss =
+        crate::tbss::box_solid(glam::DVec3::ZERO, glam::DVec3::ONE).expect("a unit box is a solid");
+    d.periods = crate::tpms::PeriodCoefficients([CELLS; 3]);
+    d.part = None;
+    match (knob, &design.sheet_thickness, design.structure) {
+        (Knob::CentredSheet, Some(t), _) => {
+            let t = mean_of(t);
+            d.structure = Structure::Sheet { thickness: t };
+            d.threshold = Threshold::Constant(design.tpms.sheet_centre() + 0.5 * t);
+            d.sheet_thickness = None;
+        }
+        _ => d.threshold = Threshold::Constant(mean_of(&design.threshold)),
+    }
+    (d, grid)
+}
+
+/// The unit cell's porosity by the type's curve at a unit-cell design's setting.
+fn curve_porosity(d: &Design, knob: Knob) -> f64 {
+    let curve = PorosityCurve::new(d.tpms, CURVE_SAMPLES);
+    match (knob, d.structure) {
+        (Knob::CentredSheet, Structure::Sheet { thickness }) => {
+            curve.centred_sheet_porosity(thickness)
+        }
+        _ => curve.porosity(d.structure, mean_of(&d.threshold)),
+    }
+}
+
+/// Trims `design` so that its mesh on `options`' grid has the plan's porosity in the part,
+/// and replaces it by the trimmed one. A filled part is tried whole (up to two trial runs on
+/// the run's grid, in streamed memory, nothing kept): its cut cells and the creases at its
+/// surface are the part's own. A TBSS's cells are whole, and its correction by regions already
+/// holds the target on the exact solid; what the grid adds is the same in every cell, so two
+/// unit cells a side at the run's grid cells per unit cell are tried instead, against the
+/// curve, and their offset is the run's.
 pub fn trim(
     design: &mut Design,
     options: &GenerateOptions,
@@ -127,47 +175,73 @@ pub fn trim(
     progress: &dyn Progress,
 ) -> Result<PorosityTrim> {
     let start = Instant::now();
-    let options = GenerateOptions {
+    let progress = AsTrim(progress);
+    let (probe, goal, trial_options, on) = match design.part {
+        Some(_) => (design.clone(), plan.target, options.resolution, "the part"),
+        None => {
+            let (d, grid) = unit_cells(design, options.resolution, plan.knob);
+            let goal = curve_porosity(&d, plan.knob);
+            (
+                d,
+                goal,
+                grid,
+                "two unit cells a side at the run's grid cells per cell",
+            )
+        }
+    };
+    let trial_options = GenerateOptions {
+        resolution: trial_options,
         simplify: None,
         keep_param_mesh: false,
         jacobian_samples: 21,
         ..*options
     };
-    let progress = AsTrim(progress);
     let trial = |d: &Design| -> Result<f64> {
-        let r = generate_streamed(d, &options, &progress, &mut |_, _| Ok::<(), JobError>(()))?;
+        let r = generate_streamed(d, &trial_options, &progress, &mut |_, _| {
+            Ok::<(), JobError>(())
+        })?;
         Ok(r.report.porosity)
     };
     let field = match plan.knob {
         Knob::Threshold => "threshold",
         Knob::CentredSheet => "sheet thickness",
     };
-    let p0 = trial(design)?;
+    let tolerance = match design.part {
+        Some(_) => TRIM_TOLERANCE,
+        None => UNIT_CELL_TOLERANCE,
+    };
+    let p0 = trial(&probe)?;
     let mut trials = vec![(0.0, p0)];
-    let (mut offset, mut clamped) = (0.0, false);
-    let s = slope(design, plan.knob);
-    if (p0 - plan.target).abs() > TRIM_TOLERANCE && s.abs() > 1e-6 {
+    let mut offset = 0.0;
+    let s = slope(&probe, plan.knob);
+    if (p0 - goal).abs() > tolerance && s.abs() > 1e-6 {
         // Along the curve's slope, then along the secant of the two trials.
-        let o1 = -(p0 - plan.target) / s;
-        let (d1, c1) = shifted(design, plan.knob, o1);
+        let o1 = -(p0 - goal) / s;
+        let (d1, c1) = shifted(&probe, plan.knob, o1);
         let p1 = trial(&d1)?;
         trials.push((o1, p1));
-        (offset, clamped) = (o1, c1);
-        let mut best = d1;
-        if (p1 - plan.target).abs() > TRIM_TOLERANCE && p1 != p0 && !c1 {
-            let o2 = o1 - (p1 - plan.target) * o1 / (p1 - p0);
+        offset = o1;
+        if (p1 - goal).abs() > TRIM_TOLERANCE && p1 != p0 && !c1 {
+            let o2 = o1 - (p1 - goal) * o1 / (p1 - p0);
             // A secant that leaves the slope's side by more than twice its step is a sign of
             // a porosity that does not follow the offset (a sheet's band near its ends): the
             // first step stays.
             if o2.is_finite() && (o2 - o1).abs() <= 2.0 * o1.abs() {
-                let (d2, c2) = shifted(design, plan.knob, o2);
-                (offset, clamped, best) = (o2, c2, d2);
+                offset = o2;
             }
         }
-        *design = best;
     }
+    let clamped = if offset != 0.0 {
+        let (d, clamped) = shifted(design, plan.knob, offset);
+        *design = d;
+        clamped
+    } else {
+        false
+    };
     Ok(PorosityTrim {
         target: plan.target,
+        trials_on: on,
+        goal,
         field,
         trials,
         offset,
@@ -201,6 +275,26 @@ pub fn part_mean(clip: &crate::part::PartClip, target: &crate::expr::Expr) -> f6
         .reduce(|| (0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     if count > 0 {
         sum / count as f64
+    } else {
+        target.eval(&[0.5, 0.5, 0.5])
+    }
+}
+
+/// The mean of `target(u, v, w)` over a solid's volume: at the midpoints of a 48^3 grid of the
+/// parameter cube, each weighted by |det J|.
+pub fn solid_mean(tbss: &crate::tbss::Tbss, target: &crate::expr::Expr) -> f64 {
+    const N: usize = 48;
+    let mid: Vec<f64> = (0..N).map(|k| (k as f64 + 0.5) / N as f64).collect();
+    let det = tbss.det_j_grid(&mid, &mid, &mid);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for (at, d) in det.iter().enumerate() {
+        let w = d.abs();
+        let (i, j, k) = (at / (N * N), (at / N) % N, at % N);
+        sum += w * target.eval(&[mid[i], mid[j], mid[k]]);
+        weight += w;
+    }
+    if weight > 0.0 {
+        sum / weight
     } else {
         target.eval(&[0.5, 0.5, 0.5])
     }

@@ -41,6 +41,8 @@ fn every_stage_of_a_run_reports_its_progress_in_order() {
         order,
         [
             Stage::Design,
+            // The porosity target's trim: two unit cells at the run's grid.
+            Stage::Trim,
             Stage::Jacobian,
             Stage::Extract,
             Stage::Map,

@@ -370,3 +370,38 @@ fn reports_are_the_same_bits_on_one_thread_and_on_two() {
     assert_eq!(one.0, two.0, "TDF construction");
     assert_eq!(one.1, two.1, "scaffold report");
 }
+
+#[test]
+fn a_porosity_target_on_a_tbss_is_trimmed_for_the_grid() {
+    // The region correction holds a target on the exact solid; the grid rounds the surface,
+    // the same in every cell: I-WP pore 0.6 in a box of whole cells gave 0.6047 on the mesh.
+    // Two unit cells at the run's grid measure that, and the threshold moves by their offset.
+    use porospline::io::design_file::DesignSpec;
+    use porospline::job::Job;
+    use porospline::tdf::{NumOrExpr, PerAxis};
+    let dir = tempfile::tempdir().unwrap();
+    let run = |space: Option<&str>| {
+        let out = dir.path().join("box.stl");
+        let spec = DesignSpec {
+            tbss: Some("box:30,20,10".into()),
+            cells: Some(PerAxis::Three([8.0, 5.0, 3.0])),
+            tpms: Some("iwp".into()),
+            porosity: Some(NumOrExpr::Num(0.6)),
+            porosity_space: space.map(Into::into),
+            voxel: Some(0.0),
+            out: Some(out.clone()),
+            ..DesignSpec::default()
+        };
+        let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
+        let m = porospline::io::mesh_format::read_mesh(&out).unwrap();
+        (o, 1.0 - m.signed_volume() / 6000.0)
+    };
+    let (o, written) = run(None);
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert!(trim.trials_on.contains("unit cells"), "{trim:?}");
+    assert!(trim.offset < 0.0, "{trim:?}");
+    assert!((written - 0.6).abs() < 0.002, "{written}: {trim:?}");
+    let (p, untrimmed) = run(Some("parametric"));
+    assert!(p.report.porosity_trim.is_none());
+    assert!(untrimmed - 0.6 > 0.003, "{untrimmed}");
+}

@@ -37,6 +37,9 @@ fn comparable(o: &Outcome) -> serde_json::Value {
     for k in ["seconds", "memory", "tdf", "porosity_regions"] {
         m.remove(k);
     }
+    if let Some(t) = m.get_mut("porosity_trim").and_then(|t| t.as_object_mut()) {
+        t.remove("seconds");
+    }
     v
 }
 
