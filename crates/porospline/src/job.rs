@@ -23,7 +23,7 @@ use crate::io::{load_tbss, png, IoError};
 use crate::mesh::{render, thickness, Mesh};
 
 mod trim;
-pub use trim::TRIM_TOLERANCE;
+pub use trim::{Knob, TrimPlan, TRIM_TOLERANCE, UNIT_CELL_TOLERANCE};
 
 /// At most this many voxels for the automatic thickness measure.
 pub const MAX_THICKNESS_VOXELS: f64 = 16e6;
@@ -492,8 +492,9 @@ pub struct Job {
     /// The porosity of each region of the part against the target, when the target was
     /// corrected for the part's volume.
     pub porosity_regions: Option<crate::tdf::RegionPorosity>,
-    /// The filled part's porosity target, to be trimmed on the mesh before the run.
-    pub trim: Option<trim::TrimPlan>,
+    /// The porosity target held in the part, to be trimmed for the grid before the run
+    /// ([`TrimPlan`]).
+    pub trim: Option<TrimPlan>,
     /// How the trim went, once the run has made it.
     pub porosity_trim: Option<PorosityTrim>,
     /// What the design stage has to say (printed with the run's notes).
@@ -1207,11 +1208,11 @@ impl Job {
                     }
                 };
                 let knob = if solve_sheet {
-                    trim::Knob::CentredSheet
+                    Knob::CentredSheet
                 } else {
-                    trim::Knob::Threshold
+                    Knob::Threshold
                 };
-                Some(trim::TrimPlan { target, knob })
+                Some(TrimPlan { target, knob })
             }
             _ => None,
         };

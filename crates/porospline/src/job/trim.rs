@@ -74,7 +74,13 @@ fn shifted(design: &Design, knob: Knob, offset: f64) -> (Design, bool) {
                 (None, Structure::Sheet { thickness }) => {
                     let t = clamp(thickness + offset, bounds);
                     d.structure = Structure::Sheet { thickness: t };
-                    d.threshold = Threshold::Constant(centre + 0.5 * t);
+                    // In the threshold's own form: a TDF file needs its spline.
+                    d.threshold = match &design.threshold {
+                        Threshold::Spline(s) => {
+                            Threshold::Spline(s.map_control(|_| centre + 0.5 * t))
+                        }
+                        _ => Threshold::Constant(centre + 0.5 * t),
+                    };
                 }
                 _ => {}
             }

@@ -405,3 +405,42 @@ fn a_porosity_target_on_a_tbss_is_trimmed_for_the_grid() {
     assert!(p.report.porosity_trim.is_none());
     assert!(untrimmed - 0.6 > 0.003, "{untrimmed}");
 }
+
+#[test]
+fn a_trimmed_sheet_saved_as_a_tdf_file_regenerates_the_same_mesh() {
+    // The trim moved a solved sheet's thickness and replaced its spline threshold by a
+    // constant, which a TDF file cannot hold: the run was refused after its trials.
+    use porospline::io::design_file::DesignSpec;
+    use porospline::job::Job;
+    use porospline::tdf::{NumOrExpr, PerAxis};
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, tdf) = (
+        dir.path().join("a.stl"),
+        dir.path().join("b.stl"),
+        dir.path().join("a.tdf"),
+    );
+    let spec = DesignSpec {
+        tbss: Some("box:20,20,20".into()),
+        cells: Some(PerAxis::One(2.0)),
+        tpms: Some("g".into()),
+        structure: Some("sheet".into()),
+        porosity: Some(NumOrExpr::Num(0.8)),
+        resolution: Some(PerAxis::One(40)),
+        voxel: Some(0.0),
+        out: Some(a.clone()),
+        save_tdf: Some(tdf.clone()),
+        ..DesignSpec::default()
+    };
+    let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
+    let trim = o.report.porosity_trim.as_ref().expect("trimmed");
+    assert_ne!(trim.offset, 0.0, "{trim:?}");
+    let again = DesignSpec {
+        from: Some(tdf),
+        resolution: Some(PerAxis::One(40)),
+        voxel: Some(0.0),
+        out: Some(b.clone()),
+        ..DesignSpec::default()
+    };
+    Job::new(&again).unwrap().run(&|_, _, _| {}).unwrap();
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+}
