@@ -1212,7 +1212,16 @@ impl Job {
                 } else {
                     Knob::Threshold
                 };
-                Some(TrimPlan { target, knob })
+                // What the region correction left of the target on the exact solid (its
+                // samples' whole part): the unit cells' trim takes it out too.
+                let residual = porosity_regions
+                    .as_ref()
+                    .map_or(0.0, |r: &crate::tdf::RegionPorosity| target - r.whole_after);
+                Some(TrimPlan {
+                    target,
+                    knob,
+                    residual,
+                })
             }
             _ => None,
         };

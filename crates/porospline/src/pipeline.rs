@@ -332,7 +332,7 @@ pub struct PorosityTrim {
     /// unit cells a side at the run's grid cells per unit cell (a TBSS).
     pub trials_on: &'static str,
     /// The porosity the trials aimed at: the target (the part), or the type's curve at the
-    /// mean setting (unit cells).
+    /// mean setting plus what the region correction left of the target (unit cells).
     pub goal: f64,
     /// `threshold` or `sheet thickness`: what the offset moved.
     pub field: &'static str,

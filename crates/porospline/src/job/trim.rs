@@ -38,6 +38,10 @@ pub struct TrimPlan {
     pub target: f64,
     /// What moves.
     pub knob: Knob,
+    /// What a TBSS's region correction left between the target and the exact solid's
+    /// porosity in the part (by its samples; 0 without one): the unit cells aim past the curve
+    /// by as much, so that the part's mesh meets the target, not the exact solid.
+    pub residual: f64,
 }
 
 /// The design with its knob moved by `offset`, clamped into the valid range; and whether it
@@ -186,7 +190,7 @@ pub fn trim(
         Some(_) => (design.clone(), plan.target, options.resolution, "the part"),
         None => {
             let (d, grid) = unit_cells(design, options.resolution, plan.knob);
-            let goal = curve_porosity(&d, plan.knob);
+            let goal = curve_porosity(&d, plan.knob) + plan.residual;
             (
                 d,
                 goal,

@@ -404,6 +404,26 @@ fn a_porosity_target_on_a_tbss_is_trimmed_for_the_grid() {
     let (p, untrimmed) = run(Some("parametric"));
     assert!(p.report.porosity_trim.is_none());
     assert!(untrimmed - 0.6 > 0.003, "{untrimmed}");
+    // Where the region correction leaves the exact solid short of the target (a box has no
+    // regions to correct: the residual is set by hand), the cells aim past the curve by it.
+    let spec = DesignSpec {
+        tbss: Some("box:30,20,10".into()),
+        cells: Some(PerAxis::Three([8.0, 5.0, 3.0])),
+        tpms: Some("iwp".into()),
+        porosity: Some(NumOrExpr::Num(0.6)),
+        voxel: Some(0.0),
+        out: Some(dir.path().join("residual.stl")),
+        ..DesignSpec::default()
+    };
+    let mut job = Job::new(&spec).unwrap();
+    assert_eq!(job.trim.as_ref().map(|t| t.residual), Some(0.0));
+    job.trim.as_mut().unwrap().residual = 0.01;
+    let o = job.run(&|_, _, _| {}).unwrap();
+    assert!(
+        (o.report.porosity - 0.61).abs() < 0.002,
+        "{}",
+        o.report.porosity
+    );
 }
 
 #[test]
