@@ -340,7 +340,8 @@ pub struct PorosityTrim {
     pub trials: Vec<(f64, f64)>,
     /// The offset the run was made with.
     pub offset: f64,
-    /// The offset was held at the edge of the valid range (the target is out of reach).
+    /// The trials were held at the edge of the valid range and still missed their goal: the
+    /// target is out of reach.
     pub clamped: bool,
     /// Seconds spent in the trials.
     pub seconds: f64,

@@ -241,13 +241,14 @@ pub fn trim(
             }
         }
     }
-    let clamped = if offset != 0.0 {
-        let (d, clamped) = shifted(design, plan.knob, offset);
-        *design = d;
-        clamped
-    } else {
-        false
-    };
+    // Out of reach: the trials' design held at the valid range's edge and still short of
+    // the goal. (A graded spline may have values at an edge already and still reach it.)
+    let last = trials.last().map_or(p0, |t| t.1);
+    let clamped =
+        offset != 0.0 && shifted(&probe, plan.knob, offset).1 && (last - goal).abs() > tolerance;
+    if offset != 0.0 {
+        *design = shifted(design, plan.knob, offset).0;
+    }
     Ok(PorosityTrim {
         target: plan.target,
         trials_on: on,
