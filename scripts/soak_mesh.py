@@ -16,7 +16,8 @@ A run that succeeds must give a mesh that trimesh finds watertight, consistently
 positive volume equal to the report's; that manifold3d accepts; and (infill) whose vertices lie
 inside the part (trimesh's signed distance, at most a grid spacing outside; sharp creases
 are rounded by up to about half of one) and whose
-volume is at most the part's. A run may refuse (a porosity out of reach, a part too thin for a
+volume is at most the part's; and (infill with a porosity target, trimmed, not simplified) whose
+porosity in the part, its volume against the part's, is within 0.005 of the target. A run may refuse (a porosity out of reach, a part too thin for a
 cell): it must then say why on standard error, exit 1 or 2 (never a panic), and leave no
 output. One part in six is broken on purpose (a hole, two overlapping shells, a NaN, a
 truncated file, bytes of noise, a flipped triangle): it must be refused that way, its message
@@ -216,6 +217,10 @@ def random_design(rng, part, genus):
     return args, conformal
 
 
+# Infill runs whose trimmed porosity was measured against the target.
+TRIMS_CHECKED = [0]
+
+
 def check_output(binary, out, fmt, report, part_mm, conformal, cell):
     problems = []
     c = subprocess.run([binary, "check", "--json", out], capture_output=True, text=True)
@@ -253,6 +258,15 @@ def check_output(binary, out, fmt, report, part_mm, conformal, cell):
             problems.append("a vertex %.3g mm outside the part (grid spacing %.3g mm)" % (worst, h))
         if vol > part_mm.volume * (1 + 1e-3):
             problems.append("solid %.6g mm^3 more than the part's %.6g" % (vol, part_mm.volume))
+        # A porosity target trimmed on the mesh holds in the part, measured here: the
+        # output's volume against the part's (a simplification moves it by its volume change).
+        trim = report.get("porosity_trim")
+        if trim and not trim["clamped"] and "simplify" not in report:
+            TRIMS_CHECKED[0] += 1
+            got = 1 - vol / part_mm.volume
+            if abs(got - trim["target"]) > 0.005:
+                problems.append("porosity %.4f in the part (trimesh) against the target %.4f"
+                                % (got, trim["target"]))
     if part_mm is not None and conformal:
         # The scaffold lies in the fitted solid, which follows the part: its box may not pass
         # the part's by more than 2 % of the part's size, and may fall short of it by at most
@@ -369,9 +383,9 @@ def main():
             os.remove(out)
             os.remove(rep)
     print("soak_mesh: %d parts, %d made and checked, %d broken ones refused cleanly, %d refused, "
-          "%d failed, %d triangles checked, %.0f s (seed %d)" % (
+          "%d failed, %d triangles checked, %d trimmed porosities measured, %.0f s (seed %d)" % (
               opt.count, made, broken_ok, len(refused), len(failures), triangles,
-              time.time() - start, opt.seed))
+              TRIMS_CHECKED[0], time.time() - start, opt.seed))
     for f in failures:
         print("  FAILED " + f)
     for f in refused:
