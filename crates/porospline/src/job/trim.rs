@@ -93,28 +93,34 @@ fn shifted(design: &Design, knob: Knob, offset: f64) -> (Design, bool) {
     (d, clamped.get())
 }
 
-/// The unit cell's d(porosity)/d(offset) at the design's mean setting (a central difference
-/// on the type's porosity curve).
-fn slope(design: &Design, knob: Knob) -> f64 {
-    let curve = PorosityCurve::new(design.tpms, CURVE_SAMPLES);
-    let mean = mean_of;
-    let h = 0.02;
-    match knob {
-        Knob::Threshold => {
-            let c = mean(&design.threshold);
-            (curve.porosity(design.structure, c + h) - curve.porosity(design.structure, c - h))
-                / (2.0 * h)
-        }
-        Knob::CentredSheet => {
-            let t = match (&design.sheet_thickness, design.structure) {
-                (Some(t), _) => mean(t),
-                (None, Structure::Sheet { thickness }) => thickness,
-                _ => 0.0,
-            };
-            let lo = (t - h).max(0.0);
-            (curve.centred_sheet_porosity(t + h) - curve.centred_sheet_porosity(lo)) / (t + h - lo)
-        }
+/// The knob's mean setting in `design`: the threshold's, or a centred sheet's thickness.
+fn setting(design: &Design, knob: Knob) -> f64 {
+    match (knob, &design.sheet_thickness, design.structure) {
+        (Knob::CentredSheet, Some(t), _) => mean_of(t),
+        (Knob::CentredSheet, None, Structure::Sheet { thickness }) => thickness,
+        _ => mean_of(&design.threshold),
     }
+}
+
+/// The unit cell's porosity by the type's curve where the knob is at `x`.
+fn curve_at(curve: &PorosityCurve, structure: Structure, knob: Knob, x: f64) -> f64 {
+    match knob {
+        Knob::Threshold => curve.porosity(structure, x),
+        Knob::CentredSheet => curve.centred_sheet_porosity(x.max(0.0)),
+    }
+}
+
+/// The unit cell's d(porosity)/d(offset) at the design's mean setting (a central difference
+/// on the type's porosity curve; a thickness stops at 0).
+fn slope(curve: &PorosityCurve, design: &Design, knob: Knob) -> f64 {
+    let h = 0.02;
+    let x = setting(design, knob);
+    let lo = match knob {
+        Knob::Threshold => x - h,
+        Knob::CentredSheet => (x - h).max(0.0),
+    };
+    let at = |x| curve_at(curve, design.structure, knob, x);
+    (at(x + h) - at(lo)) / (x + h - lo)
 }
 
 /// A trial's progress, by slabs, as the trim's.
@@ -148,27 +154,16 @@ fn unit_cells(design: &Design, resolution: [usize; 3], knob: Knob) -> (Design, [
         crate::tbss::box_solid(glam::DVec3::ZERO, glam::DVec3::ONE).expect("a unit box is a solid");
     d.periods = crate::tpms::PeriodCoefficients([CELLS; 3]);
     d.part = None;
-    match (knob, &design.sheet_thickness, design.structure) {
-        (Knob::CentredSheet, Some(t), _) => {
-            let t = mean_of(t);
-            d.structure = Structure::Sheet { thickness: t };
-            d.threshold = Threshold::Constant(design.tpms.sheet_centre() + 0.5 * t);
-            d.sheet_thickness = None;
+    d.sheet_thickness = None;
+    let x = setting(design, knob);
+    d.threshold = Threshold::Constant(match knob {
+        Knob::CentredSheet => {
+            d.structure = Structure::Sheet { thickness: x };
+            design.tpms.sheet_centre() + 0.5 * x
         }
-        _ => d.threshold = Threshold::Constant(mean_of(&design.threshold)),
-    }
+        Knob::Threshold => x,
+    });
     (d, grid)
-}
-
-/// The unit cell's porosity by the type's curve at a unit-cell design's setting.
-fn curve_porosity(d: &Design, knob: Knob) -> f64 {
-    let curve = PorosityCurve::new(d.tpms, CURVE_SAMPLES);
-    match (knob, d.structure) {
-        (Knob::CentredSheet, Structure::Sheet { thickness }) => {
-            curve.centred_sheet_porosity(thickness)
-        }
-        _ => curve.porosity(d.structure, mean_of(&d.threshold)),
-    }
 }
 
 /// Trims `design` so that its mesh on `options`' grid has the plan's porosity in the part,
@@ -186,11 +181,13 @@ pub fn trim(
 ) -> Result<PorosityTrim> {
     let start = Instant::now();
     let progress = AsTrim(progress);
+    let curve = PorosityCurve::new(design.tpms, CURVE_SAMPLES);
     let (probe, goal, trial_options, on) = match design.part {
         Some(_) => (design.clone(), plan.target, options.resolution, "the part"),
         None => {
             let (d, grid) = unit_cells(design, options.resolution, plan.knob);
-            let goal = curve_porosity(&d, plan.knob) + plan.residual;
+            let goal =
+                curve_at(&curve, d.structure, plan.knob, setting(&d, plan.knob)) + plan.residual;
             (
                 d,
                 goal,
@@ -223,7 +220,7 @@ pub fn trim(
     let p0 = trial(&probe)?;
     let mut trials = vec![(0.0, p0)];
     let mut offset = 0.0;
-    let s = slope(&probe, plan.knob);
+    let s = slope(&curve, &probe, plan.knob);
     if (p0 - goal).abs() > tolerance && s.abs() > 1e-6 {
         // Along the curve's slope, then along the secant of the two trials.
         let o1 = -(p0 - goal) / s;
