@@ -1522,7 +1522,7 @@ impl Job {
             self.set_simplify(&mut notes);
         }
         let out = self.outputs.clone();
-        let part = thickness::part_surface(&self.design.tbss, 64);
+        let part = measure_part(&self.design);
         // The measure's grids, voxelized during the pass (a ray crossing list per column is
         // cheap, another pass over a fine grid is not).
         let mut voxelizers = measure_voxelizers(&out, &part, &self.design);
@@ -1999,7 +1999,7 @@ fn measure_mesh(
     mesh: &Mesh,
     progress: &dyn Progress,
 ) -> Result<Option<thickness::WallField>> {
-    let part = thickness::part_surface(&design.tbss, 64);
+    let part = measure_part(design);
     let mut voxelizers = measure_voxelizers(out, &part, design);
     let t = Instant::now();
     let p = |i: u32| mesh.positions[i as usize];
@@ -2019,6 +2019,16 @@ fn measure_mesh(
     )?;
     voxelized(report, voxelizing);
     Ok(field)
+}
+
+/// The part's surface the measure voxelizes: an infill's part (where the design's box TBSS
+/// now puts it), else the TBSS's outer surface. The pores are the void between the solid and
+/// it, and the porosity profile is taken inside it.
+fn measure_part(design: &Design) -> Mesh {
+    match &design.part {
+        Some(clip) => clip.surface_in(&design.tbss),
+        None => thickness::part_surface(&design.tbss, 64),
+    }
 }
 
 /// The bytes of the mesh and of the parameter mesh, when there is one: `staged` holds them
@@ -2063,6 +2073,23 @@ fn measure_voxelizers(out: &Outputs, part: &Mesh, design: &Design) -> Vec<thickn
     voxelizers
 }
 
+/// For an infill, half the grid spacing (mm, the largest of the three axes): about how far
+/// under the part's surface the clipped solid ends where the grid's linear interpolation
+/// rounds a crease of `min(TPMS, k d)`, the film of void there not being pore
+/// ([`thickness::measure_voxelized`]); 0 for a TBSS, whose faces the solid's caps lie on.
+fn infill_margin(report: &Report, part: &Mesh) -> f64 {
+    if report.part.is_none() {
+        return 0.0;
+    }
+    // The box the grid spans: the part's box grown as [`crate::part::PartClip::new`] does.
+    let (lo, hi) = part.bounding_box();
+    let grown =
+        hi - lo + glam::DVec3::splat(2.0 * crate::part::BOX_MARGIN * (hi - lo).max_element());
+    (0..3)
+        .map(|a| 0.5 * grown[a] / report.resolution[a].max(1) as f64)
+        .fold(0.0, f64::max)
+}
+
 /// The finest voxels the measure refines to: [`MAX_THICKNESS_VOXELS`] over the part's box.
 fn finest_spacing(part: &Mesh) -> f64 {
     let (lo, hi) = part.bounding_box();
@@ -2095,7 +2122,8 @@ fn measure(
     };
     let grid = thickness::measure_grid(part, h);
     let inside = voxelize(&grid)?;
-    let (mut t, mut field) = thickness::measure_voxelized(&inside, part, grid, mins);
+    let margin = infill_margin(report, part);
+    let (mut t, mut field) = thickness::measure_voxelized(&inside, part, grid, mins, margin);
     drop(inside);
     // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
     let finest = finest_spacing(part);

@@ -35,19 +35,19 @@ pub fn parse(path: &Path, text: &str) -> Result<Tbss> {
         .descendants()
         .find(|n| n.has_tag_name("Geometry") && n.attribute("type") == Some("TensorBSpline3"))
         .ok_or_else(|| {
-            let other = doc
-                .descendants()
-                .find(|n| n.has_tag_name("Geometry"))
+            // A geometry of another type is pointed at: its line, and what to do.
+            let other = doc.descendants().find(|n| n.has_tag_name("Geometry"));
+            let found = other
                 .and_then(|n| n.attribute("type"))
                 .map(|t| {
-                    format!(" (found type=\"{t}\"; only non-rational TensorBSpline3 is supported)")
+                    format!(" (found type=\"{t}\"; only non-rational TensorBSpline3 is supported: a NURBS with all weights equal is one, rename its type and drop its weights)")
                 })
                 .unwrap_or_default();
             IoError::parse(
                 path,
-                0,
+                other.map_or(0, line),
                 "Geometry",
-                format!("no <Geometry type=\"TensorBSpline3\">{other}"),
+                format!("no <Geometry type=\"TensorBSpline3\">{found}"),
             )
         })?;
     let basis = geo
@@ -258,5 +258,15 @@ mod test {
         let e = parse(Path::new("x.xml"), "<xml><Geometry").unwrap_err();
         assert!(matches!(e, IoError::Xml { .. }), "{e:?}");
         assert_eq!(e.location().map(|l| l.2), Some("XML"));
+        // A NURBS is pointed at by its line (it was line 0, the whole file), with what to do.
+        let nurbs = xml.replace("TensorBSpline3\"", "TensorNurbs3\"");
+        let e = parse(Path::new("x.xml"), &nurbs).unwrap_err();
+        let at = nurbs
+            .lines()
+            .position(|l| l.contains("TensorNurbs3"))
+            .unwrap()
+            + 1;
+        assert_eq!(e.location(), Some((Path::new("x.xml"), at, "Geometry")));
+        assert!(e.to_string().contains("drop its weights"), "{e}");
     }
 }

@@ -556,7 +556,7 @@ impl WallField {
 pub fn measure(solid: &Mesh, part: &Mesh, spacing: f64, mins: Minimums) -> (Thickness, WallField) {
     let grid = measure_grid(part, spacing);
     let s = voxelize(solid, &grid);
-    measure_voxelized(&s, part, grid, mins)
+    measure_voxelized(&s, part, grid, mins, 0.0)
 }
 
 /// The grid [`measure`] voxelizes on: voxels of side `spacing` around the part's box.
@@ -566,15 +566,34 @@ pub fn measure_grid(part: &Mesh, spacing: f64) -> VoxelGrid {
 }
 
 /// [`measure`] from the solid already voxelized on `grid` (`s`, from [`measure_grid`]).
+/// The pores are the void at least `margin` (mm) inside the part's surface: a solid clipped
+/// to a part on a coarser grid leaves a film of void under the surface where the grid rounds
+/// its creases, which is not pore (0: all the void in the part). The porosity profile counts
+/// the whole part.
 pub fn measure_voxelized(
     s: &[bool],
     part: &Mesh,
     grid: VoxelGrid,
     mins: Minimums,
+    margin: f64,
 ) -> (Thickness, WallField) {
     let spacing = grid.spacing;
     let p = voxelize(part, &grid);
-    let void: Vec<bool> = p.iter().zip(s).map(|(&p, &s)| p && !s).collect();
+    let void: Vec<bool> = if margin > 0.0 {
+        // Squared distances in voxels to the nearest voxel outside the part, whose centre
+        // is half a voxel beyond the surface.
+        let deep = (margin / spacing + 0.5).powi(2);
+        let d = crate::voxel::squared_distance(&p, grid.dims);
+        d.par_iter()
+            .zip(s.par_iter())
+            .map(|(&d, &s)| d > deep && !s)
+            .collect()
+    } else {
+        p.par_iter()
+            .zip(s.par_iter())
+            .map(|(&p, &s)| p && !s)
+            .collect()
+    };
     let pore = local_thickness(&void, grid.dims);
     let wall = WallField {
         values: local_thickness(s, grid.dims),

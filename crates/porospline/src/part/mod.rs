@@ -645,6 +645,24 @@ impl PartClip {
         crate::tbss::box_solid(self.lo, self.size).expect("a box with positive sides")
     }
 
+    /// The part's surface where `tbss` (the box TBSS, or the box as it was scaled since)
+    /// puts it: each vertex at the box's parameters of its position, mapped through `tbss`,
+    /// the triangles facing out. What the measure bounds the pores by: the part, not its box.
+    pub fn surface_in(&self, tbss: &crate::tbss::Tbss) -> Mesh {
+        let m = self.part.mesh();
+        Mesh {
+            positions: m
+                .positions
+                .par_iter()
+                .map(|&p| {
+                    let q = (p - self.lo) / self.size;
+                    tbss.eval(q.x, q.y, q.z)
+                })
+                .collect(),
+            triangles: self.part.outward_triangles().to_vec(),
+        }
+    }
+
     /// Clips one plane x of TPMS values: `g[j * zs.len() + k]` holds at node
     /// `(x, ys[j], zs[k])` the TPMS field at its single level (material where >= 0, at most
     /// `bound` in size) and becomes the field of the clipped material, still >= 0 exactly in

@@ -668,3 +668,50 @@ fn a_porosity_target_holds_in_the_filled_part_as_written() {
     // Still graded: the threshold rises along u.
     assert!(o.report.threshold_range[1] - o.report.threshold_range[0] > 0.5);
 }
+
+#[test]
+fn a_filled_parts_pores_and_grading_are_measured_in_the_part_not_its_box() {
+    use porospline::io::design_file::DesignSpec;
+    use porospline::tdf::{NumOrExpr, PerAxis};
+    // A ball in its box: the measure bounded the pores by the box, so the void outside the
+    // ball counted as pores (median 5.1 mm, p90 15.7 mm for 4 mm cells of G pore 0.7, whose
+    // unit cell's pores are 2.3 mm), and the porosity profile's end slabs, mostly outside
+    // the ball, read 0.92 where the part has 0.70.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ball.stl");
+    porospline::io::mesh_format::write_mesh(&icosphere(10.0, 4), &path, false).unwrap();
+    for (k, budget) in [None, Some(0)].into_iter().enumerate() {
+        let spec = DesignSpec {
+            mesh: Some(path.clone()),
+            cell_size: Some(PerAxis::One(4.0)),
+            tpms: Some("g".into()),
+            porosity: Some(NumOrExpr::Num(0.7)),
+            voxel: Some(0.2),
+            memory_budget: budget.map(|b: u64| b.to_string()),
+            out: Some(dir.path().join(format!("out{k}.stl"))),
+            ..DesignSpec::default()
+        };
+        let o = porospline::job::Job::new(&spec)
+            .unwrap()
+            .run(&|_, _, _| {})
+            .unwrap();
+        assert_eq!(o.report.memory.as_ref().unwrap().streamed, budget.is_some());
+        let t = o.report.thickness.as_ref().expect("measured");
+        // The unit cell's pore at this porosity (`tpms sizes`): 2.25-2.35 mm across.
+        assert!(
+            t.pore_mm.p90 < 3.0 && t.pore_mm.max < 4.0,
+            "pores {:?}",
+            t.pore_mm
+        );
+        let slabs = &t.porosity_profile.slabs;
+        assert_eq!(slabs.len(), 5);
+        for s in slabs {
+            assert!((s.2 - o.report.porosity).abs() < 0.04, "{slabs:?}");
+        }
+        // The slabs span the ball, not its box.
+        let axis = t.porosity_profile.axis;
+        let (lo, hi) = (slabs[0].0, slabs[4].1);
+        let part = o.report.part.as_ref().unwrap().bbox_mm;
+        assert!((lo - part[0][axis]).abs() < 0.3 && (hi - part[1][axis]).abs() < 0.3);
+    }
+}

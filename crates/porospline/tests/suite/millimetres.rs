@@ -224,18 +224,19 @@ fn local_thickness_of_rods_and_balls_is_their_diameter() {
 
 #[test]
 fn a_part_smaller_than_a_cell_is_measured_in_voxels_of_its_own_size() {
-    // A 0.6 mm ball filled with 3 mm cells: the automatic voxels follow the part, not the
-    // cell (whose 0.1 mm voxels made 6 across it: no pore resolved, and a refinement to the
-    // voxel cap that took 35 s on 24 triangles). The medians agree with a measure at half
-    // those voxels, given explicitly.
+    // A 0.6 mm ball filled with 1 mm cells: the automatic voxels follow the part, not the
+    // cell (3 mm cells' 0.1 mm voxels made 6 across it: no pore resolved, and a refinement to
+    // the voxel cap that took 35 s on 24 triangles). The medians agree with a measure at half
+    // those voxels, given explicitly. (With 3 mm cells the ball lies in one wall; its void is
+    // the film the grid leaves under the surface, which is not pore: none is reported.)
     let dir = tempfile::tempdir().unwrap();
     let part = dir.path().join("ball.stl");
     porospline::io::mesh_format::write_mesh(&porospline::part::icosphere(0.3, 3), &part, false)
         .unwrap();
-    let measured = |voxel: Option<f64>| {
+    let measured_in = |cell: f64, voxel: Option<f64>| {
         let spec = DesignSpec {
             mesh: Some(part.clone()),
-            cell_size: Some(PerAxis::One(3.0)),
+            cell_size: Some(PerAxis::One(cell)),
             tpms: Some("g".into()),
             structure: Some("pore".into()),
             threshold: Some(NumOrExpr::Num(0.0)),
@@ -246,6 +247,7 @@ fn a_part_smaller_than_a_cell_is_measured_in_voxels_of_its_own_size() {
         let o = Job::new(&spec).unwrap().run(&|_, _, _| {}).unwrap();
         o.report.thickness.unwrap()
     };
+    let measured = |voxel: Option<f64>| measured_in(1.0, voxel);
     let auto = measured(None);
     // The part is filled in its box grown by 2 % (0.612 mm).
     assert!(auto.voxel_mm <= 0.62 / 30.0, "{}", auto.voxel_mm);
@@ -259,6 +261,13 @@ fn a_part_smaller_than_a_cell_is_measured_in_voxels_of_its_own_size() {
         (auto.pore_mm.median, fine.pore_mm.median),
     ] {
         assert!(f > 0.05 && (a - f).abs() <= 0.1 * f, "{a} vs {f}");
+    }
+    // The film under the surface of a ball in one wall is no pore (it measured two voxels,
+    // then one at half the voxels).
+    for voxel in [None, Some(auto.voxel_mm / 2.0)] {
+        let wall = measured_in(3.0, voxel);
+        assert_eq!(wall.pore_mm.max, 0.0, "{:?}", wall.pore_mm);
+        assert!(wall.wall_mm.median > 0.4, "{:?}", wall.wall_mm);
     }
 }
 
