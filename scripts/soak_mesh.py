@@ -258,6 +258,11 @@ def check_output(binary, out, fmt, report, part_mm, conformal, cell):
             problems.append("a vertex %.3g mm outside the part (grid spacing %.3g mm)" % (worst, h))
         if vol > part_mm.volume * (1 + 1e-3):
             problems.append("solid %.6g mm^3 more than the part's %.6g" % (vol, part_mm.volume))
+        # The pores are measured in the part: none wider than a unit cell's diagonal (the
+        # void between the part and its box once counted, 15.7 mm for 4 mm cells).
+        pore = report.get("thickness", {}).get("pore_mm", {}).get("p90")
+        if pore is not None and pore > 3 ** 0.5 * cell:
+            problems.append("pores p90 %.3g mm, over a %.3g mm cell's diagonal" % (pore, cell))
         # A porosity target trimmed on the mesh holds in the part, measured here: the
         # output's volume against the part's (a simplification moves it by its volume change).
         trim = report.get("porosity_trim")
