@@ -216,50 +216,31 @@ impl KnotVector {
     }
 
     /// Fills `out[0..=p]` with the non-zero basis functions `N_{span-p..=span, p}(u)` (A2.2).
+    /// Degrees 1 to 3 get the loop with their degree as a constant, which the compiler
+    /// unrolls (the map evaluates three per vertex): the same operations, the same bits.
     #[inline]
     pub fn basis_funs(&self, span: usize, u: f64, out: &mut [f64]) {
         match self.degree {
-            1 => self.basis_funs_of::<1>(span, u, out),
-            2 => self.basis_funs_of::<2>(span, u, out),
-            3 => self.basis_funs_of::<3>(span, u, out),
-            _ => self.basis_funs_any(span, u, out),
+            1 => self.basis_funs_of(1, span, u, out),
+            2 => self.basis_funs_of(2, span, u, out),
+            3 => self.basis_funs_of(3, span, u, out),
+            p => self.basis_funs_of(p, span, u, out),
         }
     }
 
-    /// [`KnotVector::basis_funs`] for degree `P`: the same operations in the same order (so
-    /// the same bits), with the loops' counts known and the knots and `out` bounds-checked
-    /// once, so that the compiler unrolls them (the map evaluates three per vertex).
+    /// [`KnotVector::basis_funs`] of degree `p` (the vector's), the knots and `out`
+    /// bounds-checked once.
     #[inline(always)]
-    fn basis_funs_of<const P: usize>(&self, span: usize, u: f64, out: &mut [f64]) {
-        // k[i] is knot span + 1 - P + i.
-        let k = &self.knots[span + 1 - P..=span + P];
-        let out = &mut out[..=P];
-        let mut left = [0.0; MAX_DEGREE + 1];
-        let mut right = [0.0; MAX_DEGREE + 1];
-        out[0] = 1.0;
-        for j in 1..=P {
-            left[j] = u - k[P - j];
-            right[j] = k[P - 1 + j] - u;
-            let mut saved = 0.0;
-            for r in 0..j {
-                let temp = out[r] / (right[r + 1] + left[j - r]);
-                out[r] = saved + right[r + 1] * temp;
-                saved = left[j - r] * temp;
-            }
-            out[j] = saved;
-        }
-    }
-
-    /// [`KnotVector::basis_funs`] of any degree.
-    fn basis_funs_any(&self, span: usize, u: f64, out: &mut [f64]) {
-        let p = self.degree;
-        let k = &self.knots;
+    fn basis_funs_of(&self, p: usize, span: usize, u: f64, out: &mut [f64]) {
+        // k[i] is knot span + 1 - p + i.
+        let k = &self.knots[span + 1 - p..=span + p];
+        let out = &mut out[..=p];
         let mut left = [0.0; MAX_DEGREE + 1];
         let mut right = [0.0; MAX_DEGREE + 1];
         out[0] = 1.0;
         for j in 1..=p {
-            left[j] = u - k[span + 1 - j];
-            right[j] = k[span + j] - u;
+            left[j] = u - k[p - j];
+            right[j] = k[p - 1 + j] - u;
             let mut saved = 0.0;
             for r in 0..j {
                 let temp = out[r] / (right[r + 1] + left[j - r]);
@@ -461,7 +442,8 @@ mod test {
 
     #[test]
     fn the_unrolled_basis_is_the_general_ones_bits() {
-        // Degrees 1 to 3 take the unrolled loops; degree 4 the general ones on both sides.
+        // Degrees 1 to 3 take the unrolled loops; the degree hidden from the compiler keeps
+        // the general ones. Degree 4 is general on both sides.
         for p in 1..=4 {
             let inner = [0.1, 0.25, 0.3, 0.6, 0.9];
             let knots: Vec<f64> = std::iter::repeat_n(0.0, p + 1)
@@ -475,7 +457,7 @@ mod test {
                 let s = k.find_span(u);
                 let (mut a, mut b) = ([0.0; MAX_DEGREE + 1], [0.0; MAX_DEGREE + 1]);
                 k.basis_funs(s, u, &mut a);
-                k.basis_funs_any(s, u, &mut b);
+                k.basis_funs_of(std::hint::black_box(p), s, u, &mut b);
                 assert_eq!(
                     a.map(f64::to_bits),
                     b.map(f64::to_bits),
