@@ -17,7 +17,8 @@ positive volume equal to the report's; that manifold3d accepts; and (infill) who
 inside the part (trimesh's signed distance, at most a grid spacing outside; sharp creases
 are rounded by up to about half of one) and whose
 volume is at most the part's; and (infill with a porosity target, trimmed, not simplified) whose
-porosity in the part, its volume against the part's, is within 0.005 of the target. A run may refuse (a porosity out of reach, a part too thin for a
+porosity in the part, its volume against the part's, is within 0.005 of the target; and
+(infill) whose measured pores' p90 is no wider than a unit cell's diagonal. A run may refuse (a porosity out of reach, a part too thin for a
 cell): it must then say why on standard error, exit 1 or 2 (never a panic), and leave no
 output. One part in six is broken on purpose (a hole, two overlapping shells, a NaN, a
 truncated file, bytes of noise, a flipped triangle): it must be refused that way, its message

@@ -1794,9 +1794,15 @@ fn stream_again(
 /// line length over the grid cells along it.
 pub fn grid_spacing_mm(design: &Design, resolution: [usize; 3]) -> f64 {
     let cell = CellSize::of(&design.tbss, design.periods);
-    (0..3)
-        .map(|a| cell.mean[a] * design.periods.0[a] / resolution[a] as f64)
+    grid_spacings_mm(&cell, design.periods.0, resolution)
+        .into_iter()
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The grid's spacing in the part along u, v and w (mm): the mean iso-parameter line length
+/// (`cell`'s means times the cells along it) over the grid cells along it.
+fn grid_spacings_mm(cell: &CellSize, periods: [f64; 3], resolution: [usize; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|a| cell.mean[a] * periods[a] / resolution[a] as f64)
 }
 
 /// The factor that makes the longest side of the box `bbox` equal to `size`, when it is not.
@@ -2077,17 +2083,12 @@ fn measure_voxelizers(out: &Outputs, part: &Mesh, design: &Design) -> Vec<thickn
 /// under the part's surface the clipped solid ends where the grid's linear interpolation
 /// rounds a crease of `min(TPMS, k d)`, the film of void there not being pore
 /// ([`thickness::measure_voxelized`]); 0 for a TBSS, whose faces the solid's caps lie on.
-fn infill_margin(report: &Report, part: &Mesh) -> f64 {
+fn infill_margin(report: &Report) -> f64 {
     if report.part.is_none() {
         return 0.0;
     }
-    // The box the grid spans: the part's box grown as [`crate::part::PartClip::new`] does.
-    let (lo, hi) = part.bounding_box();
-    let grown =
-        hi - lo + glam::DVec3::splat(2.0 * crate::part::BOX_MARGIN * (hi - lo).max_element());
-    (0..3)
-        .map(|a| 0.5 * grown[a] / report.resolution[a].max(1) as f64)
-        .fold(0.0, f64::max)
+    let spacings = grid_spacings_mm(&report.cell_size_mm, report.cells, report.resolution);
+    0.5 * spacings.into_iter().fold(0.0, f64::max)
 }
 
 /// The finest voxels the measure refines to: [`MAX_THICKNESS_VOXELS`] over the part's box.
@@ -2122,7 +2123,7 @@ fn measure(
     };
     let grid = thickness::measure_grid(part, h);
     let inside = voxelize(&grid)?;
-    let margin = infill_margin(report, part);
+    let margin = infill_margin(report);
     let (mut t, mut field) = thickness::measure_voxelized(&inside, part, grid, mins, margin);
     drop(inside);
     // Thin walls span few voxels: measure again finer, as far as the voxel cap allows.
