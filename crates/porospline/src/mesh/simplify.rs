@@ -22,7 +22,12 @@
 //!   bound of the one-sided Hausdorff distance from the unsimplified surface.
 //! - **Volume.** The volume a collapse sweeps, over its fan's area, is at most a tenth of the
 //!   tolerance: chords of a curved surface all fall on one side, and their sum is the change of
-//!   volume.
+//!   volume. That sum is steered: once the collapses made have changed the volume by more than
+//!   a mean displacement of 0.0005 of the tolerance over the area taken in, a collapse that
+//!   would change it further the same way is held to a fiftieth of the tolerance, and tried
+//!   again when the change turns. The change is summed pass by pass, in order of cost, so every
+//!   collapse of a pass sees the same sum on any number of threads. On a thin sheet, where the
+//!   collapses drift one way, this keeps the volume within 0.1 % instead of 0.86 %.
 //!
 //! Collapses are made in passes: every vertex that may collapse finds its cheapest valid
 //! collapse (in parallel, reading only); in order of cost, each is made when no collapse of
@@ -50,7 +55,7 @@ use crate::extract::Batch;
 
 const NONE: u32 = u32::MAX;
 /// The cheapest collapses of a vertex tested in a pass.
-const TRIES: usize = 4;
+const TRIES: usize = 8;
 /// The most triangles a collapse changes: a vertex with more than this many plus two
 /// triangles stays.
 const MAX_CHANGED: usize = 14;
@@ -61,6 +66,12 @@ const MIN_NORMAL_COS: f64 = 0.5;
 const MIN_AREA_SHARE: f64 = 1e-4;
 /// The mean displacement a collapse may make over its fan, as a share of the tolerance.
 const VOLUME_SHARE: f64 = 0.1;
+/// The same, for a collapse that would move the volume further the way the collapses made
+/// so far moved it, once they moved it by more than [`DRIFT_SHARE`].
+const STEER_SHARE: f64 = 0.02;
+/// The change of volume the collapses may make before they are steered, as a mean
+/// displacement over the area taken in so far, a share of the tolerance.
+const DRIFT_SHARE: f64 = 0.0005;
 /// A collapse's state while a pass chooses ([`Simplifier::choose`]).
 const WAIT: u8 = 0;
 const MADE: u8 = 1;
@@ -180,6 +191,8 @@ struct Plan {
     deleted: [u32; 2],
     opposite: [u32; 2],
     changed: Changed,
+    /// The change of volume.
+    dv: f64,
 }
 
 /// The triangles a collapse changes, with their new bounds: at most [`MAX_CHANGED`], held in
@@ -254,8 +267,9 @@ impl Marks {
 /// A run of a pass's search for collapses, in order of vertex.
 #[derive(Debug, Default)]
 struct Run {
-    /// The vertices that found no collapse, and whether on their own triangles.
-    failed: Vec<(u32, bool)>,
+    /// The vertices that found no collapse, whether on their own triangles, and whether
+    /// one was refused for the way it moves the volume.
+    failed: Vec<(u32, bool, bool)>,
     /// (cost, v, w, plan) of those that found one.
     found: Vec<(u64, u32, u32, Plan)>,
     /// Their fans (v, then its neighbours), one after another, and the fans' lengths.
@@ -348,6 +362,8 @@ struct Scratch {
     /// Set when a test failed on w's surroundings (the link condition) rather than on v's
     /// own triangles.
     link_failed: bool,
+    /// Set when a collapse was refused for moving the volume further the way it drifted.
+    steered: bool,
     nb: Vec<u32>,
     costs: Vec<(u64, u32)>,
     nw: Vec<u32>,
@@ -370,6 +386,10 @@ pub struct Simplifier {
     next_out: u32,
     out_phys: Vec<DVec3>,
     out_param: Vec<DVec3>,
+    /// The change of volume of the collapses made so far, summed pass by pass.
+    drift: f64,
+    /// The area of the unsimplified triangles taken in so far.
+    area: f64,
     stats: SimplifyStats,
 }
 
@@ -389,6 +409,8 @@ impl Simplifier {
             next_out: 0,
             out_phys: Vec::new(),
             out_param: Vec::new(),
+            drift: 0.0,
+            area: 0.0,
             stats: SimplifyStats {
                 tolerance,
                 ..SimplifyStats::default()
@@ -468,7 +490,7 @@ impl Simplifier {
         // the same order, as adding them triangle by triangle).
         let t0 = self.tris.len() as u32;
         let verts = &self.verts;
-        let terms: Vec<([u32; 3], f64, Option<Quadric>)> = phys
+        let terms: Vec<([u32; 3], f64, Option<Quadric>, f64)> = phys
             .triangles
             .par_iter()
             .map(|t| {
@@ -477,10 +499,11 @@ impl Simplifier {
                 let n = (b - a).cross(c - a);
                 let area2 = n.length();
                 let q = (area2 > 0.0).then(|| Quadric::plane(n / area2, a, 0.5 * area2));
-                (v, a.dot(b.cross(c)), q)
+                (v, a.dot(b.cross(c)), q, area2)
             })
             .collect();
         let volume = terms.iter().fold(0.0, |s, t| s + t.1);
+        self.area += terms.iter().fold(0.0, |s, t| s + t.3) / 2.0;
         let mut incidence: Vec<(u32, u32)> = terms
             .par_iter()
             .enumerate()
@@ -548,6 +571,7 @@ impl Simplifier {
         // faces, volume): tested again only when those triangles change.
         let stuck: Vec<AtomicBool> = (0..n).into_par_iter().map(|_| false.into()).collect();
         let marks = Marks::new(n);
+        let mut steered = Vec::new();
         loop {
             let live: Vec<u32> = (0..n as u32)
                 .into_par_iter()
@@ -579,7 +603,7 @@ impl Simplifier {
                                 run.fans.extend_from_slice(&s.nb);
                                 run.lens.push(s.nb.len() as u32 + 1);
                             }
-                            None => run.failed.push((v, !s.link_failed)),
+                            None => run.failed.push((v, !s.link_failed, s.steered)),
                         }
                         (run, s)
                     },
@@ -588,7 +612,13 @@ impl Simplifier {
                 .collect();
             runs.par_iter()
                 .flat_map_iter(|r| &r.failed)
-                .for_each(|&(v, own)| stuck[v as usize].store(own, Relaxed));
+                .for_each(|&(v, own, _)| stuck[v as usize].store(own, Relaxed));
+            steered.extend(
+                runs.iter()
+                    .flat_map(|r| &r.failed)
+                    .filter(|f| f.2)
+                    .map(|f| f.0),
+            );
             let chosen = Chosen::new(&runs, &marks);
             let found = chosen.found.as_slice();
             self.choose(&chosen, &marks);
@@ -612,6 +642,19 @@ impl Simplifier {
                 stuck[x as usize].store(false, Relaxed);
                 marks.touched[x as usize].store(NONE, Relaxed);
             });
+            // The pass's change of volume, summed in order of rank (as made one by one).
+            let mut dv: Vec<(u32, f64)> = made
+                .par_iter()
+                .map(|&i| (chosen.rank[i as usize], found[i as usize].3.dv))
+                .collect();
+            dv.par_sort_unstable_by_key(|d| d.0);
+            let before = self.drift;
+            self.drift += dv.iter().fold(0.0, |s, d| s + d.1);
+            if self.turned(before) {
+                steered
+                    .drain(..)
+                    .for_each(|v: u32| dirty[v as usize].store(true, Relaxed));
+            }
             let made: Vec<(u32, u32, &Plan)> = made
                 .par_iter()
                 .map(|&i| {
@@ -739,6 +782,7 @@ impl Simplifier {
         let mut nb = std::mem::take(&mut s.nb);
         let mut costs = std::mem::take(&mut s.costs);
         s.link_failed = false;
+        s.steered = false;
         self.neighbours(v, &mut nb);
         costs.clear();
         costs.extend(
@@ -767,6 +811,7 @@ impl Simplifier {
             nw,
             plan,
             link_failed,
+            steered,
             ..
         } = s;
         let vi = v as usize;
@@ -838,9 +883,17 @@ impl Simplifier {
                 return false;
             }
         }
-        if swept.abs() / 6.0 > VOLUME_SHARE * self.tol * fan / 2.0 {
+        let dv = swept / 6.0;
+        if dv.abs() > VOLUME_SHARE * self.tol * fan / 2.0 {
             return false;
         }
+        if self.steers(self.drift, dv) && dv.abs() > STEER_SHARE * self.tol * fan / 2.0 {
+            // Not for good: tried again when the drift turns.
+            *link_failed = true;
+            *steered = true;
+            return false;
+        }
+        plan.dv = dv;
         // Link condition, and no tetrahedron flattened.
         self.neighbours(w, nw);
         let mut common = 0;
@@ -897,6 +950,17 @@ impl Simplifier {
         true
     }
 
+    /// Whether, the collapses so far having changed the volume by `drift`, a collapse
+    /// changing it by `dv` is held to [`STEER_SHARE`].
+    fn steers(&self, drift: f64, dv: f64) -> bool {
+        dv * drift > 0.0 && drift.abs() > DRIFT_SHARE * self.tol * self.area
+    }
+
+    /// Whether the collapses held to [`STEER_SHARE`] at a drift of `before` no longer are.
+    fn turned(&self, before: f64) -> bool {
+        !self.steers(self.drift, before)
+    }
+
     /// [`Self::collapse_all`] on one thread: in order of cost, one by one, each collapse made
     /// when no collapse of the pass touched its vertices (planned again when one touched the
     /// edge's opposite corners). The rounds give the same collapses; this is the reference
@@ -907,6 +971,7 @@ impl Simplifier {
         let mut stuck = vec![false; n];
         let mut s = Scratch::default();
         let mut nv = Vec::new();
+        let mut steered = Vec::new();
         loop {
             let live: Vec<u32> = (0..n as u32)
                 .filter(|&v| std::mem::take(&mut dirty[v as usize]))
@@ -919,12 +984,18 @@ impl Simplifier {
             for &v in &live {
                 match self.best_collapse(v, &mut s) {
                     Some((c, w)) => order.push((c, v, w, s.plan)),
-                    None => stuck[v as usize] = !s.link_failed,
+                    None => {
+                        stuck[v as usize] = !s.link_failed;
+                        if s.steered {
+                            steered.push(v);
+                        }
+                    }
                 }
             }
             order.sort_unstable_by_key(|o| (o.0, o.1));
             let mut touched = vec![false; n];
             let mut applied = 0;
+            let mut dv = 0.0;
             for (_, v, w, mut plan) in order {
                 if touched[v as usize] || touched[w as usize] {
                     dirty[v as usize] = true;
@@ -944,7 +1015,15 @@ impl Simplifier {
                     touched[x as usize] = true;
                 }
                 self.apply_one(v, w, &plan);
+                dv += plan.dv;
                 applied += 1;
+            }
+            let before = self.drift;
+            self.drift += dv;
+            if self.turned(before) {
+                steered
+                    .drain(..)
+                    .for_each(|v: u32| dirty[v as usize] = true);
             }
             for x in 0..n {
                 if touched[x] {
@@ -1382,18 +1461,23 @@ mod test {
         )
     }
 
-    type State = (Vec<([u32; 3], bool, u64)>, Vec<(bool, Vec<u32>, Vec<u64>)>);
+    type State = (
+        Vec<([u32; 3], bool, u64)>,
+        Vec<(bool, Vec<u32>, Vec<u64>)>,
+        u64,
+    );
 
     impl Simplifier {
         /// Everything the collapses change, bit for bit: per triangle its corners, whether
-        /// alive, its bound; per vertex whether removed, its triangles, its quadric.
+        /// alive, its bound; per vertex whether removed, its triangles, its quadric; the
+        /// drift of the volume.
         fn state(&self) -> State {
             let tris = self.tris.iter().map(|t| (t.v, t.alive, t.err.to_bits()));
             let verts = self.verts.iter().map(|v| {
                 let q = v.q.0.iter().map(|x| x.to_bits()).collect();
                 (v.removed, v.tris.clone(), q)
             });
-            (tris.collect(), verts.collect())
+            (tris.collect(), verts.collect(), self.drift.to_bits())
         }
     }
 
@@ -1432,18 +1516,26 @@ mod test {
     fn rounds_choose_and_make_the_collapses_made_in_order() {
         // Batches, whose seams hold vertices that stay (where a collapse made before may leave
         // an opposite corner with three triangles); coarse and fine grids, tight and loose
-        // tolerances; a mirrored map, for the parameter winding.
+        // tolerances; a mirrored map, for the parameter winding. Each batch starts with the
+        // volume drifted past the budget, one way then the other, so that collapses are steered
+        // and tried again when the drift turns.
         for (n, tol, mirrored) in [(24, 0.2, false), (40, 0.125, true), (40, 0.5, false)] {
             let mut s = Simplifier::new(tol, mirrored);
             let mut batch = 0;
             let batches = each_batch(n, mirrored, &mut |b, mb| {
                 batch += 1;
                 let (end, last) = s.load(b, mb);
+                let mut free = s.clone();
+                free.drift = 0.0;
+                free.collapse_in_order();
+                let sign = if batch % 2 == 0 { 1.0 } else { -1.0 };
+                s.drift = sign * 1.5 * DRIFT_SHARE * tol * s.area;
                 let loaded = s.state();
                 let mut reference = s.clone();
                 reference.collapse_in_order();
                 let want = reference.state();
                 assert_ne!(want, loaded);
+                assert_ne!(want.0, free.state().0, "steering changed nothing");
                 for threads in [1, 2, 3, 7] {
                     let mut t = s.clone();
                     crate::on_threads(threads, || t.collapse_in_rounds());

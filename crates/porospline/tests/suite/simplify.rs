@@ -186,6 +186,23 @@ fn simplified_meshes_hold_their_guarantees_streamed_or_held() {
 }
 
 #[test]
+fn a_thin_sheet_keeps_its_volume() {
+    // A D sheet at porosity 0.8: walls of about one grid spacing, where collapses one by one
+    // within their bound drifted the volume by +0.86 % before they were steered.
+    simplified_against_whole(
+        &DesignSpec {
+            tbss: Some("box:10,10,5".into()),
+            tpms: Some("d".into()),
+            structure: Some("sheet".into()),
+            porosity: Some(NumOrExpr::Num(0.8)),
+            cells: Some(PerAxis::Three([2.0, 2.0, 1.0])),
+            ..DesignSpec::default()
+        },
+        0.4,
+    );
+}
+
+#[test]
 #[cfg_attr(
     not(shared_data),
     ignore = "needs ../shared/data/balljoint.tdf beside the repository"
