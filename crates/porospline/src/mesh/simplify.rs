@@ -29,8 +29,9 @@
 //!   collapse of a pass sees the same sum on any number of threads. On a thin sheet, where the
 //!   collapses drift one way, this keeps the volume within 0.1 % instead of 0.86 %.
 //!
-//! Collapses are made in passes: every vertex that may collapse finds its cheapest valid
-//! collapse (in parallel, reading only); in order of cost, each is made when no collapse of
+//! Collapses are made in passes: every vertex that may collapse finds its collapse (in
+//! parallel, reading only): of its eight cheapest by quadric error, the valid one that leaves
+//! the least bound on its triangles, so that the bounds grow slowly; in order of cost, each is made when no collapse of
 //! the same pass has touched its vertices (tested again when one touched the edge's opposite
 //! corners). A vertex is looked at again when something within two steps of it changed; one
 //! whose every collapse failed on its own triangles, only when those change. Which are made
@@ -356,9 +357,33 @@ fn by_chunk<T: Send, O: Sync>(
         });
 }
 
+/// A triangle of the vertex v being collapsed, as it is: what does not depend on the
+/// neighbour v moves onto.
+#[derive(Debug, Clone, Copy)]
+struct FanTri {
+    t: u32,
+    v: [u32; 3],
+    /// The corners in the part, in the cube, and their faces.
+    p: [DVec3; 3],
+    u: [DVec3; 3],
+    f: [u8; 3],
+    /// Which corner is v.
+    at: usize,
+    /// Twice the area's vector, in the part and in the cube.
+    n0: DVec3,
+    m0: DVec3,
+    l0: f64,
+    k0: f64,
+    /// Six times the signed volume of the tetrahedron on the origin.
+    vol0: f64,
+    err: f64,
+}
+
 /// What a thread needs to test collapses.
 #[derive(Debug, Default)]
 struct Scratch {
+    /// The triangles of the vertex being collapsed ([`Simplifier::load_fan`]).
+    fan: Vec<FanTri>,
     /// Set when a test failed on w's surroundings (the link condition) rather than on v's
     /// own triangles.
     link_failed: bool,
@@ -368,6 +393,8 @@ struct Scratch {
     costs: Vec<(u64, u32)>,
     nw: Vec<u32>,
     plan: Plan,
+    /// The best plan found so far.
+    best: Plan,
 }
 
 /// Simplifies a mesh that comes in [`Batch`]es (parameter and physical, the same ids) and hands
@@ -773,7 +800,35 @@ impl Simplifier {
         left
     }
 
-    /// The cheapest valid collapse of v, (cost, w), its plan in `s.plan`.
+    /// v's triangles into `out`, in order.
+    fn load_fan(&self, v: u32, out: &mut Vec<FanTri>) {
+        out.clear();
+        out.extend(self.verts[v as usize].tris.iter().map(|&t| {
+            let tri = &self.tris[t as usize];
+            let tv = tri.v;
+            let p = tv.map(|x| self.verts[x as usize].phys);
+            let u = tv.map(|x| self.verts[x as usize].param);
+            let n0 = (p[1] - p[0]).cross(p[2] - p[0]);
+            let m0 = (u[1] - u[0]).cross(u[2] - u[0]);
+            FanTri {
+                t,
+                v: tv,
+                p,
+                u,
+                f: tv.map(|x| self.verts[x as usize].faces),
+                at: tv.iter().position(|&x| x == v).expect("v in its triangle"),
+                n0,
+                m0,
+                l0: n0.length(),
+                k0: m0.length(),
+                vol0: p[0].dot(p[1].cross(p[2])),
+                err: tri.err,
+            }
+        }));
+    }
+
+    /// v's collapse, (cost, w), its plan in `s.plan`: of the [`TRIES`] cheapest by quadric
+    /// error, the valid one whose changed triangles' largest bound is the least.
     fn best_collapse(&self, v: u32, s: &mut Scratch) -> Option<(u64, u32)> {
         let a = &self.verts[v as usize];
         if !a.free() {
@@ -794,19 +849,39 @@ impl Simplifier {
                 }),
         );
         costs.sort_unstable();
-        let found = costs
-            .iter()
-            .take(TRIES)
-            .copied()
-            .find(|&(_, w)| self.plan_with(v, w, &nb, s));
+        // Of the valid ones, the one whose changed triangles' largest bound is the least (the
+        // cheaper on a tie): the bounds grow slowest, and more collapses pass later.
+        let mut fan = std::mem::take(&mut s.fan);
+        self.load_fan(v, &mut fan);
+        let mut best: Option<((u64, u32), f64)> = None;
+        for &(c, w) in costs.iter().take(TRIES) {
+            let under = best.map_or(f64::INFINITY, |b| b.1);
+            if self.plan_with(v, w, &nb, &fan, under, s) {
+                let e = s.plan.changed.iter().fold(0.0, |m: f64, x| m.max(x.1));
+                best = Some(((c, w), e));
+                s.best = s.plan;
+            }
+        }
+        s.plan = s.best;
+        s.fan = fan;
         s.nb = nb;
         s.costs = costs;
-        found
+        best.map(|b| b.0)
     }
 
     /// Tests the collapse of v onto w, v's neighbours `nv` given; when it passes, `s.plan`
-    /// holds it. The cheap tests come first, the link condition (w's neighbours) last.
-    fn plan_with(&self, v: u32, w: u32, nv: &[u32], s: &mut Scratch) -> bool {
+    /// holds it. The cheap tests come first, the link condition (w's neighbours) last. It
+    /// fails as well when a changed triangle's bound would reach `under` (a collapse with
+    /// smaller bounds is known).
+    fn plan_with(
+        &self,
+        v: u32,
+        w: u32,
+        nv: &[u32],
+        fan_tris: &[FanTri],
+        under: f64,
+        s: &mut Scratch,
+    ) -> bool {
         let Scratch {
             nw,
             plan,
@@ -819,8 +894,8 @@ impl Simplifier {
         let mut deleted = [NONE; 2];
         let mut opposite = [NONE; 2];
         let mut k = 0;
-        for &t in &self.verts[vi].tris {
-            let tv = self.tris[t as usize].v;
+        for ft in fan_tris {
+            let (t, tv) = (ft.t, ft.v);
             if tv.contains(&w) {
                 if k == 2 {
                     return false;
@@ -842,29 +917,32 @@ impl Simplifier {
         plan.opposite = opposite;
         // The volume the collapse sweeps (six times), and the fan's area (twice).
         let (mut swept, mut fan) = (0.0, 0.0);
-        for &t in &self.verts[vi].tris {
-            let tri = &self.tris[t as usize];
-            let tv = tri.v;
-            let p = tv.map(|x| self.verts[x as usize].phys);
+        for ft in fan_tris {
+            let t = ft.t;
             if deleted.contains(&t) {
-                swept -= p[0].dot(p[1].cross(p[2]));
-                fan += (p[1] - p[0]).cross(p[2] - p[0]).length();
+                swept -= ft.vol0;
+                fan += ft.l0;
                 continue;
             }
-            let u = tv.map(|x| self.verts[x as usize].param);
-            let f = tv.map(|x| self.verts[x as usize].faces);
-            let at = tv.iter().position(|&x| x == v).expect("v in its triangle");
+            let FanTri {
+                p,
+                u,
+                f,
+                at,
+                n0,
+                m0,
+                l0,
+                k0,
+                ..
+            } = *ft;
             let (mut p1, mut u1, mut f1) = (p, u, f);
             p1[at] = pw;
             u1[at] = uw;
             f1[at] = fw;
-            let n0 = (p[1] - p[0]).cross(p[2] - p[0]);
             let n1 = (p1[1] - p1[0]).cross(p1[2] - p1[0]);
-            let m0 = (u[1] - u[0]).cross(u[2] - u[0]);
             let m1 = (u1[1] - u1[0]).cross(u1[2] - u1[0]);
-            let (l0, l1) = (n0.length(), n1.length());
-            let (k0, k1) = (m0.length(), m1.length());
-            swept += p1[0].dot(p1[1].cross(p1[2])) - p[0].dot(p[1].cross(p[2]));
+            let (l1, k1) = (n1.length(), m1.length());
+            swept += p1[0].dot(p1[1].cross(p1[2])) - ft.vol0;
             fan += l0;
             if l1 <= MIN_AREA_SHARE * l0
                 || k1 <= MIN_AREA_SHARE * k0
@@ -875,8 +953,12 @@ impl Simplifier {
                 return false;
             }
             // Every point of the old triangle is within v's distance of the new one.
-            let err = tri.err + point_triangle_distance(pv, &p1);
+            let err = ft.err + point_triangle_distance(pv, &p1);
             if err > self.tol {
+                return false;
+            }
+            if err >= under {
+                // Valid or not, no better than one found.
                 return false;
             }
             if !plan.changed.push((t, err)) {
@@ -945,6 +1027,9 @@ impl Simplifier {
             if err > self.tol {
                 return false;
             }
+            if err >= under {
+                return false;
+            }
             c.1 = c.1.max(err);
         }
         true
@@ -971,6 +1056,7 @@ impl Simplifier {
         let mut stuck = vec![false; n];
         let mut s = Scratch::default();
         let mut nv = Vec::new();
+        let mut fan = Vec::new();
         let mut steered = Vec::new();
         loop {
             let live: Vec<u32> = (0..n as u32)
@@ -1003,7 +1089,8 @@ impl Simplifier {
                 }
                 if plan.opposite.iter().any(|&x| touched[x as usize]) {
                     self.neighbours(v, &mut nv);
-                    if !self.plan_with(v, w, &nv, &mut s) {
+                    self.load_fan(v, &mut fan);
+                    if !self.plan_with(v, w, &nv, &fan, f64::INFINITY, &mut s) {
                         dirty[v as usize] = true;
                         continue;
                     }

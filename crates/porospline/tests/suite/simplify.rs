@@ -208,15 +208,16 @@ fn a_thin_sheet_keeps_its_volume() {
     ignore = "needs ../shared/data/balljoint.tdf beside the repository"
 )]
 fn the_left_handed_balljoint_simplifies_within_its_guarantees() {
-    // A third of the default grid (the README's 200^3 gives 34 % of the triangles): coarser
-    // grids keep more, 40.8 % here.
+    // A third of the default grid (the README's 200^3 keeps 34.0 % of the triangles): coarser
+    // grids keep more, 38.7 % here (40.8 % when each vertex took its cheapest valid collapse
+    // rather than the one leaving the least bound), under the 40 %.
     simplified_against_whole(
         &DesignSpec {
             from: Some(shared_file("balljoint.tdf")),
             resolution: Some(PerAxis::One(64)),
             ..DesignSpec::default()
         },
-        0.42,
+        0.40,
     );
 }
 
