@@ -31,14 +31,14 @@
 //!
 //! Collapses are made in passes: every vertex that may collapse finds its collapse (in
 //! parallel, reading only): of its eight cheapest by quadric error, the valid one that leaves
-//! the least bound on its triangles, so that the bounds grow slowly; in order of cost, each is made when no collapse of
-//! the same pass has touched its vertices (tested again when one touched the edge's opposite
-//! corners). A vertex is looked at again when something within two steps of it changed; one
-//! whose every collapse failed on its own triangles, only when those change. Which are made
-//! is decided on the pool, in rounds that give the same choice as taking them one by one in
-//! order (`Simplifier::choose`), and they are then made together, on the pool
-//! (`Simplifier::apply_all`): the result is the same on any number of threads. On a pool of one
-//! thread, where rounds would only add work, they are made one by one in order.
+//! the least bound on its triangles, so that the bounds grow slowly. In order of cost, each is
+//! made when no collapse of the same pass has touched its vertices (tested again when one
+//! touched the edge's opposite corners). A vertex is looked at again when something within
+//! two steps of it changed; one whose every collapse failed on its own triangles, only when
+//! those change. Which are made is decided on the pool, in rounds that give the same choice
+//! as taking them one by one in order (`Simplifier::choose`), and they are then made together,
+//! on the pool (`Simplifier::apply_all`): the result is the same on any number of threads. On
+//! a pool of one thread, where rounds would only add work, they are made one by one in order.
 //!
 //! Streaming: each batch is simplified with the triangles the previous batch held back. The
 //! vertices later batches use (the last plane's) stay where they are, and so do the vertices of
