@@ -387,7 +387,8 @@ struct Scratch {
     /// Set when a test failed on w's surroundings (the link condition) rather than on v's
     /// own triangles.
     link_failed: bool,
-    /// Set when a collapse was refused for moving the volume further the way it drifted.
+    /// Set when a collapse was refused for moving the volume further the way it drifted (tried
+    /// again when the drift turns).
     steered: bool,
     nb: Vec<u32>,
     costs: Vec<(u64, u32)>,
@@ -395,6 +396,14 @@ struct Scratch {
     plan: Plan,
     /// The best plan found so far.
     best: Plan,
+}
+
+impl Scratch {
+    /// Whether every collapse of the vertex searched failed on its own triangles: it is not
+    /// tested again until they change.
+    fn own_failed(&self) -> bool {
+        !self.link_failed && !self.steered
+    }
 }
 
 /// Simplifies a mesh that comes in [`Batch`]es (parameter and physical, the same ids) and hands
@@ -529,8 +538,10 @@ impl Simplifier {
                 (v, a.dot(b.cross(c)), q, area2)
             })
             .collect();
-        let volume = terms.iter().fold(0.0, |s, t| s + t.1);
-        self.area += terms.iter().fold(0.0, |s, t| s + t.3) / 2.0;
+        let (volume, area2) = terms
+            .iter()
+            .fold((0.0, 0.0), |(v, a), t| (v + t.1, a + t.3));
+        self.area += area2 / 2.0;
         let mut incidence: Vec<(u32, u32)> = terms
             .par_iter()
             .enumerate()
@@ -630,7 +641,7 @@ impl Simplifier {
                                 run.fans.extend_from_slice(&s.nb);
                                 run.lens.push(s.nb.len() as u32 + 1);
                             }
-                            None => run.failed.push((v, !s.link_failed, s.steered)),
+                            None => run.failed.push((v, s.own_failed(), s.steered)),
                         }
                         (run, s)
                     },
@@ -862,7 +873,9 @@ impl Simplifier {
                 s.best = s.plan;
             }
         }
-        s.plan = s.best;
+        if best.is_some() {
+            s.plan = s.best;
+        }
         s.fan = fan;
         s.nb = nb;
         s.costs = costs;
@@ -971,7 +984,6 @@ impl Simplifier {
         }
         if self.steers(self.drift, dv) && dv.abs() > STEER_SHARE * self.tol * fan / 2.0 {
             // Not for good: tried again when the drift turns.
-            *link_failed = true;
             *steered = true;
             return false;
         }
@@ -1071,7 +1083,7 @@ impl Simplifier {
                 match self.best_collapse(v, &mut s) {
                     Some((c, w)) => order.push((c, v, w, s.plan)),
                     None => {
-                        stuck[v as usize] = !s.link_failed;
+                        stuck[v as usize] = s.own_failed();
                         if s.steered {
                             steered.push(v);
                         }
@@ -1087,8 +1099,8 @@ impl Simplifier {
                     dirty[v as usize] = true;
                     continue;
                 }
+                self.neighbours(v, &mut nv);
                 if plan.opposite.iter().any(|&x| touched[x as usize]) {
-                    self.neighbours(v, &mut nv);
                     self.load_fan(v, &mut fan);
                     if !self.plan_with(v, w, &nv, &fan, f64::INFINITY, &mut s) {
                         dirty[v as usize] = true;
@@ -1096,7 +1108,6 @@ impl Simplifier {
                     }
                     plan = s.plan;
                 }
-                self.neighbours(v, &mut nv);
                 for &x in nv.iter().chain([v].iter()) {
                     stuck[x as usize] = false;
                     touched[x as usize] = true;
