@@ -686,6 +686,12 @@ fn simplify_reports_counts_deviation_and_volume_and_refuses_a_bad_tolerance() {
     let s = &report["simplify"];
     assert!(s["triangle_ratio"].as_f64().unwrap() < 0.4, "{s}");
     assert!(s["max_deviation"].as_f64().unwrap() <= s["tolerance"].as_f64().unwrap());
+    let back = s["max_deviation_back"].as_f64().unwrap();
+    assert!(
+        back > 0.0 && back <= s["tolerance"].as_f64().unwrap(),
+        "{s}"
+    );
+    assert!(line.contains("back"), "{line}");
     assert_eq!(report["check"]["ok"], true);
     let mut with = args.to_vec();
     with.extend(["--simplify", "0.1", "-o", "b.stl"]);

@@ -552,6 +552,10 @@ pub struct SimplifyReport {
     /// The largest deviation: the largest bound, over the simplified triangles, on the
     /// distance from the unsimplified surface each stands for (at most the tolerance).
     pub max_deviation: f64,
+    /// The largest deviation the other way, from the simplified surface to the unsimplified
+    /// one: sampled, not bounded (twelve points of each triangle a collapse on a folded fan
+    /// made, held under 0.7 of the tolerance for what lies between them).
+    pub max_deviation_back: f64,
     /// The solid's volume before and after.
     pub volume: [f64; 2],
     /// The relative change of volume, (after - before) / before.
@@ -1234,6 +1238,7 @@ fn report(design: &Design, options: &GenerateOptions, p: &Prepared<'_>, m: Measu
             vertices: [st.vertices_before, st.vertices_after],
             triangle_ratio: st.triangles_after as f64 / st.triangles_before.max(1) as f64,
             max_deviation: st.max_deviation,
+            max_deviation_back: st.max_deviation_back,
             volume: [st.volume_before, volume_solid],
             volume_change: (volume_solid - st.volume_before) / st.volume_before,
         }),

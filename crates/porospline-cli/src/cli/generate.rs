@@ -434,13 +434,14 @@ fn print_report(design: &Design, r: &Report) {
     );
     if let Some(x) = &r.simplify {
         println!(
-            "simplified   {} -> {} triangles ({:.1}%), {} -> {} vertices; largest deviation {:.4} mm (tolerance {:.4} mm); volume {:+.4}%",
+            "simplified   {} -> {} triangles ({:.1}%), {} -> {} vertices; largest deviation {:.4} mm, back {:.4} mm sampled (tolerance {:.4} mm); volume {:+.4}%",
             x.triangles[0],
             x.triangles[1],
             100.0 * x.triangle_ratio,
             x.vertices[0],
             x.vertices[1],
             x.max_deviation,
+            x.max_deviation_back,
             x.tolerance,
             100.0 * x.volume_change
         );

@@ -20,6 +20,14 @@
 //!   the changed triangle (the farthest any point of the old triangle is from the new one, by
 //!   convexity), and is refused when a bound would pass the tolerance. The bound is an upper
 //!   bound of the one-sided Hausdorff distance from the unsimplified surface.
+//! - **And back, sampled.** The other way, from the simplified surface to the unsimplified
+//!   one, is not bounded but sampled where it can grow: on a folded fan (a ridge, a crease, a
+//!   thin wall's rim) a collapse can move an edge along the surface, past where the
+//!   unsimplified surface ends. There each new triangle is sampled at twelve points (its
+//!   edges' quarters and three inside), each taken to the nearest old triangle of the fan
+//!   (plus that triangle's own distance back), and the collapse is refused when one passes
+//!   0.7 of the tolerance, the margin for what lies between the samples. On a flat fan the new
+//!   triangles cover what the old ones did and take their largest distance back.
 //! - **Volume.** The volume a collapse sweeps, over its fan's area, is at most a tenth of the
 //!   tolerance: chords of a curved surface all fall on one side, and their sum is the change of
 //!   volume. That sum is steered: once the collapses made have changed the volume by more than
@@ -77,6 +85,30 @@ const DRIFT_SHARE: f64 = 0.0005;
 const WAIT: u8 = 0;
 const MADE: u8 = 1;
 const REFUSED: u8 = 2;
+/// A fan whose triangles' normals differ by more than this cosine somewhere is folded (a
+/// ridge, a crease, a thin wall's rim): there a collapse can move the surface along itself,
+/// past where the unsimplified surface ends, and the way back is sampled.
+const FOLD_COS: f64 = 0.5;
+/// The share of the tolerance the sampled distance back may reach: between the samples (a
+/// quarter of an edge apart) it was measured up to a fifth larger with the whole tolerance
+/// (1.19 of it on balljoint 64^3, 4 M points sampled by pymeshlab); at 0.7, at most 0.89.
+const BACK_SHARE: f64 = 0.7;
+/// Where a new triangle on a folded fan is sampled, barycentric times four: every (i, j, k)
+/// with i + j + k = 4 but the corners.
+const BACK_SAMPLES: [[f64; 3]; 12] = [
+    [3.0, 1.0, 0.0],
+    [3.0, 0.0, 1.0],
+    [1.0, 3.0, 0.0],
+    [0.0, 3.0, 1.0],
+    [1.0, 0.0, 3.0],
+    [0.0, 1.0, 3.0],
+    [2.0, 2.0, 0.0],
+    [2.0, 0.0, 2.0],
+    [0.0, 2.0, 2.0],
+    [2.0, 1.0, 1.0],
+    [1.0, 2.0, 1.0],
+    [1.0, 1.0, 2.0],
+];
 /// A coordinate this close to 0 or 1 lies on the cube's face.
 const FACE_EPS: f64 = 1e-9;
 
@@ -98,6 +130,11 @@ pub struct SimplifyStats {
     /// over the simplified triangles (each triangle's bound holds for the part of the surface
     /// it stands for).
     pub max_deviation: f64,
+    /// The largest distance the other way, from the simplified surface to the unsimplified
+    /// one, sampled: over the simplified triangles, the largest distance of twelve points of
+    /// each triangle made on a folded fan (a ridge, a crease, a rim), carried through later
+    /// collapses. At most 0.7 of the tolerance, the margin for what lies between the points.
+    pub max_deviation_back: f64,
     /// The signed volume of the unsimplified mesh (divergence theorem).
     pub volume_before: f64,
     /// Seconds spent simplifying.
@@ -183,6 +220,9 @@ struct Tri {
     alive: bool,
     /// The bound on the distance from the unsimplified surface the triangle stands for.
     err: f64,
+    /// The other way: the distance from the triangle to the unsimplified surface, sampled
+    /// (at [`BACK_SAMPLES`], at every collapse on a folded fan).
+    back: f64,
 }
 
 /// A collapse that passed every test: the two triangles it deletes, and the triangles it
@@ -202,6 +242,8 @@ struct Plan {
 struct Changed {
     len: u8,
     items: [(u32, f64); MAX_CHANGED],
+    /// Each changed triangle's distance back to the unsimplified surface ([`Tri::back`]).
+    back: [f64; MAX_CHANGED],
 }
 
 impl Default for Changed {
@@ -209,6 +251,7 @@ impl Default for Changed {
         Changed {
             len: 0,
             items: [(NONE, 0.0); MAX_CHANGED],
+            back: [0.0; MAX_CHANGED],
         }
     }
 }
@@ -377,6 +420,7 @@ struct FanTri {
     /// Six times the signed volume of the tetrahedron on the origin.
     vol0: f64,
     err: f64,
+    back: f64,
 }
 
 /// What a thread needs to test collapses.
@@ -384,6 +428,9 @@ struct FanTri {
 struct Scratch {
     /// The triangles of the vertex being collapsed ([`Simplifier::load_fan`]).
     fan: Vec<FanTri>,
+    /// Whether the fan is folded ([`FOLD_COS`]), and its triangles' largest distance back.
+    folded: bool,
+    fan_back: f64,
     /// Set when a test failed on w's surroundings (the link condition) rather than on v's
     /// own triangles.
     link_failed: bool,
@@ -552,6 +599,7 @@ impl Simplifier {
             v: t.0,
             alive: true,
             err: 0.0,
+            back: 0.0,
         }));
         let from = incidence.first().map_or(0, |p| p.0 as usize);
         self.verts[from..]
@@ -811,8 +859,10 @@ impl Simplifier {
         left
     }
 
-    /// v's triangles into `out`, in order.
-    fn load_fan(&self, v: u32, out: &mut Vec<FanTri>) {
+    /// v's triangles into `out`, in order; whether they are folded, and their largest
+    /// distance back ([`Simplifier::fold_of`]).
+    #[must_use]
+    fn load_fan(&self, v: u32, out: &mut Vec<FanTri>) -> (bool, f64) {
         out.clear();
         out.extend(self.verts[v as usize].tris.iter().map(|&t| {
             let tri = &self.tris[t as usize];
@@ -834,8 +884,22 @@ impl Simplifier {
                 k0: m0.length(),
                 vol0: p[0].dot(p[1].cross(p[2])),
                 err: tri.err,
+                back: tri.back,
             }
         }));
+        Self::fold_of(out)
+    }
+
+    /// Whether the fan is folded ([`FOLD_COS`]), and the largest distance back of its
+    /// triangles.
+    fn fold_of(fan: &[FanTri]) -> (bool, f64) {
+        let back = fan.iter().fold(0.0, |m: f64, f| m.max(f.back));
+        let folded = fan.iter().enumerate().any(|(i, a)| {
+            fan[i + 1..]
+                .iter()
+                .any(|b| a.n0.dot(b.n0) < FOLD_COS * a.l0 * b.l0)
+        });
+        (folded, back)
     }
 
     /// v's collapse, (cost, w), its plan in `s.plan`: of the [`TRIES`] cheapest by quadric
@@ -863,7 +927,7 @@ impl Simplifier {
         // Of the valid ones, the one whose changed triangles' largest bound is the least (the
         // cheaper on a tie): the bounds grow slowest, and more collapses pass later.
         let mut fan = std::mem::take(&mut s.fan);
-        self.load_fan(v, &mut fan);
+        (s.folded, s.fan_back) = self.load_fan(v, &mut fan);
         let mut best: Option<((u64, u32), f64)> = None;
         for &(c, w) in costs.iter().take(TRIES) {
             let under = best.map_or(f64::INFINITY, |b| b.1);
@@ -1044,6 +1108,59 @@ impl Simplifier {
             }
             c.1 = c.1.max(err);
         }
+        self.plan_back(pw, fan_tris, s)
+    }
+
+    /// The changed triangles' distances back to the unsimplified surface, into the plan; false
+    /// when one passes [`BACK_SHARE`] of the tolerance. On a flat fan the new triangles cover
+    /// what the old ones did (none turns far or flips) and take the fan's largest. On a folded
+    /// one each new triangle's [`BACK_SAMPLES`] are taken to the nearest old triangle (its own
+    /// distance back added): where a collapse moved a rim or a crease along the surface, the
+    /// new edge stands out past the old one's end.
+    fn plan_back(&self, pw: DVec3, fan_tris: &[FanTri], s: &mut Scratch) -> bool {
+        let Scratch {
+            plan,
+            folded,
+            fan_back,
+            ..
+        } = s;
+        let Changed {
+            len, items, back, ..
+        } = &mut plan.changed;
+        if !*folded {
+            back[..*len as usize].fill(*fan_back);
+            return true;
+        }
+        for (k, &(t, _)) in items[..*len as usize].iter().enumerate() {
+            let ft = fan_tris
+                .iter()
+                .find(|f| f.t == t)
+                .expect("a changed triangle is in the fan");
+            let mut p1 = ft.p;
+            p1[ft.at] = pw;
+            let [a, b, c] = p1;
+            // The largest over the samples of the nearest over the old triangles, the
+            // triangle's own old one first: a sample that comes within the largest so far of
+            // one old triangle cannot raise it, and the others are not looked at.
+            let mut far: f64 = 0.0;
+            for &[i, j, k] in &BACK_SAMPLES {
+                let q = (a * i + b * j + c * k) * 0.25;
+                let mut near = ft.back + point_triangle_distance(q, &ft.p);
+                for f in fan_tris {
+                    if near <= far {
+                        break;
+                    }
+                    if f.t != t {
+                        near = near.min(f.back + point_triangle_distance(q, &f.p));
+                    }
+                }
+                far = far.max(near);
+            }
+            if far > BACK_SHARE * self.tol {
+                return false;
+            }
+            back[k] = far;
+        }
         true
     }
 
@@ -1101,7 +1218,7 @@ impl Simplifier {
                 }
                 self.neighbours(v, &mut nv);
                 if plan.opposite.iter().any(|&x| touched[x as usize]) {
-                    self.load_fan(v, &mut fan);
+                    (s.folded, s.fan_back) = self.load_fan(v, &mut fan);
                     if !self.plan_with(v, w, &nv, &fan, f64::INFINITY, &mut s) {
                         dirty[v as usize] = true;
                         continue;
@@ -1149,7 +1266,7 @@ impl Simplifier {
                 }
             }
         }
-        for &(t, err) in plan.changed.iter() {
+        for (k, &(t, err)) in plan.changed.iter().enumerate() {
             let tri = &mut self.tris[t as usize];
             for x in tri.v.iter_mut() {
                 if *x == v {
@@ -1157,6 +1274,7 @@ impl Simplifier {
                 }
             }
             tri.err = err;
+            tri.back = plan.changed.back[k];
             self.verts[w as usize].tris.push(t);
         }
         let qv = self.verts[v as usize].q;
@@ -1201,7 +1319,10 @@ impl Simplifier {
                         *x = *w;
                     }
                 }
-                tri.err = p.changed.iter().find(|c| c.0 == t).map_or(tri.err, |c| c.1);
+                if let Some(k) = p.changed.iter().position(|c| c.0 == t) {
+                    tri.err = p.changed.items[k].1;
+                    tri.back = p.changed.back[k];
+                }
             },
         );
         // The vertices' changes, in this order for a vertex: removed (0) or taking the
@@ -1284,11 +1405,12 @@ impl Simplifier {
             })
             .collect();
         let held: Vec<bool> = held.into_par_iter().map(AtomicBool::into_inner).collect();
-        let deviation = out_tris
+        let (deviation, back) = out_tris
             .par_iter()
-            .map(|&t| tris[t as usize].err)
-            .reduce(|| 0.0, f64::max);
+            .map(|&t| (tris[t as usize].err, tris[t as usize].back))
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         self.stats.max_deviation = self.stats.max_deviation.max(deviation);
+        self.stats.max_deviation_back = self.stats.max_deviation_back.max(back);
         // New ids for the vertices not handed on yet, in order of their first corner among
         // the triangles handed on: those no held triangle uses first, the others last.
         let first: Vec<AtomicU32> = (0..n).into_par_iter().map(|_| NONE.into()).collect();
@@ -1560,17 +1682,20 @@ mod test {
     }
 
     type State = (
-        Vec<([u32; 3], bool, u64)>,
+        Vec<([u32; 3], bool, u64, u64)>,
         Vec<(bool, Vec<u32>, Vec<u64>)>,
         u64,
     );
 
     impl Simplifier {
         /// Everything the collapses change, bit for bit: per triangle its corners, whether
-        /// alive, its bound; per vertex whether removed, its triangles, its quadric; the
+        /// alive, its bounds both ways; per vertex whether removed, its triangles, its quadric; the
         /// drift of the volume.
         fn state(&self) -> State {
-            let tris = self.tris.iter().map(|t| (t.v, t.alive, t.err.to_bits()));
+            let tris = self
+                .tris
+                .iter()
+                .map(|t| (t.v, t.alive, t.err.to_bits(), t.back.to_bits()));
             let verts = self.verts.iter().map(|v| {
                 let q = v.q.0.iter().map(|x| x.to_bits()).collect();
                 (v.removed, v.tris.clone(), q)

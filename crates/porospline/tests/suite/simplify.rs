@@ -67,6 +67,29 @@ fn distance(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
 /// within `reach` of it (farther ones count as `f64::INFINITY`): triangles binned by their
 /// box grown by `reach`.
 fn largest_deviation(from: &Mesh, to: &Mesh, reach: f64) -> f64 {
+    largest_distance(&from.positions, to, reach)
+}
+
+/// Points on every triangle of `mesh`: barycentric (i, j, k) / 5 with i + j + k = 5, but the
+/// corners (18 a triangle; the library samples at quarters, none of them).
+fn surface_points(mesh: &Mesh) -> Vec<DVec3> {
+    let mut out = Vec::new();
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|k| mesh.positions[k as usize]);
+        for i in 0..=5 {
+            for j in 0..=5 - i {
+                let k = 5 - i - j;
+                if i.max(j).max(k) < 5 {
+                    out.push((a * i as f64 + b * j as f64 + c * k as f64) / 5.0);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// [`largest_deviation`] from the points `from`.
+fn largest_distance(from: &[DVec3], to: &Mesh, reach: f64) -> f64 {
     let cell = 2.0 * reach;
     let key = |p: DVec3| (p / cell).floor().to_array().map(|x| x as i32);
     let mut bins: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
@@ -82,8 +105,8 @@ fn largest_deviation(from: &Mesh, to: &Mesh, reach: f64) -> f64 {
             }
         }
     }
-    from.positions
-        .iter()
+    use rayon::prelude::*;
+    from.par_iter()
         .map(|&p| {
             bins.get(&key(p)).map_or(f64::INFINITY, |ts| {
                 ts.iter()
@@ -96,7 +119,7 @@ fn largest_deviation(from: &Mesh, to: &Mesh, reach: f64) -> f64 {
                     .fold(f64::INFINITY, f64::min)
             })
         })
-        .fold(0.0, f64::max)
+        .reduce(|| 0.0, f64::max)
 }
 
 /// A simplified run against the unsimplified one: closed and oriented with the same topology,
@@ -137,6 +160,15 @@ fn simplified_against_whole(spec: &DesignSpec, ratio: f64) -> f64 {
         measured <= s.max_deviation * (1.0 + 1e-9),
         "{measured} > {s:?}"
     );
+    // The other way, sampled apart from the library's samples: within the tolerance, and
+    // not far past the library's own estimate.
+    let back = largest_distance(&surface_points(&hm), &wm, 2.0 * s.tolerance);
+    eprintln!(
+        "back {back} measured, {} reported, tolerance {}",
+        s.max_deviation_back, s.tolerance
+    );
+    assert!(s.max_deviation_back <= s.tolerance, "{s:?}");
+    assert!(back <= s.tolerance, "{back} measured back > {s:?}");
     let mut keys: Vec<[u64; 3]> = wm
         .positions
         .iter()
