@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Checks a simplified mesh against the unsimplified one with independent tools (trimesh,
 manifold3d, scipy): closed, winding-consistent, outward, manifold, the volume change, and the
-distance both ways (sampled points of each surface to the other).
+distance both ways (sampled points of each surface to the other; with pymeshlab installed,
+also its Hausdorff distance from 2 M points of the simplified surface).
 
 usage: scripts/check_simplify.py WHOLE.stl SIMPLIFIED.stl TOL_MM [SAMPLES]
 
@@ -49,6 +50,21 @@ def main():
     d1, d2 = distances(a, simp), distances(b, whole)
     print(f"whole vertices -> simplified: max {d1.max():.6g}, mean {d1.mean():.6g} ({d1.max() / tol:.3f} tol)")
     print(f"simplified surface -> whole: max {d2.max():.6g}, mean {d2.mean():.6g} ({d2.max() / tol:.3f} tol)")
+    try:
+        import pymeshlab
+    except ImportError:
+        return
+    # Denser, the way back: pymeshlab's Hausdorff distance from 2 M points of the simplified
+    # surface (faces and edges) to the whole mesh.
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(sys.argv[2])
+    ms.load_new_mesh(sys.argv[1])
+    r = ms.get_hausdorff_distance(sampledmesh=0, targetmesh=1, samplevert=False, sampleedge=True,
+                                  sampleface=True, samplenum=2000000, savesample=True)
+    # Mesh 2 holds the closest points, mesh 3 the samples.
+    d = np.linalg.norm(ms.mesh(2).vertex_matrix() - ms.mesh(3).vertex_matrix(), axis=1)
+    print(f"dense simplified surface -> whole (pymeshlab, {r['n_samples']} points): max {r['max']:.6g} "
+          f"({r['max'] / tol:.3f} tol), {(d > tol).sum()} past 1 tol")
 
 
 if __name__ == "__main__":

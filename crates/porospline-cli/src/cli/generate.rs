@@ -263,6 +263,17 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     Ok(outcome.defects.is_empty())
 }
 
+/// `x` with four decimals, or four significant digits when it is smaller (a tolerance of
+/// 0.000122 on a part 0.086 long is not 0.0001).
+fn four_digits(x: f64) -> String {
+    let lead = if x > 0.0 && x.is_finite() {
+        -x.log10().floor() as i64
+    } else {
+        0
+    };
+    format!("{x:.*}", (3 + lead).max(4) as usize)
+}
+
 fn print_report(design: &Design, r: &Report) {
     let thick = match (&r.sheet_thickness, &r.sheet_thickness_field) {
         (Some(t), _) => format!(" (thickness {t})"),
@@ -434,15 +445,15 @@ fn print_report(design: &Design, r: &Report) {
     );
     if let Some(x) = &r.simplify {
         println!(
-            "simplified   {} -> {} triangles ({:.1}%), {} -> {} vertices; largest deviation {:.4} mm, back {:.4} mm sampled (tolerance {:.4} mm); volume {:+.4}%",
+            "simplified   {} -> {} triangles ({:.1}%), {} -> {} vertices; largest deviation {} mm, back {} mm sampled (tolerance {} mm); volume {:+.4}%",
             x.triangles[0],
             x.triangles[1],
             100.0 * x.triangle_ratio,
             x.vertices[0],
             x.vertices[1],
-            x.max_deviation,
-            x.max_deviation_back,
-            x.tolerance,
+            four_digits(x.max_deviation),
+            four_digits(x.max_deviation_back),
+            four_digits(x.tolerance),
             100.0 * x.volume_change
         );
     }
@@ -632,4 +643,17 @@ fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> 
             .draw()?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::four_digits;
+
+    #[test]
+    fn small_sizes_keep_four_significant_digits() {
+        assert_eq!(four_digits(0.125), "0.1250");
+        assert_eq!(four_digits(2.5), "2.5000");
+        assert_eq!(four_digits(0.000121733), "0.0001217");
+        assert_eq!(four_digits(0.0), "0.0000");
+    }
 }
