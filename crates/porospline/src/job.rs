@@ -1713,7 +1713,9 @@ impl Job {
         let tol = asked.unwrap_or(0.5 * spacing);
         if asked.is_none() {
             notes.push(format!(
-                "simplified within {tol:.4} mm: half the grid spacing in the part ({spacing:.4} mm)"
+                "simplified within {} mm: half the grid spacing in the part ({} mm)",
+                four_digits(tol),
+                four_digits(spacing)
             ));
         }
         self.options.simplify = Some(tol);
@@ -1788,6 +1790,25 @@ fn stream_again(
         Ok::<(), JobError>(())
     })
     .map(|_| ())
+}
+
+/// `x` with four decimals, or four significant digits when it is smaller (a tolerance of
+/// 0.000122 on a part 0.086 long is not 0.0001): for sizes on the screen.
+///
+/// ```
+/// use porospline::job::four_digits;
+/// assert_eq!(four_digits(0.125), "0.1250");
+/// assert_eq!(four_digits(2.5), "2.5000");
+/// assert_eq!(four_digits(0.000121733), "0.0001217");
+/// assert_eq!(four_digits(0.0), "0.0000");
+/// ```
+pub fn four_digits(x: f64) -> String {
+    let lead = if x > 0.0 && x.is_finite() {
+        -x.log10().floor() as i64
+    } else {
+        0
+    };
+    format!("{x:.*}", (3 + lead).max(4) as usize)
 }
 
 /// The grid's spacing in the part in mm: the smallest over u, v, w of the mean iso-parameter

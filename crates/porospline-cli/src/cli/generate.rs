@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use porospline::io::design_file::{DesignSpec, Simplify};
-use porospline::job::{effective, Job, Layer, Outputs};
+use porospline::job::{effective, four_digits, Job, Layer, Outputs};
 use porospline::pipeline::{Design, Report, Stage};
 use porospline::tdf::NumOrExpr;
 
@@ -261,17 +261,6 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
         eprintln!("warning: the result is not a valid solid: {d} (kept as --keep-invalid asked)");
     }
     Ok(outcome.defects.is_empty())
-}
-
-/// `x` with four decimals, or four significant digits when it is smaller (a tolerance of
-/// 0.000122 on a part 0.086 long is not 0.0001).
-fn four_digits(x: f64) -> String {
-    let lead = if x > 0.0 && x.is_finite() {
-        -x.log10().floor() as i64
-    } else {
-        0
-    };
-    format!("{x:.*}", (3 + lead).max(4) as usize)
 }
 
 fn print_report(design: &Design, r: &Report) {
@@ -643,17 +632,4 @@ fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> 
             .draw()?;
         Ok(())
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::four_digits;
-
-    #[test]
-    fn small_sizes_keep_four_significant_digits() {
-        assert_eq!(four_digits(0.125), "0.1250");
-        assert_eq!(four_digits(2.5), "2.5000");
-        assert_eq!(four_digits(0.000121733), "0.0001217");
-        assert_eq!(four_digits(0.0), "0.0000");
-    }
 }
