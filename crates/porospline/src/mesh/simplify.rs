@@ -1150,7 +1150,15 @@ impl Simplifier {
                     if near <= far {
                         break;
                     }
-                    if f.t != t {
+                    // The distance to the triangle's plane is at most the distance to it
+                    // (a hair less, for the rounding): farther than the nearest so far, it
+                    // cannot be nearer. (No plane for a triangle without area.)
+                    let plane = if f.l0 > 0.0 {
+                        f.n0.dot(q - f.p[0]).abs() / f.l0 * (1.0 - 1e-9)
+                    } else {
+                        0.0
+                    };
+                    if f.t != t && f.back + plane < near {
                         near = near.min(f.back + point_triangle_distance(q, &f.p));
                     }
                 }
