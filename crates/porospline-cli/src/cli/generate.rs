@@ -111,8 +111,9 @@ pub struct GenerateArgs {
     pub memory_budget: Option<String>,
     /// Simplify the mesh (edge collapse onto the mesh's own vertices, closed, manifold and
     /// outward, the cube's faces kept): every point of the unsimplified surface stays within
-    /// TOL_MM of the result (default: half the grid spacing in the part). The report gives
-    /// the triangles before and after, the largest deviation and the volume change.
+    /// TOL_MM of the result (default: half the grid spacing in the part), and the result
+    /// within 0.7 TOL_MM of it where sampled (rims, ridges, creases). The report gives the
+    /// triangles before and after, the largest deviation both ways and the volume change.
     #[arg(long, value_name = "TOL_MM", num_args = 0..=1, default_missing_value = "auto")]
     pub simplify: Option<String>,
     /// Print the design file (TOML) these options amount to, and stop.
