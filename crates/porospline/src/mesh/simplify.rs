@@ -1146,7 +1146,7 @@ impl Simplifier {
             for &[i, j, k] in &BACK_SAMPLES {
                 let q = (a * i + b * j + c * k) * 0.25;
                 let mut near = ft.back + point_triangle_distance(q, &ft.p);
-                for f in fan_tris {
+                for f in fan_tris.iter().filter(|f| f.t != t) {
                     if near <= far {
                         break;
                     }
@@ -1158,7 +1158,7 @@ impl Simplifier {
                     } else {
                         0.0
                     };
-                    if f.t != t && f.back + plane < near {
+                    if f.back + plane < near {
                         near = near.min(f.back + point_triangle_distance(q, &f.p));
                     }
                 }
@@ -1697,8 +1697,8 @@ mod test {
 
     impl Simplifier {
         /// Everything the collapses change, bit for bit: per triangle its corners, whether
-        /// alive, its bounds both ways; per vertex whether removed, its triangles, its quadric; the
-        /// drift of the volume.
+        /// alive, its bounds both ways; per vertex whether removed, its triangles, its
+        /// quadric; the drift of the volume.
         fn state(&self) -> State {
             let tris = self
                 .tris
