@@ -264,7 +264,46 @@ pub fn run(args: GenerateArgs) -> Result<bool> {
     Ok(outcome.defects.is_empty())
 }
 
+/// How many decimals the screen gives a length in mm: three, or enough for the part's longest
+/// side to keep four significant digits. A part whose coordinates carry no unit may be 0.086
+/// long: its sides then read 0.08600, its 0.0025 cells 0.00250, not 0.086 and 0.003 (and its
+/// thinnest walls not 0.000).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Mm(usize);
+
+impl Mm {
+    /// The decimals for a part whose longest side is `side` mm.
+    fn for_side(side: f64) -> Mm {
+        if !(side.is_finite() && side > 0.0) {
+            return Mm(3);
+        }
+        Mm((3 - side.log10().floor() as i64).clamp(3, 12) as usize)
+    }
+
+    /// The decimals for the report's part (its box in mm).
+    fn of(r: &Report) -> Mm {
+        let [lo, hi] = r.bbox_mm;
+        Mm::for_side((0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max))
+    }
+
+    /// `x` mm with these decimals.
+    fn f(self, x: f64) -> String {
+        format!("{x:.*}", self.0)
+    }
+
+    /// `by` decimals fewer, at least `least` (for lines that give coarser places).
+    fn fewer(self, by: usize, least: usize) -> Mm {
+        Mm(self.0.saturating_sub(by).max(least))
+    }
+
+    /// `x`, `y` and `z` mm, comma-separated.
+    fn xyz(self, p: [f64; 3]) -> String {
+        p.map(|x| self.f(x)).join(", ")
+    }
+}
+
 fn print_report(design: &Design, r: &Report) {
+    let mm = Mm::of(r);
     let thick = match (&r.sheet_thickness, &r.sheet_thickness_field) {
         (Some(t), _) => format!(" (thickness {t})"),
         (None, Some((_, [lo, hi]))) => format!(" (graded thickness {lo:.3} to {hi:.3})"),
@@ -287,21 +326,23 @@ fn print_report(design: &Design, r: &Report) {
         .map(|f| format!(" (coordinates x {f:.6})"))
         .unwrap_or_default();
     println!(
-        "size         {:.3} x {:.3} x {:.3} mm{scale}, box [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}]",
-        hi[0] - lo[0],
-        hi[1] - lo[1],
-        hi[2] - lo[2],
-        lo[0],
-        lo[1],
-        lo[2],
-        hi[0],
-        hi[1],
-        hi[2]
+        "size         {} x {} x {} mm{scale}, box [{}] to [{}]",
+        mm.f(hi[0] - lo[0]),
+        mm.f(hi[1] - lo[1]),
+        mm.f(hi[2] - lo[2]),
+        mm.xyz(lo),
+        mm.xyz(hi)
     );
     let c = &r.cell_size_mm;
+    let range = |a: usize| format!("{}-{}", mm.f(c.min[a]), mm.f(c.max[a]));
     println!(
-        "cell size    {:.3} x {:.3} x {:.3} mm (u, v, w means; from {:.3}-{:.3}, {:.3}-{:.3}, {:.3}-{:.3})",
-        c.mean[0], c.mean[1], c.mean[2], c.min[0], c.max[0], c.min[1], c.max[1], c.min[2], c.max[2]
+        "cell size    {} x {} x {} mm (u, v, w means; from {}, {}, {})",
+        mm.f(c.mean[0]),
+        mm.f(c.mean[1]),
+        mm.f(c.mean[2]),
+        range(0),
+        range(1),
+        range(2)
     );
     if let Some(a) = &r.auto_resolution {
         let t: Vec<String> = a
@@ -342,18 +383,22 @@ fn print_report(design: &Design, r: &Report) {
             porospline::tpms::SizeQuantity::WallThickness => "wall thickness",
         };
         let target = if t.target_mm[0] == t.target_mm[1] {
-            format!("{:.3} mm", t.target_mm[0])
+            format!("{} mm", mm.f(t.target_mm[0]))
         } else {
-            format!("{:.3} to {:.3} mm", t.target_mm[0], t.target_mm[1])
+            format!("{} to {} mm", mm.f(t.target_mm[0]), mm.f(t.target_mm[1]))
         };
         let achieved = match (t.achieved_mm, t.relative_error) {
-            (Some(a), Some(e)) => format!("achieved median {a:.3} mm ({:+.1}%)", 100.0 * e),
-            (Some(a), None) => format!("achieved median {a:.3} mm"),
+            (Some(a), Some(e)) => {
+                format!("achieved median {} mm ({:+.1}%)", mm.f(a), 100.0 * e)
+            }
+            (Some(a), None) => format!("achieved median {} mm", mm.f(a)),
             _ => "not measured".into(),
         };
         println!(
-            "target       {words} {target}: {achieved}; size curve at {:.3} mm cells reaches {:.3} to {:.3} mm",
-            t.cell_mm, t.curve_reach_mm[0], t.curve_reach_mm[1]
+            "target       {words} {target}: {achieved}; size curve at {} mm cells reaches {} to {} mm",
+            mm.f(t.cell_mm),
+            mm.f(t.curve_reach_mm[0]),
+            mm.f(t.curve_reach_mm[1])
         );
     }
     if !r.sources.is_empty() {
@@ -380,16 +425,12 @@ fn print_report(design: &Design, r: &Report) {
                 .map(|s| format!(", skin {s} mm"))
                 .unwrap_or_default();
             println!(
-                "part         {} triangles, {} vertices, volume {:.6e} mm^3, filled in the box [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}]{skin}",
+                "part         {} triangles, {} vertices, volume {:.6e} mm^3, filled in the box [{}] to [{}]{skin}",
                 p.triangles,
                 p.vertices,
                 p.volume,
-                p.box_mm[0][0],
-                p.box_mm[0][1],
-                p.box_mm[0][2],
-                p.box_mm[1][0],
-                p.box_mm[1][1],
-                p.box_mm[1][2]
+                mm.xyz(p.box_mm[0]),
+                mm.xyz(p.box_mm[1])
             );
         }
         None => println!(
@@ -412,14 +453,10 @@ fn print_report(design: &Design, r: &Report) {
         );
         for f in r.folds.iter().take(4) {
             println!(
-                "    {} samples at x,y,z [{:.3}, {:.3}, {:.3}] to [{:.3}, {:.3}, {:.3}] mm ({})",
+                "    {} samples at x,y,z [{}] to [{}] mm ({})",
                 f.samples,
-                f.xyz_min[0],
-                f.xyz_min[1],
-                f.xyz_min[2],
-                f.xyz_max[0],
-                f.xyz_max[1],
-                f.xyz_max[2],
+                mm.xyz(f.xyz_min),
+                mm.xyz(f.xyz_max),
                 f.near
             );
         }
@@ -463,28 +500,33 @@ fn print_report(design: &Design, r: &Report) {
     if let Some(t) = &r.thickness {
         let d = |x: &porospline::mesh::thickness::Distribution| {
             format!(
-                "min {:.3}, p10 {:.3}, median {:.3}, p90 {:.3}, max {:.3}",
-                x.min, x.p10, x.median, x.p90, x.max
+                "min {}, p10 {}, median {}, p90 {}, max {}",
+                mm.f(x.min),
+                mm.f(x.p10),
+                mm.f(x.median),
+                mm.f(x.p90),
+                mm.f(x.max)
             )
         };
+        let voxel = Mm(mm.0 + 1);
         println!(
-            "wall mm      {} ({:.4} mm voxels)",
+            "wall mm      {} ({} mm voxels)",
             d(&t.wall_mm),
-            t.wall_voxel_mm
+            voxel.f(t.wall_voxel_mm)
         );
         println!(
-            "pore mm      {} ({:.4} mm voxels)",
+            "pore mm      {} ({} mm voxels)",
             d(&t.pore_mm),
-            t.voxel_mm
+            voxel.f(t.voxel_mm)
         );
         let p = &t.porosity_profile;
         if let (Some(first), Some(last)) = (p.slabs.first(), p.slabs.last()) {
             let values: Vec<String> = p.slabs.iter().map(|s| format!("{:.3}", s.2)).collect();
             println!(
-                "grading      porosity along {} from {:.1} to {:.1} mm in {} slabs: {} (voxels of the mesh)",
+                "grading      porosity along {} from {} to {} mm in {} slabs: {} (voxels of the mesh)",
                 ["x", "y", "z"][p.axis],
-                first.0,
-                last.1,
+                mm.fewer(2, 1).f(first.0),
+                mm.fewer(2, 1).f(last.1),
                 p.slabs.len(),
                 values.join(", ")
             );
@@ -492,14 +534,11 @@ fn print_report(design: &Design, r: &Report) {
         for (what, v) in [("walls", t.thin_walls), ("pores", t.narrow_pores)] {
             if let Some(v) = v {
                 let place = if v.fraction > 0.0 {
+                    let place = mm.fewer(1, 2);
                     format!(
-                        ", within x,y,z [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}] mm",
-                        v.xyz_min[0],
-                        v.xyz_min[1],
-                        v.xyz_min[2],
-                        v.xyz_max[0],
-                        v.xyz_max[1],
-                        v.xyz_max[2]
+                        ", within x,y,z [{}] to [{}] mm",
+                        place.xyz(v.xyz_min),
+                        place.xyz(v.xyz_max)
                     )
                 } else {
                     String::new()
@@ -633,4 +672,27 @@ fn draw_regions(path: &std::path::Path, r: &porospline::tdf::RegionPorosity) -> 
             .draw()?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod test {
+    use super::Mm;
+
+    #[test]
+    fn lengths_keep_four_digits_of_the_part() {
+        // A part in mm keeps three decimals; a smaller one gets more, so that its longest
+        // side keeps four significant digits.
+        assert_eq!(Mm::for_side(20.0), Mm(3));
+        assert_eq!(Mm::for_side(1.0), Mm(3));
+        assert_eq!(Mm::for_side(0.5), Mm(4));
+        assert_eq!(Mm::for_side(0.0984).f(0.0984), "0.09840");
+        assert_eq!(Mm::for_side(0.0984).f(0.0025), "0.00250");
+        assert_eq!(Mm::for_side(0.0001).f(1e-4), "0.0001000");
+        // No box (nothing made) or a degenerate one: three decimals.
+        assert_eq!(Mm::for_side(0.0), Mm(3));
+        assert_eq!(Mm::for_side(f64::NAN), Mm(3));
+        assert_eq!(Mm(5).fewer(2, 1), Mm(3));
+        assert_eq!(Mm(3).fewer(2, 1), Mm(1));
+        assert_eq!(Mm(3).xyz([1.0, -2.5, 0.0]), "1.000, -2.500, 0.000");
+    }
 }
