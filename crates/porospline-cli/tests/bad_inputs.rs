@@ -50,6 +50,7 @@ fn inputs(dir: &Path) {
         &dir.join("in.xml"),
     )
     .unwrap();
+    std::fs::create_dir(dir.join("meshes")).unwrap();
     std::os::unix::fs::symlink("in.xml", dir.join("link.stl")).unwrap();
     std::os::unix::fs::symlink("tet.stl", dir.join("link.png")).unwrap();
     let tdf = small_tdf();
@@ -339,6 +340,12 @@ fn bad_inputs() {
             "",
         ),
         ("output extension", vec!["generate", "-o", "out.xyz"], ""),
+        (
+            "output without extension",
+            vec!["generate", "-o", "out"],
+            "",
+        ),
+        ("output a folder", vec!["generate", "-o", "meshes"], ""),
         ("ASCII PLY", vec!["generate", "-o", "a.ply", "--ascii"], ""),
         ("JPEG preview", vec!["generate", "--preview", "p.jpg"], ""),
         (

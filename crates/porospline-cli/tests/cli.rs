@@ -693,9 +693,21 @@ fn simplify_reports_counts_deviation_and_volume_and_refuses_a_bad_tolerance() {
     );
     assert!(line.contains("back"), "{line}");
     assert_eq!(report["check"]["ok"], true);
+    // Under the grid spacing (0.25 mm here) a tolerance is taken as it is; past it the run
+    // says what it may cost.
     let mut with = args.to_vec();
     with.extend(["--simplify", "0.1", "-o", "b.stl"]);
-    run_ok(dir.path(), &with);
+    let out = run_ok(dir.path(), &with);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("grid spacings"), "{err}");
+    let mut with = args.to_vec();
+    with.extend(["--simplify", "1", "-o", "d.stl"]);
+    let out = run_ok(dir.path(), &with);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("tolerance 1.0000 mm is 4.0 grid spacings"),
+        "{err}"
+    );
     for bad in ["--simplify=abc", "--simplify=-1", "--simplify=0"] {
         let mut with = args.to_vec();
         with.extend([bad, "-o", "c.stl"]);

@@ -408,13 +408,28 @@ impl Outputs {
             ("param_out", self.param_out.as_ref()),
         ] {
             let Some(p) = p else { continue };
-            let format = MeshFormat::from_path(p, self.ascii).map_err(|_| JobError::Value {
-                field,
-                message: format!(
-                    "{}: '.{}' is not a mesh format porospline writes (use .stl, .ply, .obj or .3mf)",
-                    p.display(),
-                    ext(p)
-                ),
+            if p.is_dir() {
+                return Err(JobError::Value {
+                    field,
+                    message: format!(
+                        "{} is a folder: name the mesh file in it (e.g. {})",
+                        p.display(),
+                        p.join("scaffold.stl").display()
+                    ),
+                });
+            }
+            let format = MeshFormat::from_path(p, self.ascii).map_err(|_| {
+                let what = match ext(p) {
+                    e if e.is_empty() => "a name without an extension is".to_string(),
+                    e => format!("'.{e}' is"),
+                };
+                JobError::Value {
+                    field,
+                    message: format!(
+                        "{}: {what} not a mesh format porospline writes (use .stl, .ply, .obj or .3mf)",
+                        p.display(),
+                    ),
+                }
             })?;
             if self.ascii && format != MeshFormat::StlAscii {
                 return Err(JobError::Value {
@@ -1715,6 +1730,13 @@ impl Job {
             notes.push(format!(
                 "simplified within {} mm: half the grid spacing in the part ({} mm)",
                 four_digits(tol),
+                four_digits(spacing)
+            ));
+        } else if tol > spacing {
+            notes.push(format!(
+                "the simplification's tolerance {} mm is {:.1} grid spacings in the part ({} mm): the surface was sampled to one spacing, so walls and pores may lose their shape (the default is half a spacing)",
+                four_digits(tol),
+                tol / spacing,
                 four_digits(spacing)
             ));
         }

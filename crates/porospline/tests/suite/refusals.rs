@@ -133,14 +133,21 @@ fn outputs_that_collide_or_cannot_be_written_are_refused_before_any_work() {
                 out: Some(d.to_path_buf()),
                 ..spec_in(d)
             },
-            "not a mesh format",
+            "is a folder: name the mesh file in it",
         ),
         (
             DesignSpec {
                 out: Some(d.join("sub.stl")),
                 ..spec_in(d)
             },
-            "not a regular file",
+            "sub.stl is a folder",
+        ),
+        (
+            DesignSpec {
+                out: Some(d.join("noext")),
+                ..spec_in(d)
+            },
+            "a name without an extension is not a mesh format",
         ),
     ];
     std::fs::create_dir(d.join("sub.stl")).unwrap();
