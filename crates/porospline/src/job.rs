@@ -374,8 +374,8 @@ impl Outputs {
     }
 
     /// Whether a run on this grid streams: its estimated memory in memory exceeds the budget.
-    pub fn streams(&self, periods: PeriodCoefficients, resolution: [usize; 3]) -> bool {
-        estimated_memory(periods, resolution, self).0 > self.budget() as f64
+    pub fn streams(&self, shape: MeshShape, resolution: [usize; 3]) -> bool {
+        estimated_memory(shape, resolution, self).0 > self.budget() as f64
     }
 
     /// Every output file, named by its field.
@@ -464,13 +464,45 @@ impl Outputs {
     }
 }
 
-/// About how many triangles a TPMS solid has: 60 per unit cell per squared grid cells per unit
-/// cell (measured: 55 for the default gyroid sheet, 24 for a P pore structure).
-pub fn estimated_triangles(periods: PeriodCoefficients, resolution: [usize; 3]) -> f64 {
+/// What the triangle estimate needs of a design: its cells, its TPMS type and structure.
+pub type MeshShape = (PeriodCoefficients, TpmsKind, Structure);
+
+/// Triangles of a pore (or rod) solid per unit cell per squared grid cells per unit cell: the
+/// most measured over the type's valid thresholds (2 cells a side, 20 grid cells per cell, the
+/// caps on the cube's faces included), 15 % more. A sheet has two surfaces: twice as many.
+/// Measured: P 26.8, D 38.5, G 31.4, I-WP 35.1, Neovius 36.7, Fischer-Koch S 53.0, F-RD 48.3,
+/// Lidinoid 62.3, Split-P 48.7, I2-Y 56.7, Tubular-P 26.8, Tubular-G 31.0; sheets 42.9 (P) to
+/// 113.2 (Lidinoid), each under twice its pore's.
+pub fn triangles_per_cell(tpms: TpmsKind, structure: Structure) -> f64 {
+    let pore = match tpms {
+        TpmsKind::P | TpmsKind::TubularP => 31.0,
+        TpmsKind::G | TpmsKind::GAuthors => 37.0,
+        TpmsKind::TubularG => 36.0,
+        TpmsKind::D => 45.0,
+        TpmsKind::Iwp => 41.0,
+        TpmsKind::Neovius => 43.0,
+        TpmsKind::FischerKochS => 61.0,
+        TpmsKind::Frd | TpmsKind::SplitP => 56.0,
+        TpmsKind::Lidinoid => 72.0,
+        TpmsKind::I2Y => 66.0,
+    };
+    match structure {
+        Structure::Sheet { .. } => 2.0 * pore,
+        _ => pore,
+    }
+}
+
+/// About how many triangles, at most, a TPMS solid has on this grid: [`triangles_per_cell`]
+/// per unit cell per squared grid cells per unit cell (whose measure took in the caps of a
+/// 2-cell cube), and one more per grid square on the cube's faces for the caps of fewer cells. An upper estimate (it sizes memory and disk before a run): 1.0-1.5
+/// times the count made, from the sheets of the most intricate types to a graded P pore
+/// (balljoint: 13.25 M made at 200^3, 20.4 M estimated).
+pub fn estimated_triangles((periods, tpms, structure): MeshShape, resolution: [usize; 3]) -> f64 {
     let cells: f64 = periods.0.iter().product();
-    let grid: f64 = resolution.iter().map(|&r| r as f64).product();
-    let per_cell = (grid / cells).cbrt();
-    60.0 * cells * per_cell * per_cell
+    let [nx, ny, nz] = resolution.map(|r| r as f64);
+    let per_cell = (nx * ny * nz / cells).cbrt();
+    let caps = 2.0 * (ny * nz + nx * nz + nx * ny);
+    triangles_per_cell(tpms, structure) * cells * per_cell * per_cell + caps
 }
 
 /// Bytes of memory a run needs per triangle: the mesh (mapped in place), the mesh check's
@@ -966,7 +998,7 @@ impl Job {
         // Before the TDF is built: a grid that cannot work is refused at once.
         check_grid(periods, resolution)?;
         if for_run {
-            check_limits(periods, resolution, &outputs)?;
+            check_limits((periods, tpms, structure), resolution, &outputs)?;
         }
         if let Some(f) = spec.drop_fragments {
             if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
@@ -1263,7 +1295,7 @@ impl Job {
             let a = choose_resolution(&design, tolerance)?;
             let r = a.resolution;
             if for_run {
-                check_limits(periods, r, &outputs)?;
+                check_limits((periods, tpms, structure), r, &outputs)?;
             }
             auto_resolution = Some(a);
             r
@@ -1319,6 +1351,11 @@ impl Job {
         })
     }
 
+    /// What the triangle estimate needs of the design.
+    fn shape(&self) -> MeshShape {
+        (self.design.periods, self.design.tpms, self.design.structure)
+    }
+
     /// Generates the scaffold and writes every output. When a TDF file is to be saved, an
     /// expression threshold is fitted to a B-spline first and the fit is what is generated, so
     /// the file regenerates the same mesh. When the meshes would take more memory than the
@@ -1356,7 +1393,7 @@ impl Job {
             self.porosity_trim = Some(t);
         }
         let (whole, streamed) =
-            estimated_memory(self.design.periods, self.options.resolution, &self.outputs);
+            estimated_memory(self.shape(), self.options.resolution, &self.outputs);
         let budget = self.outputs.budget();
         let memory = MemoryUse {
             streamed: whole > budget as f64,
@@ -2374,12 +2411,8 @@ fn cells_for_size(lengths: [f64; 3], size: [f64; 3], whole: bool) -> Result<Peri
 /// Streaming holds a batch of planes of the grid (sampled values and vertex ids, about 60
 /// bytes per node) and a batch of slabs' vertices and triangles (about 250 bytes per
 /// triangle, for the batch's buffers, the check's edges and the writers' encodings).
-pub fn estimated_memory(
-    periods: PeriodCoefficients,
-    resolution: [usize; 3],
-    outputs: &Outputs,
-) -> (f64, f64) {
-    let triangles = estimated_triangles(periods, resolution);
+pub fn estimated_memory(shape: MeshShape, resolution: [usize; 3], outputs: &Outputs) -> (f64, f64) {
+    let triangles = estimated_triangles(shape, resolution);
     let voxels = if outputs.voxel == Some(0.0) {
         0.0
     } else {
@@ -2397,13 +2430,9 @@ pub fn estimated_memory(
     (triangles * per_triangle + voxels, streamed)
 }
 
-fn check_limits(
-    periods: PeriodCoefficients,
-    resolution: [usize; 3],
-    outputs: &Outputs,
-) -> Result<()> {
-    let triangles = estimated_triangles(periods, resolution);
-    let streams = outputs.streams(periods, resolution);
+fn check_limits(shape: MeshShape, resolution: [usize; 3], outputs: &Outputs) -> Result<()> {
+    let triangles = estimated_triangles(shape, resolution);
+    let streams = outputs.streams(shape, resolution);
     // Bytes scale with the squared resolution: the largest factor that fits `have`.
     let fits = |need: f64, have: u64| -> Option<String> {
         let f = (have as f64 / need).sqrt() * 0.9;
@@ -2413,7 +2442,7 @@ fn check_limits(
         })
     };
     let res = format!("{},{},{}", resolution[0], resolution[1], resolution[2]);
-    let (whole, streamed) = estimated_memory(periods, resolution, outputs);
+    let (whole, streamed) = estimated_memory(shape, resolution, outputs);
     let memory = if streams { streamed } else { whole };
     if let Some(have) = available_memory() {
         if let Some(r) = fits(memory, have) {

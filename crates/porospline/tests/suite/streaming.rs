@@ -347,3 +347,59 @@ fn sliver_design_written_in_f32_has_none() {
     assert!(back.ok, "{back:?}");
     assert_eq!(back.volume, o.report.volume_solid);
 }
+
+/// The triangle estimate that sizes memory and disk before a run (and decides whether it
+/// streams) is an upper bound for every type and structure at every valid threshold, and not
+/// far over the most a type makes: the old single figure (60 per cell) was under the sheets of
+/// seven types (up to 113 for Lidinoid) and 2.2 times a P pore's.
+#[test]
+fn the_triangle_estimate_bounds_every_type_and_structure() {
+    use porospline::job::{estimated_triangles, triangles_per_cell};
+    use porospline::pipeline::{generate, Design, GenerateOptions};
+    use porospline::tdf::Threshold;
+    use porospline::tpms::{PeriodCoefficients, Structure, TpmsKind, DEFAULT_SHEET_THICKNESS};
+    let tbss = porospline::tbss::builtin("unit-cube").unwrap();
+    let resolution = [40, 40, 40];
+    let periods = PeriodCoefficients([2.0; 3]);
+    let sheet = Structure::Sheet {
+        thickness: DEFAULT_SHEET_THICKNESS,
+    };
+    for tpms in TpmsKind::ALL {
+        for structure in [Structure::Pore, Structure::Rod, sheet] {
+            let estimate = estimated_triangles((periods, tpms, structure), resolution);
+            let (lo, hi) = tpms.valid_range(structure);
+            let mut most = 0usize;
+            for k in 0..5 {
+                let c = lo + (hi - lo) * k as f64 / 4.0;
+                let design = Design {
+                    tbss: tbss.clone(),
+                    tpms,
+                    structure,
+                    periods,
+                    threshold: Threshold::Constant(c),
+                    sheet_thickness: None,
+                    part: None,
+                };
+                let options = GenerateOptions {
+                    resolution,
+                    ..GenerateOptions::default()
+                };
+                let made = generate(&design, &options).unwrap().mesh.triangles.len();
+                assert!(
+                    made as f64 <= estimate,
+                    "{} {} at C = {c}: {made} triangles made, {estimate} estimated",
+                    tpms.name(),
+                    structure.name()
+                );
+                most = most.max(made);
+            }
+            assert!(
+                estimate <= 1.6 * most as f64,
+                "{} {}: at most {most} triangles made, {estimate} estimated ({} per cell)",
+                tpms.name(),
+                structure.name(),
+                triangles_per_cell(tpms, structure)
+            );
+        }
+    }
+}
