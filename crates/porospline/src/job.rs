@@ -494,9 +494,10 @@ pub fn triangles_per_cell(tpms: TpmsKind, structure: Structure) -> f64 {
 
 /// About how many triangles, at most, a TPMS solid has on this grid: [`triangles_per_cell`]
 /// per unit cell per squared grid cells per unit cell (whose measure took in the caps of a
-/// 2-cell cube), and one more per grid square on the cube's faces for the caps of fewer cells. An upper estimate (it sizes memory and disk before a run): 1.0-1.5
-/// times the count made, from the sheets of the most intricate types to a graded P pore
-/// (balljoint: 13.25 M made at 200^3, 20.4 M estimated).
+/// 2-cell cube), and one more per grid square on the cube's faces for the caps of fewer
+/// cells. An upper estimate, since it sizes memory and disk before a run: 1.15-1.51 times the
+/// most a type and structure make over their valid thresholds (a test); balljoint at 200^3
+/// makes 13.25 M, estimated 20.0 M.
 pub fn estimated_triangles((periods, tpms, structure): MeshShape, resolution: [usize; 3]) -> f64 {
     let cells: f64 = periods.0.iter().product();
     let [nx, ny, nz] = resolution.map(|r| r as f64);
