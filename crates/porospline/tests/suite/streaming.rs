@@ -351,7 +351,7 @@ fn sliver_design_written_in_f32_has_none() {
 /// The triangle estimate that sizes memory and disk before a run (and decides whether it
 /// streams) is an upper bound for every type and structure at every valid threshold, and not
 /// far over the most a type makes: the old single figure (60 per cell) was under the sheets of
-/// seven types (up to 113 for Lidinoid) and 2.2 times a P pore's.
+/// eight types (up to 113 for Lidinoid) and 2.2 times a P pore's.
 #[test]
 fn the_triangle_estimate_bounds_every_type_and_structure() {
     use porospline::job::{estimated_triangles, triangles_per_cell};
