@@ -235,17 +235,22 @@ impl Mesh {
     }
 
     /// The number of connected components, without numbering them: the distinct roots of
-    /// the triangles, each counted by the first thread to mark it in the forest.
+    /// the triangles, each counted by the first thread to set its bit (one bit per vertex,
+    /// rather than a root per triangle: 53 MB less fresh memory for balljoint at 200^3).
     fn component_count(&self) -> usize {
-        use std::sync::atomic::Ordering::Relaxed;
-        let (forest, roots) = self.triangle_roots();
-        let marks = forest.links();
-        roots
+        use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+        let forest = Forest::new(self.positions.len());
+        forest.union_triangles(&self.triangles, 0);
+        let bits: Vec<AtomicU64> = (0..self.positions.len().div_ceil(64))
+            .map(|_| AtomicU64::new(0))
+            .collect();
+        self.triangles
             .par_iter()
-            .filter(|&&r| {
-                // Read first: most triangles find their root marked, and a read shares the line.
-                let m = &marks[r as usize];
-                m.load(Relaxed) != u32::MAX && m.swap(u32::MAX, Relaxed) != u32::MAX
+            .filter(|t| {
+                let r = forest.find(t[0]) as usize;
+                let (word, bit) = (&bits[r / 64], 1u64 << (r % 64));
+                // Read first: most triangles find their root set, and a read shares the line.
+                word.load(Relaxed) & bit == 0 && word.fetch_or(bit, Relaxed) & bit == 0
             })
             .count()
     }
