@@ -423,14 +423,22 @@ struct FanTri {
     back: f64,
 }
 
+/// The triangles of the vertex being collapsed, and what follows from them for every collapse
+/// of it, loaded together ([`Simplifier::load_fan`]).
+#[derive(Debug, Default)]
+struct Fan {
+    tris: Vec<FanTri>,
+    /// Whether the triangles are folded: two normals differ by more than [`FOLD_COS`].
+    folded: bool,
+    /// Their largest distance back.
+    back: f64,
+}
+
 /// What a thread needs to test collapses.
 #[derive(Debug, Default)]
 struct Scratch {
     /// The triangles of the vertex being collapsed ([`Simplifier::load_fan`]).
-    fan: Vec<FanTri>,
-    /// Whether the fan is folded ([`FOLD_COS`]), and its triangles' largest distance back.
-    folded: bool,
-    fan_back: f64,
+    fan: Fan,
     /// Set when a test failed on w's surroundings (the link condition) rather than on v's
     /// own triangles.
     link_failed: bool,
@@ -859,10 +867,9 @@ impl Simplifier {
         left
     }
 
-    /// v's triangles into `out`, in order; whether they are folded, and their largest
-    /// distance back ([`Simplifier::fold_of`]).
-    #[must_use]
-    fn load_fan(&self, v: u32, out: &mut Vec<FanTri>) -> (bool, f64) {
+    /// v's triangles into `fan`, in order, with their fold and largest distance back.
+    fn load_fan(&self, v: u32, fan: &mut Fan) {
+        let out = &mut fan.tris;
         out.clear();
         out.extend(self.verts[v as usize].tris.iter().map(|&t| {
             let tri = &self.tris[t as usize];
@@ -887,19 +894,12 @@ impl Simplifier {
                 back: tri.back,
             }
         }));
-        Self::fold_of(out)
-    }
-
-    /// Whether the fan is folded ([`FOLD_COS`]), and the largest distance back of its
-    /// triangles.
-    fn fold_of(fan: &[FanTri]) -> (bool, f64) {
-        let back = fan.iter().fold(0.0, |m: f64, f| m.max(f.back));
-        let folded = fan.iter().enumerate().any(|(i, a)| {
-            fan[i + 1..]
+        fan.back = out.iter().fold(0.0, |m: f64, f| m.max(f.back));
+        fan.folded = out.iter().enumerate().any(|(i, a)| {
+            out[i + 1..]
                 .iter()
                 .any(|b| a.n0.dot(b.n0) < FOLD_COS * a.l0 * b.l0)
         });
-        (folded, back)
     }
 
     /// v's collapse, (cost, w), its plan in `s.plan`: of the [`TRIES`] cheapest by quadric
@@ -927,7 +927,7 @@ impl Simplifier {
         // Of the valid ones, the one whose changed triangles' largest bound is the least (the
         // cheaper on a tie): the bounds grow slowest, and more collapses pass later.
         let mut fan = std::mem::take(&mut s.fan);
-        (s.folded, s.fan_back) = self.load_fan(v, &mut fan);
+        self.load_fan(v, &mut fan);
         let mut best: Option<((u64, u32), f64)> = None;
         for &(c, w) in costs.iter().take(TRIES) {
             let under = best.map_or(f64::INFINITY, |b| b.1);
@@ -955,7 +955,7 @@ impl Simplifier {
         v: u32,
         w: u32,
         nv: &[u32],
-        fan_tris: &[FanTri],
+        fan: &Fan,
         under: f64,
         s: &mut Scratch,
     ) -> bool {
@@ -971,7 +971,7 @@ impl Simplifier {
         let mut deleted = [NONE; 2];
         let mut opposite = [NONE; 2];
         let mut k = 0;
-        for ft in fan_tris {
+        for ft in &fan.tris {
             let (t, tv) = (ft.t, ft.v);
             if tv.contains(&w) {
                 if k == 2 {
@@ -993,12 +993,12 @@ impl Simplifier {
         plan.deleted = deleted;
         plan.opposite = opposite;
         // The volume the collapse sweeps (six times), and the fan's area (twice).
-        let (mut swept, mut fan) = (0.0, 0.0);
-        for ft in fan_tris {
+        let (mut swept, mut area) = (0.0, 0.0);
+        for ft in &fan.tris {
             let t = ft.t;
             if deleted.contains(&t) {
                 swept -= ft.vol0;
-                fan += ft.l0;
+                area += ft.l0;
                 continue;
             }
             let FanTri {
@@ -1020,7 +1020,7 @@ impl Simplifier {
             let m1 = (u1[1] - u1[0]).cross(u1[2] - u1[0]);
             let (l1, k1) = (n1.length(), m1.length());
             swept += p1[0].dot(p1[1].cross(p1[2])) - ft.vol0;
-            fan += l0;
+            area += l0;
             if l1 <= MIN_AREA_SHARE * l0
                 || k1 <= MIN_AREA_SHARE * k0
                 || n0.dot(n1) < MIN_NORMAL_COS * l0 * l1
@@ -1043,10 +1043,10 @@ impl Simplifier {
             }
         }
         let dv = swept / 6.0;
-        if dv.abs() > VOLUME_SHARE * self.tol * fan / 2.0 {
+        if dv.abs() > VOLUME_SHARE * self.tol * area / 2.0 {
             return false;
         }
-        if self.steers(self.drift, dv) && dv.abs() > STEER_SHARE * self.tol * fan / 2.0 {
+        if self.steers(self.drift, dv) && dv.abs() > STEER_SHARE * self.tol * area / 2.0 {
             // Not for good: tried again when the drift turns.
             *steered = true;
             return false;
@@ -1108,7 +1108,7 @@ impl Simplifier {
             }
             c.1 = c.1.max(err);
         }
-        self.plan_back(pw, fan_tris, s)
+        self.plan_back(pw, fan, &mut s.plan)
     }
 
     /// The changed triangles' distances back to the unsimplified surface, into the plan; false
@@ -1117,25 +1117,18 @@ impl Simplifier {
     /// one each new triangle's [`BACK_SAMPLES`] are taken to the nearest old triangle (its own
     /// distance back added): where a collapse moved a rim or a crease along the surface, the
     /// new edge stands out past the old one's end.
-    fn plan_back(&self, pw: DVec3, fan_tris: &[FanTri], s: &mut Scratch) -> bool {
-        let Scratch {
-            plan,
-            folded,
-            fan_back,
-            ..
-        } = s;
-        let Changed {
-            len, items, back, ..
-        } = &mut plan.changed;
-        if !*folded {
-            back[..*len as usize].fill(*fan_back);
+    fn plan_back(&self, pw: DVec3, fan: &Fan, plan: &mut Plan) -> bool {
+        let Changed { len, back, .. } = &mut plan.changed;
+        let back = &mut back[..*len as usize];
+        if !fan.folded {
+            back.fill(fan.back);
             return true;
         }
-        for (k, &(t, _)) in items[..*len as usize].iter().enumerate() {
-            let ft = fan_tris
-                .iter()
-                .find(|f| f.t == t)
-                .expect("a changed triangle is in the fan");
+        // The changed triangles are the fan's but the deleted ones, in the fan's order.
+        let changed = fan.tris.iter().filter(|f| !plan.deleted.contains(&f.t));
+        debug_assert_eq!(changed.clone().count(), back.len());
+        for (ft, back) in changed.zip(back.iter_mut()) {
+            let t = ft.t;
             let mut p1 = ft.p;
             p1[ft.at] = pw;
             let [a, b, c] = p1;
@@ -1146,7 +1139,7 @@ impl Simplifier {
             for &[i, j, k] in &BACK_SAMPLES {
                 let q = (a * i + b * j + c * k) * 0.25;
                 let mut near = ft.back + point_triangle_distance(q, &ft.p);
-                for f in fan_tris.iter().filter(|f| f.t != t) {
+                for f in fan.tris.iter().filter(|f| f.t != t) {
                     if near <= far {
                         break;
                     }
@@ -1167,7 +1160,7 @@ impl Simplifier {
             if far > BACK_SHARE * self.tol {
                 return false;
             }
-            back[k] = far;
+            *back = far;
         }
         true
     }
@@ -1193,7 +1186,7 @@ impl Simplifier {
         let mut stuck = vec![false; n];
         let mut s = Scratch::default();
         let mut nv = Vec::new();
-        let mut fan = Vec::new();
+        let mut fan = Fan::default();
         let mut steered = Vec::new();
         loop {
             let live: Vec<u32> = (0..n as u32)
@@ -1226,7 +1219,7 @@ impl Simplifier {
                 }
                 self.neighbours(v, &mut nv);
                 if plan.opposite.iter().any(|&x| touched[x as usize]) {
-                    (s.folded, s.fan_back) = self.load_fan(v, &mut fan);
+                    self.load_fan(v, &mut fan);
                     if !self.plan_with(v, w, &nv, &fan, f64::INFINITY, &mut s) {
                         dirty[v as usize] = true;
                         continue;
