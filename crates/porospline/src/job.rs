@@ -1863,12 +1863,18 @@ fn stream_again(
 /// assert_eq!(four_digits(0.0), "0.0000");
 /// ```
 pub fn four_digits(x: f64) -> String {
-    let lead = if x > 0.0 && x.is_finite() {
-        -x.log10().floor() as i64
+    format!("{x:.*}", decimals_for(x, 4))
+}
+
+/// The decimals that keep four significant digits of `x`, at least `least` (at most 12; `least`
+/// for zero or a non-finite `x`).
+pub fn decimals_for(x: f64, least: usize) -> usize {
+    let digits = if x > 0.0 && x.is_finite() {
+        3 - x.log10().floor() as i64
     } else {
         0
     };
-    format!("{x:.*}", (3 + lead).max(4) as usize)
+    digits.clamp(least as i64, 12) as usize
 }
 
 /// The grid's spacing in the part in mm: the smallest over u, v, w of the mean iso-parameter

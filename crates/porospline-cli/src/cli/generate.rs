@@ -274,10 +274,7 @@ struct Mm(usize);
 impl Mm {
     /// The decimals for a part whose longest side is `side` mm.
     fn for_side(side: f64) -> Mm {
-        if !(side.is_finite() && side > 0.0) {
-            return Mm(3);
-        }
-        Mm((3 - side.log10().floor() as i64).clamp(3, 12) as usize)
+        Mm(porospline::job::decimals_for(side, 3))
     }
 
     /// The decimals for the report's part (its box in mm).
