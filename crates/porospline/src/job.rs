@@ -395,8 +395,12 @@ impl Outputs {
     }
 
     /// Refuses extensions the writers do not honour (mesh formats; `.json`, `.tdf`, `.png`;
-    /// `ascii` with anything but STL).
+    /// `ascii` with anything but STL). A folder is not looked at here: it is refused with
+    /// every other place that cannot be written ([`check_outputs`]), not for its name.
     fn check_extensions(&self) -> Result<()> {
+        fn file(p: Option<&PathBuf>) -> Option<&PathBuf> {
+            p.filter(|p| !p.is_dir())
+        }
         let ext = |p: &Path| {
             p.extension()
                 .and_then(|e| e.to_str())
@@ -407,17 +411,7 @@ impl Outputs {
             ("out", Some(&self.out)),
             ("param_out", self.param_out.as_ref()),
         ] {
-            let Some(p) = p else { continue };
-            if p.is_dir() {
-                return Err(JobError::Value {
-                    field,
-                    message: format!(
-                        "{} is a folder: name the mesh file in it (e.g. {})",
-                        p.display(),
-                        p.join("scaffold.stl").display()
-                    ),
-                });
-            }
+            let Some(p) = file(p) else { continue };
             let format = MeshFormat::from_path(p, self.ascii).map_err(|_| {
                 let what = match ext(p) {
                     e if e.is_empty() => "a name without an extension is".to_string(),
@@ -447,7 +441,7 @@ impl Outputs {
             ("save_tdf", &self.save_tdf, "tdf", "a TDF file"),
             ("preview", &self.preview, "png", "a PNG image"),
         ] {
-            if let Some(p) = p {
+            if let Some(p) = file(p.as_ref()) {
                 if ext(p) != want {
                     return Err(JobError::Value {
                         field,

@@ -123,12 +123,17 @@ pub fn check_writable(path: &Path) -> Result<()> {
         Err(e) => return Err(IoError::io(&dir, e)),
     }
     if let Ok(m) = std::fs::metadata(path) {
+        if m.is_dir() {
+            return Err(IoError::Refused {
+                file: path.to_path_buf(),
+                message: "is a folder: name the file in it".into(),
+            });
+        }
         if !m.is_file() {
             return Err(IoError::Refused {
                 file: path.to_path_buf(),
-                message:
-                    "exists and is not a regular file (a folder or device); choose a file name"
-                        .into(),
+                message: "exists and is not a regular file (a device or pipe); choose a file name"
+                    .into(),
             });
         }
     }

@@ -133,14 +133,14 @@ fn outputs_that_collide_or_cannot_be_written_are_refused_before_any_work() {
                 out: Some(d.to_path_buf()),
                 ..spec_in(d)
             },
-            "is a folder: name the mesh file in it",
+            "is a folder: name the file in it",
         ),
         (
             DesignSpec {
                 out: Some(d.join("sub.stl")),
                 ..spec_in(d)
             },
-            "sub.stl is a folder",
+            "sub.stl: is a folder",
         ),
         (
             DesignSpec {
