@@ -1346,11 +1346,6 @@ impl Job {
         })
     }
 
-    /// What the triangle estimate needs of the design.
-    fn shape(&self) -> MeshShape {
-        (self.design.periods, self.design.tpms, self.design.structure)
-    }
-
     /// Generates the scaffold and writes every output. When a TDF file is to be saved, an
     /// expression threshold is fitted to a B-spline first and the fit is what is generated, so
     /// the file regenerates the same mesh. When the meshes would take more memory than the
@@ -1387,8 +1382,12 @@ impl Job {
             }
             self.porosity_trim = Some(t);
         }
-        let (whole, streamed) =
-            estimated_memory(self.shape(), self.options.resolution, &self.outputs);
+        let d = &self.design;
+        let (whole, streamed) = estimated_memory(
+            (d.periods, d.tpms, d.structure),
+            self.options.resolution,
+            &self.outputs,
+        );
         let budget = self.outputs.budget();
         let memory = MemoryUse {
             streamed: whole > budget as f64,

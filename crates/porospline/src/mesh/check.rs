@@ -221,11 +221,17 @@ impl Mesh {
         adjacency.classify(|_, _| false).0
     }
 
+    /// The vertices joined through the triangles.
+    fn vertex_forest(&self) -> Forest {
+        let forest = Forest::new(self.positions.len());
+        forest.union_triangles(&self.triangles, 0);
+        forest
+    }
+
     /// The union-find of [`Mesh::triangle_components`]: the forest (its links reused as
     /// scratch by the caller) and every triangle's root.
     fn triangle_roots(&self) -> (Forest, Vec<u32>) {
-        let forest = Forest::new(self.positions.len());
-        forest.union_triangles(&self.triangles, 0);
+        let forest = self.vertex_forest();
         let roots = self
             .triangles
             .par_iter()
@@ -239,8 +245,7 @@ impl Mesh {
     /// rather than a root per triangle: 53 MB less fresh memory for balljoint at 200^3).
     fn component_count(&self) -> usize {
         use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
-        let forest = Forest::new(self.positions.len());
-        forest.union_triangles(&self.triangles, 0);
+        let forest = self.vertex_forest();
         let bits: Vec<AtomicU64> = (0..self.positions.len().div_ceil(64))
             .map(|_| AtomicU64::new(0))
             .collect();
